@@ -1,0 +1,44 @@
+# Every target creates .venv and installs the project into it on first use (idempotent).
+PYTHON ?= python3
+VENV := .venv
+PY := $(VENV)/bin/python
+STAMP := $(VENV)/.installed
+SEEDS ?= 20
+JOBS ?=
+
+.PHONY: test test-slow compare quick report bench lint format clean
+
+$(STAMP): pyproject.toml
+	test -x $(PY) || $(PYTHON) -m venv $(VENV)
+	$(PY) -m pip install --quiet --upgrade "pip>=24"
+	$(PY) -m pip install --quiet -e ".[dev]"
+	touch $(STAMP)
+
+test: $(STAMP)
+	$(PY) -m pytest -q
+
+test-slow: $(STAMP)
+	$(PY) -m pytest -q -m slow
+
+compare: $(STAMP)
+	$(PY) -m workbench compare --seeds $(SEEDS) $(if $(JOBS),--jobs $(JOBS),)
+
+quick: $(STAMP)
+	$(PY) -m workbench compare --quick --out reports-quick
+
+report: $(STAMP)
+	$(PY) -m workbench report
+
+bench: $(STAMP)
+	$(PY) -m workbench bench --out reports/bench.json
+
+lint: $(STAMP)
+	$(VENV)/bin/ruff check .
+	$(VENV)/bin/ruff format --check .
+
+format: $(STAMP)
+	$(VENV)/bin/ruff check --fix .
+	$(VENV)/bin/ruff format .
+
+clean:
+	rm -rf $(VENV) .pytest_cache reports-quick

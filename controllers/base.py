@@ -1,0 +1,215 @@
+"""The controller interface: what a control law may know, what it sees each step, what it returns.
+
+Kept small on purpose so that a researcher can write a new controller in one file. A controller
+never sees the true state of the vehicle: only what is in `ControlContext` (fixed for a run) and
+in `Observation` (one control step). Everything here is plain numpy; controllers import only this
+module, numpy and their own solver.
+
+Units: SI throughout. Forces in N, positions in m (earth frame), velocities in m/s (body frame).
+Vectors are shape (3,) for surge/sway/heave (x/y/z); the paper's scenarios hold heading.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import typing
+from dataclasses import dataclass, field
+from typing import Any, Protocol, runtime_checkable
+
+import numpy as np
+
+AXES = ("x", "y", "z")
+
+
+class ControllerError(Exception):
+    """A controller or estimator was configured wrongly (a user error, shown without traceback)."""
+
+
+@dataclass(frozen=True)
+class NominalModel:
+    """What a model-based controller believes about the vehicle, per axis (surge, sway, heave).
+
+    It may be wrong on purpose (uncertainty studies): the runner builds it from the scenario's
+    *nominal* parameters, never from the scaled plant.
+    M_i dv_i/dt + (lin_i + quad_i |v_i|) v_i + restoring_i = tau_i.
+    """
+
+    mass: np.ndarray  # M incl. added mass, kg
+    linear_drag: np.ndarray  # N s/m
+    quadratic_drag: np.ndarray  # N s^2/m^2
+    restoring: np.ndarray  # N, the g(eta) term on the left of eq. (1)
+
+
+@dataclass(frozen=True)
+class ControlContext:
+    """Everything a controller may know for one run, handed to `reset`.
+
+    The paper's laws use only `T`, `m_rb`, the gains, and (for the filter) `q`, `r`.
+    `nominal` is None unless the controller declares `needs_nominal_model = True`.
+    """
+
+    T: float  # control sampling time, s
+    m_rb: float  # known rigid-body mass, kg (M_RB = m_rb * I)
+    kp: np.ndarray  # proportional gains, shape (3,)
+    kd: np.ndarray  # derivative gains, shape (3,)
+    q: np.ndarray  # process-noise variances the filter assumes, shape (3,)
+    r: np.ndarray  # measurement-noise variances, shape (3,)
+    tau_max: np.ndarray  # |tau_i| limit of the thrusters in N, inf if unlimited, shape (3,)
+    psi_c: float  # commanded (held) heading, rad; J(psi_c) maps body to earth
+    n_steps: int  # number of control steps in the run
+    rng: np.random.Generator  # the controller's own random stream (e.g. the EnKF ensemble)
+    nominal: NominalModel | None = None
+
+    def rotation(self) -> np.ndarray:
+        """J(psi_c) restricted to x, y, z: body-frame velocity -> earth-frame rate."""
+        c, s = math.cos(self.psi_c), math.sin(self.psi_c)
+        return np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
+
+
+@dataclass(frozen=True)
+class Observation:
+    """What a controller sees at control step k (t = kT).
+
+    `z` is the measured body velocity. The reference is given with one step of preview
+    (k and k+1), earth frame. `oracle_v_prev` is the simulator's true velocity at step k-1 and
+    is filled in only for controllers that declare `needs_oracle = True`; it is information a
+    real vehicle does not have, and every result that used it is labelled so.
+    """
+
+    k: int
+    t: float
+    z: np.ndarray
+    eta_r: np.ndarray
+    v_r: np.ndarray
+    a_r: np.ndarray
+    eta_r_next: np.ndarray
+    v_r_next: np.ndarray
+    a_r_next: np.ndarray
+    oracle_v_prev: np.ndarray | None = None
+
+
+@runtime_checkable
+class Controller(Protocol):
+    """A control law (with whatever estimator it carries).
+
+    Optional members the runner uses when present:
+      - `needs_nominal_model: bool` -> ctx.nominal is filled in;
+      - `needs_oracle: bool` -> obs.oracle_v_prev is filled in (labelled in every table);
+      - `decision_period: int` -> the controller decides every that many steps (MPC), so compute
+        time statistics use only those steps;
+      - `estimate() -> (eta_hat, v_hat)` -> traced, what the controller believes;
+      - `info() -> dict[str, float]` -> per-run counters (e.g. solver failures), into the metrics.
+    """
+
+    name: str
+
+    def reset(self, ctx: ControlContext) -> None: ...
+
+    def step(self, obs: Observation) -> np.ndarray: ...
+
+
+@runtime_checkable
+class Estimator(Protocol):
+    """Velocity estimator: turns a measurement and the law's own prediction into v_hat(k).
+
+    `prediction` is what the law expects the velocity to be at this step (for the paper's TDE
+    law, u(k-1)); an estimator may ignore it. `oracle_v_prev` is only passed to estimators with
+    `needs_oracle = True`.
+    """
+
+    name: str
+
+    def reset(self, ctx: ControlContext) -> None: ...
+
+    def update(
+        self, z: np.ndarray, prediction: np.ndarray, oracle_v_prev: np.ndarray | None = None
+    ) -> np.ndarray: ...
+
+
+# --- options: declared, typed, validated (no kwargs copied into __dict__) -------------------------
+
+
+def make_options(options_cls: type, values: dict[str, Any] | None, owner: str) -> Any:
+    """Build a frozen options dataclass from user values, rejecting unknown keys and bad types.
+
+    Strings are converted (so `--controller-opt n_ensemble=50` works); every error names the
+    owner, the field, the value and what is allowed.
+    """
+    values = dict(values or {})
+    fields = {f.name: f for f in dataclasses.fields(options_cls)}
+    hints = typing.get_type_hints(options_cls)
+    unknown = sorted(set(values) - set(fields))
+    if unknown:
+        raise ControllerError(
+            f"{owner}: unknown option {unknown[0]!r}; "
+            f"allowed: {', '.join(sorted(fields)) or 'none'}"
+        )
+    converted = {name: _convert(owner, name, raw, hints[name]) for name, raw in values.items()}
+    opts = options_cls(**converted)
+    check = getattr(opts, "validate", None)
+    if check is not None:
+        check(owner)
+    return opts
+
+
+def _convert(owner: str, name: str, raw: Any, hint: Any) -> Any:
+    choices = typing.get_args(hint) if typing.get_origin(hint) is typing.Literal else None
+    if choices:
+        if raw not in choices:
+            raise ControllerError(
+                f"{owner}: option {name}={raw!r} not allowed; "
+                f"choose one of {', '.join(map(str, choices))}"
+            )
+        return raw
+    try:
+        if hint is bool:
+            if isinstance(raw, str):
+                if raw.lower() not in ("true", "false", "1", "0", "yes", "no"):
+                    raise ValueError(raw)
+                return raw.lower() in ("true", "1", "yes")
+            if not isinstance(raw, bool):
+                raise ValueError(raw)
+            return raw
+        if hint is int:
+            if isinstance(raw, bool) or (isinstance(raw, float) and not raw.is_integer()):
+                raise ValueError(raw)
+            return int(raw)
+        if hint is float:
+            if isinstance(raw, bool):
+                raise ValueError(raw)
+            value = float(raw)
+            if not math.isfinite(value):
+                raise ValueError(raw)
+            return value
+        if hint is str:
+            return str(raw)
+    except (TypeError, ValueError):
+        raise ControllerError(
+            f"{owner}: option {name}={raw!r} is not a valid {getattr(hint, '__name__', hint)}"
+        ) from None
+    return raw
+
+
+def require(cond: bool, owner: str, name: str, value: Any, allowed: str) -> None:
+    """Raise a ControllerError naming the option, its value and the allowed range unless cond."""
+    if not cond:
+        raise ControllerError(f"{owner}: option {name}={value!r} out of range; allowed: {allowed}")
+
+
+@dataclass
+class DeadReckoning:
+    """eta_hat(k+1) = eta_hat(k) + T J(psi_c) v_hat(k), eta_hat(0) = 0 (never measured)."""
+
+    T: float = 0.0
+    J: np.ndarray = field(default_factory=lambda: np.eye(3))
+    eta_hat: np.ndarray = field(default_factory=lambda: np.zeros(3))
+
+    def reset(self, ctx: ControlContext) -> None:
+        self.T = ctx.T
+        self.J = ctx.rotation()
+        self.eta_hat = np.zeros(3)
+
+    def advance(self, v_hat: np.ndarray) -> None:
+        """Integrate the estimated velocity over one sampling period (after it was used at k)."""
+        self.eta_hat = self.eta_hat + self.T * (self.J @ v_hat)

@@ -1,0 +1,205 @@
+"""Velocity estimators that pair with any control law: raw measurement, the paper's modified
+EnKF (section 3.3), and the exact Kalman filter the EnKF approximates.
+
+The paper's forecast (eq. 44-45) does not propagate the previous posterior ensemble: every
+member starts from one deterministic prediction plus a process-noise draw. Which prediction is
+the choice `forecast`:
+  - "tde" (default, realizable): member i = u(k-1) + noise_i, where u(k-1) is the law's own
+    desired velocity for step k (the TDE's prediction: with H_hat = H, v(k) = u(k-1)).
+  - "oracle": eq. (41) taken literally: u(k-1) + (v(k-1) - v_hat(k-1)) + noise_i with the
+    simulator's *true* v(k-1), handed over by the runner through `oracle_v_prev`. No real
+    vehicle has it; results that use it are labelled.
+  - "printed": eq. (45) as printed, v_hat(k-1) + u(k-1) + noise_i. It counts the velocity twice
+    and diverges; kept so the report can show it.
+With this forecast the spread is exactly the process noise, so P^- is the sample covariance of
+the draws and the gain K = P^-(P^- + R)^-1 depends only on them. The exact Kalman filter on the
+same model has P^- = Q and the constant gain K = Q (Q + R)^-1.
+
+Random draws: per step the EnKF draws its N process-noise members (N, 3), then its N
+measurement perturbations (N, 3), from the controller's own stream, in that order. The fast
+path draws many steps at once in exactly that order, so both paths give the same numbers.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Literal
+
+import numpy as np
+
+from controllers.base import ControlContext, make_options, require
+
+ForecastKind = Literal["tde", "oracle", "printed"]
+
+
+class RawEstimator:
+    """v_hat(k) = z(k): the measurement as it comes (what the paper's TDC is fed)."""
+
+    name = "raw"
+    needs_oracle = False
+
+    def reset(self, ctx: ControlContext) -> None:
+        return None
+
+    def update(self, z, prediction, oracle_v_prev=None) -> np.ndarray:
+        return z
+
+
+def _forecast_base(
+    kind: str, prediction: np.ndarray, v_hat_prev: np.ndarray, oracle_v_prev: np.ndarray | None
+) -> np.ndarray:
+    """The deterministic part of every forecast member (see module docstring)."""
+    if kind == "tde":
+        return prediction
+    if kind == "oracle":
+        if oracle_v_prev is None:
+            raise RuntimeError("forecast='oracle' needs the runner's oracle_v_prev channel")
+        return prediction + (oracle_v_prev - v_hat_prev)
+    return v_hat_prev + prediction  # "printed"
+
+
+@dataclass(frozen=True)
+class EnKFOptions:
+    n_ensemble: int = 100
+    forecast: ForecastKind = "tde"
+    implementation: Literal["fast", "reference"] = "fast"
+    block: int = 256  # steps of random draws made at once by the fast path
+
+    def validate(self, owner: str) -> None:
+        require(2 <= self.n_ensemble <= 100_000, owner, "n_ensemble", self.n_ensemble, "2..100000")
+        require(1 <= self.block <= 100_000, owner, "block", self.block, "1..100000")
+
+
+class EnKFEstimator:
+    """The paper's modified EnKF with perturbed observations and H_o = I.
+
+    `implementation="reference"` builds the full ensemble each step, literally as section 3.3
+    writes it; `"fast"` uses that the gain depends only on the draws (exact, tested equal).
+    """
+
+    name = "enkf"
+
+    def __init__(self, **options) -> None:
+        self.options: EnKFOptions = make_options(EnKFOptions, options, "estimator enkf")
+        self.needs_oracle = self.options.forecast == "oracle"
+        self.gains: list[np.ndarray] = []  # gain per step, kept only when record_gains is set
+        self.record_gains = False
+
+    def reset(self, ctx: ControlContext) -> None:
+        self.rng = ctx.rng
+        self.sq = np.sqrt(np.asarray(ctx.q, float))
+        self.sr = np.sqrt(np.asarray(ctx.r, float))
+        self.R = np.diag(np.asarray(ctx.r, float))
+        # an axis with Q = R = 0 is noise-free: trust the (exact) measurement, gain 1, as the KF
+        self.exact_axes = np.flatnonzero((np.asarray(ctx.q) + np.asarray(ctx.r)) == 0)
+        self.v_hat = np.zeros(3)  # step 1 of the algorithm: v_hat(0) = 0
+        self.first = True
+        self.gains = []
+        self._block: tuple[np.ndarray, ...] | None = None
+        self._pos = 0
+
+    def update(self, z, prediction, oracle_v_prev=None) -> np.ndarray:
+        if self.first:  # v_hat(0) = 0 is given; the filter starts at k = 1
+            self.first = False
+            return self.v_hat
+        base = _forecast_base(self.options.forecast, prediction, self.v_hat, oracle_v_prev)
+        if self.options.implementation == "reference":
+            v_hat, gain = self._update_reference(z, base)
+        else:
+            v_hat, gain = self._update_fast(z, base)
+        if self.record_gains:
+            self.gains.append(gain)
+        self.v_hat = v_hat
+        return v_hat
+
+    def _update_reference(self, z: np.ndarray, base: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        n = self.options.n_ensemble
+        members = base + self.rng.standard_normal((n, 3)) * self.sq  # eq. (44)-(45)
+        mean = members.mean(axis=0)
+        dev = members - mean
+        p_minus = dev.T @ dev / (n - 1)
+        observations = z + self.rng.standard_normal((n, 3)) * self.sr  # eq. (46)
+        gain = self._gain(p_minus)
+        analysed = members + (observations - members) @ gain.T
+        return analysed.mean(axis=0), gain  # eq. (47), the mean
+
+    def _gain(self, p_minus: np.ndarray) -> np.ndarray:
+        """K = P^- (P^- + R)^-1 (for one (3, 3) or a stack (b, 3, 3)), gain 1 on noise-free axes."""
+        p = p_minus.copy()
+        s = p + self.R
+        for i in self.exact_axes:
+            p[..., i, i] = 1.0
+            s[..., i, i] = 1.0
+        return p @ np.linalg.inv(s)
+
+    def _update_fast(self, z: np.ndarray, base: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        if self._block is None or self._pos == len(self._block[0]):
+            self._draw_block()
+        i = self._pos
+        self._pos += 1
+        mean_q, mean_r, gain = self._block[0][i], self._block[1][i], self._block[2][i]
+        forecast_mean = base + mean_q
+        return forecast_mean + gain @ (z + mean_r - forecast_mean), gain
+
+    def _draw_block(self) -> None:
+        """Draw `block` steps at once, in the per-step order (noise members, then perturbations)."""
+        n, b = self.options.n_ensemble, self.options.block
+        draws = self.rng.standard_normal((b, 2, n, 3))
+        q_draw = draws[:, 0] * self.sq
+        r_draw = draws[:, 1] * self.sr
+        mean_q = q_draw.mean(axis=1)
+        mean_r = r_draw.mean(axis=1)
+        dev = q_draw - mean_q[:, None, :]
+        p_minus = np.einsum("bni,bnj->bij", dev, dev) / (n - 1)
+        gain = self._gain(p_minus)
+        self._block = (mean_q, mean_r, gain)
+        self._pos = 0
+
+
+class KalmanEstimator:
+    """The exact Kalman filter of the same forecast model: P^- = Q, K = Q (Q + R)^-1, constant.
+
+    It is what the EnKF's mean converges to as N grows, at the cost of a few multiplications.
+    """
+
+    name = "kf"
+
+    def __init__(self, forecast: str = "tde") -> None:
+        if forecast not in ("tde", "oracle", "printed"):
+            raise ValueError(f"estimator kf: forecast={forecast!r}; allowed tde, oracle, printed")
+        self.forecast = forecast
+        self.needs_oracle = forecast == "oracle"
+
+    def reset(self, ctx: ControlContext) -> None:
+        q, r = np.asarray(ctx.q, float), np.asarray(ctx.r, float)
+        denom = q + r
+        self.gain = np.divide(q, denom, out=np.ones(3), where=denom > 0)
+        self.v_hat = np.zeros(3)
+        self.first = True
+
+    def update(self, z, prediction, oracle_v_prev=None) -> np.ndarray:
+        if self.first:
+            self.first = False
+            return self.v_hat
+        base = _forecast_base(self.forecast, prediction, self.v_hat, oracle_v_prev)
+        self.v_hat = base + self.gain * (z - base)
+        return self.v_hat
+
+
+ESTIMATORS = ("raw", "enkf", "kf")
+
+
+def make_estimator(name: str, **options) -> RawEstimator | EnKFEstimator | KalmanEstimator:
+    """Build an estimator by name; options go to the EnKF (n_ensemble, forecast, ...)."""
+    if name == "raw":
+        if options:
+            raise ValueError(f"estimator raw takes no options (got {', '.join(options)})")
+        return RawEstimator()
+    if name == "enkf":
+        return EnKFEstimator(**options)
+    if name == "kf":
+        extra = set(options) - {"forecast"}
+        if extra:
+            raise ValueError(f"estimator kf: unknown option {sorted(extra)[0]!r}; allowed forecast")
+        return KalmanEstimator(**options)
+    raise ValueError(f"estimator={name!r}: allowed one of {', '.join(ESTIMATORS)}")

@@ -1,0 +1,267 @@
+"""The closed loop: one run = scenario x controller x seed -> Trace.
+
+Per control step k (t = kT):
+  1. the sensor returns z(k) = v(kT) + N(0, R) (measurement stream);
+  2. the controller sees only `Observation` (z, reference at k and k+1, and -- only if it
+     declares `needs_oracle` -- the true v((k-1)T)); its `step` is timed with perf_counter_ns;
+  3. the command is clipped to the scenario's thruster limit (if any), plus process noise in
+     `force` mode, and held (zero-order hold) while the plant integrates T/dt RK4 steps of dt;
+  4. in `velocity` mode a process-noise kick sqrt(T) N(0, Q) is added to the velocity.
+
+Randomness (common random numbers): SeedSequence(seed) spawns independent streams for plant
+process noise, measurement noise, the controller's own draws and the ocean current. All plant
+and sensor noise of a run is drawn before the loop, so two controllers on one seed see the same
+realisation bit for bit, whatever they do.
+
+Failure handling: an exception in the controller, a non-finite command, a command of the wrong
+shape or a step slower than `step_budget_s` ends the run as `failed` with the reason and step;
+a non-finite state or a position error beyond the scenario's `divergence_bound` ends it as
+`diverged` with the time. The partial trace is kept either way.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import time
+from typing import Any
+
+import numpy as np
+
+from controllers.base import ControlContext, Controller, NominalModel, Observation
+from workbench.model import Plant
+from workbench.noise import measurement_noise_block, process_noise_blocks
+from workbench.scenario import Scenario
+from workbench.trace import Trace
+
+STREAMS = ("process", "measurement", "controller", "current")
+
+
+def streams(seed: int) -> dict[str, np.random.Generator]:
+    """The independent random streams of one run, by purpose."""
+    children = np.random.SeedSequence(seed).spawn(len(STREAMS))
+    return {
+        name: np.random.Generator(np.random.PCG64(c))
+        for name, c in zip(STREAMS, children, strict=True)
+    }
+
+
+def nominal_model(scenario: Scenario) -> NominalModel:
+    """What a model-based controller is told: the *nominal* vehicle, never the scaled plant."""
+    v = scenario.vehicle
+    return NominalModel(
+        mass=v.mass(),
+        linear_drag=v.linear_drag(),
+        quadratic_drag=v.quadratic_drag(),
+        restoring=v.restoring(),
+    )
+
+
+def control_context(
+    scenario: Scenario, controller: Any, rng: np.random.Generator
+) -> ControlContext:
+    wants_model = bool(getattr(controller, "needs_nominal_model", False))
+    return ControlContext(
+        T=scenario.T,
+        m_rb=scenario.vehicle.m,
+        kp=np.asarray(scenario.kp, float),
+        kd=np.asarray(scenario.kd, float),
+        q=scenario.noise.q_array,
+        r=scenario.noise.r_array,
+        tau_max=np.full(3, scenario.tau_max),
+        psi_c=scenario.psi_c,
+        n_steps=scenario.n_steps,
+        rng=rng,
+        nominal=nominal_model(scenario) if wants_model else None,
+    )
+
+
+def current_series(scenario: Scenario, rng: np.random.Generator, n: int) -> np.ndarray | None:
+    """Earth-frame current per control step: constant + first-order Gauss-Markov (Fossen).
+
+    c_gm(k+1) = exp(-T/tau) c_gm(k) + sigma sqrt(1 - exp(-2T/tau)) w(k), exact discretisation
+    of dc = -c/tau dt + sigma sqrt(2/tau) dW; stationary std sigma; starts at 0.
+    """
+    base = np.asarray(scenario.current, float)
+    draws = rng.standard_normal((n, 3))
+    if not base.any() and scenario.current_sigma == 0:
+        return None
+    out = np.tile(base, (n, 1))
+    if scenario.current_sigma > 0:
+        a = math.exp(-scenario.T / scenario.current_tau)
+        b = scenario.current_sigma * math.sqrt(1.0 - a * a)
+        gm = np.zeros(3)
+        for k in range(n):
+            out[k] += gm
+            gm = a * gm + b * draws[k]
+    return out
+
+
+def _options_of(controller: Any) -> dict[str, Any]:
+    opts = getattr(controller, "options", None)
+    if opts is not None and dataclasses.is_dataclass(opts):
+        return dataclasses.asdict(opts)
+    return dict(opts) if isinstance(opts, dict) else {}
+
+
+def run(
+    scenario: Scenario,
+    controller: Controller,
+    seed: int | None = None,
+    step_budget_s: float | None = None,
+) -> Trace:
+    """Simulate one closed-loop run; never raises for a misbehaving controller (see module doc)."""
+    seed = scenario.seed if seed is None else seed
+    rngs = streams(seed)
+    n, T = scenario.n_steps, scenario.T
+    t = np.arange(n + 2) * T
+    pos_r, vel_r, acc_r = scenario.reference.sample(t)  # k = 0..n+1: one step of preview
+    proc = process_noise_blocks(
+        rngs["process"], scenario.noise.q_array, n, scenario.process_noise, T
+    )
+    meas = measurement_noise_block(rngs["measurement"], scenario.noise.r_array, n)
+    current = current_series(scenario, rngs["current"], n)
+
+    plant = Plant(scenario.plant_vehicle(), psi_c=scenario.psi_c, dt=scenario.dt)
+    J = plant_rotation(scenario.psi_c)
+    eta = np.full((n + 1, 3), np.nan)
+    nu = np.full((n + 1, 3), np.nan)
+    tau_log = np.zeros((n, 3))
+    z_log = np.zeros((n, 3))
+    compute = np.zeros(n, dtype=np.int64)
+    eta_hat = np.full((n, 3), np.nan)
+    v_hat = np.full((n, 3), np.nan)
+    eta[0], nu[0] = plant.eta, plant.nu
+
+    name = str(getattr(controller, "name", type(controller).__name__))
+    wants_oracle = bool(getattr(controller, "needs_oracle", False))
+    status, reason, fail_step = "ok", "", None
+    start = time.perf_counter()
+    try:
+        controller.reset(control_context(scenario, controller, rngs["controller"]))
+    except Exception as exc:  # noqa: BLE001 - a broken controller is data, not a crash
+        status, reason, fail_step = "failed", f"reset raised {type(exc).__name__}: {exc}", 0
+        n_run = 0
+    else:
+        n_run = n
+    estimate = getattr(controller, "estimate", None)
+    force_noise = scenario.process_noise == "force"
+    velocity_noise = scenario.process_noise == "velocity"
+    tau_max = scenario.tau_max
+    substeps = scenario.substeps
+    bound = scenario.divergence_bound
+    budget_ns = None if step_budget_s is None else int(step_budget_s * 1e9)
+    prev_nu = plant.nu
+    k = 0
+    for k in range(n_run):
+        if current is not None:
+            plant.set_current(J.T @ current[k])
+        true_nu = plant.nu
+        z = true_nu + meas[k]
+        obs = Observation(
+            k,
+            t[k],
+            z,
+            pos_r[k],
+            vel_r[k],
+            acc_r[k],
+            pos_r[k + 1],
+            vel_r[k + 1],
+            acc_r[k + 1],
+            prev_nu if wants_oracle else None,
+        )
+        t0 = time.perf_counter_ns()
+        try:
+            tau = controller.step(obs)
+        except Exception as exc:  # noqa: BLE001
+            status, reason, fail_step = "failed", f"step raised {type(exc).__name__}: {exc}", k
+            break
+        compute[k] = time.perf_counter_ns() - t0
+        problem = _bad_command(tau)
+        if problem:
+            status, reason, fail_step = "failed", problem, k
+            break
+        if budget_ns is not None and compute[k] > budget_ns:
+            status, fail_step = "failed", k
+            reason = (
+                f"step took {compute[k] / 1e6:.3f} ms, over the budget {step_budget_s * 1e3:g} ms"
+            )
+            break
+        tau_log[k], z_log[k] = tau, z
+        if estimate is not None:
+            eta_hat[k], v_hat[k] = estimate()
+        applied = np.clip(tau, -tau_max, tau_max) if tau_max < math.inf else tau
+        if force_noise:
+            applied = applied + proc[k]
+        prev_nu = true_nu
+        plant.advance(applied, substeps)
+        if velocity_noise:
+            plant.add_velocity(proc[k])
+        eta[k + 1], nu[k + 1] = plant.eta, plant.nu
+        err = np.abs(pos_r[k + 1] - eta[k + 1])
+        if (
+            not (np.all(np.isfinite(eta[k + 1])) and np.all(np.isfinite(nu[k + 1])))
+            or err.max() > bound
+        ):
+            status, fail_step = "diverged", k + 1
+            reason = f"position error {err.max():.3g} m beyond the bound {bound:g} m"
+            if not np.all(np.isfinite(err)):
+                reason = "non-finite vehicle state"
+            break
+    done = (k + 1) if status == "diverged" else (fail_step if status == "failed" else n_run)
+    wall = time.perf_counter() - start
+    info_fn = getattr(controller, "info", None)
+    info: dict[str, float] = {}
+    if info_fn is not None and n_run:
+        try:
+            info = {str(key): float(val) for key, val in dict(info_fn()).items()}
+        except Exception as exc:  # noqa: BLE001
+            info = {}
+            reason = reason or f"info() raised {type(exc).__name__}: {exc}"
+    return Trace(
+        t=t[: done + 1].copy(),
+        eta=eta[: done + 1],
+        nu=nu[: done + 1],
+        eta_r=pos_r[: done + 1].copy(),
+        v_r=vel_r[: done + 1].copy(),
+        tau=tau_log[:done],
+        z=z_log[:done],
+        compute_ns=compute[:done],
+        eta_hat=eta_hat[:done],
+        v_hat=v_hat[:done],
+        scenario=scenario.name,
+        scenario_digest=scenario.digest(),
+        controller=name,
+        controller_options=_options_of(controller),
+        seed=seed,
+        T=T,
+        steady_start=scenario.steady_start,
+        status=status,
+        reason=reason,
+        fail_step=fail_step,
+        fail_time=None if fail_step is None else fail_step * T,
+        decision_period=int(getattr(controller, "decision_period", 1) or 1),
+        used_oracle=wants_oracle,
+        tau_limit=float(min(scenario.tau_max, float(getattr(controller, "tau_limit", math.inf)))),
+        info=info,
+        wall_s=wall,
+    )
+
+
+def plant_rotation(psi_c: float) -> np.ndarray:
+    """J(psi_c) for x, y, z (body -> earth)."""
+    c, s = math.cos(psi_c), math.sin(psi_c)
+    return np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
+
+
+def _bad_command(tau: Any) -> str:
+    """'' if tau is a finite float vector of shape (3,), else the problem in words."""
+    try:
+        arr = np.asarray(tau, dtype=float)
+    except (TypeError, ValueError):
+        return f"step returned {type(tau).__name__}, not an array of 3 forces"
+    if arr.shape != (3,):
+        return f"step returned shape {arr.shape}, expected (3,)"
+    if not np.all(np.isfinite(arr)):
+        return f"step returned a non-finite command {arr.tolist()}"
+    return ""

@@ -1,0 +1,337 @@
+"""A frozen, validated `Scenario`: all that defines one closed-loop experiment but the controller.
+
+Built-ins by name (`builtin_scenario`), or TOML (`load_scenario`). Every validation error is a
+`ScenarioError` whose message names the field, the bad value and the allowed range.
+
+Uncertainty: `vehicle` is the *nominal* vehicle (what a model-based controller is told);
+the plant integrates `vehicle.scaled(added_mass_scale, drag_scale, buoyancy_scale)`, which the
+controllers are never told.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import hashlib
+import json
+import math
+import tomllib
+from dataclasses import dataclass, field, replace
+from pathlib import Path
+from typing import Any
+
+from workbench.model import INTEGRATION_STEP, VehicleParams
+from workbench.noise import NOISE_FREE, PAPER_CASES, PROCESS_NOISE_MODES, NoiseCase
+from workbench.reference import REFERENCE_KINDS, PaperReference, Reference
+
+
+class ScenarioError(ValueError):
+    """A scenario field is missing, unknown or out of range (a user error)."""
+
+
+PAPER_KP = (19.0, 8.0, 3.0)
+PAPER_KD = (37.0, 15.0, 4.0)
+
+
+@dataclass(frozen=True)
+class Scenario:
+    """One experiment setting. Times in s, forces in N; per-axis tuples are (x, y, z)."""
+
+    name: str = "custom"
+    vehicle: VehicleParams = field(default_factory=VehicleParams)
+    noise: NoiseCase = field(default_factory=lambda: PAPER_CASES[1])
+    noise_case: int | None = 1  # the paper's case number, or None for a custom noise
+    process_noise: str = "none"  # how Q enters the plant: none | velocity | force
+    reference: Reference = field(default_factory=PaperReference)
+    T: float = 0.01  # control sampling time
+    duration: float = 100.0
+    dt: float = INTEGRATION_STEP  # RK4 step of the plant
+    steady_start: float = 20.0  # steady-state RMS window is t >= steady_start
+    seed: int = 0
+    kp: tuple[float, float, float] = PAPER_KP
+    kd: tuple[float, float, float] = PAPER_KD
+    psi_c: float = 0.0  # held heading, |psi_c| < pi/2
+    tau_max: float = math.inf  # thruster saturation on every axis (inf: none, as in the paper)
+    added_mass_scale: float = 1.0  # plant added mass = scale x nominal (unknown to controllers)
+    drag_scale: float = 1.0
+    buoyancy_scale: float = 1.0
+    current: tuple[float, float, float] = (0.0, 0.0, 0.0)  # constant ocean current, earth, m/s
+    current_tau: float = 0.0  # Gauss-Markov time constant of a varying current (0: constant)
+    current_sigma: float = 0.0  # stationary std of the varying part, m/s per axis
+    divergence_bound: float = 1000.0  # |position error| beyond this (m) stops the run
+
+    def __post_init__(self) -> None:
+        validate(self)
+
+    @property
+    def n_steps(self) -> int:
+        return int(round(self.duration / self.T))
+
+    @property
+    def substeps(self) -> int:
+        """Plant RK4 steps per control period (T is a multiple of dt)."""
+        return int(round(self.T / self.dt))
+
+    def plant_vehicle(self) -> VehicleParams:
+        return self.vehicle.scaled(self.added_mass_scale, self.drag_scale, self.buoyancy_scale)
+
+    def with_(self, **changes: Any) -> Scenario:
+        return replace(self, **changes)
+
+    def to_dict(self) -> dict[str, Any]:
+        d = dataclasses.asdict(self)
+        d["reference"] = {"kind": self.reference.kind, **dataclasses.asdict(self.reference)}
+        d["tau_max"] = None if math.isinf(self.tau_max) else self.tau_max
+        return d
+
+    def digest(self) -> str:
+        """A short stable hash of every field but the seed (which a run names separately)."""
+        d = self.to_dict()
+        d.pop("seed")
+        blob = json.dumps(d, sort_keys=True, default=str).encode()
+        return hashlib.sha256(blob).hexdigest()[:12]
+
+
+def _finite(name: str, value: Any, lo: float, hi: float, lo_open: bool = False) -> None:
+    ok = isinstance(value, (int, float)) and not isinstance(value, bool) and math.isfinite(value)
+    if ok:
+        ok = (value > lo if lo_open else value >= lo) and value <= hi
+    if not ok:
+        bracket = "(" if lo_open else "["
+        raise ScenarioError(f"{name}={value!r}: allowed range {bracket}{lo:g}, {hi:g}]")
+
+
+def validate(s: Scenario) -> None:
+    """Check every field; raise ScenarioError naming the first bad one."""
+    if not isinstance(s.name, str) or not s.name:
+        raise ScenarioError(f"name={s.name!r}: must be a non-empty string")
+    try:
+        s.vehicle.validate()
+        s.noise.validate()
+        s.reference.validate()
+    except ScenarioError:
+        raise
+    except ValueError as exc:
+        raise ScenarioError(str(exc)) from None
+    if s.process_noise not in PROCESS_NOISE_MODES:
+        raise ScenarioError(
+            f"process_noise={s.process_noise!r}: allowed one of {', '.join(PROCESS_NOISE_MODES)}"
+        )
+    if s.noise_case is not None and s.noise_case not in PAPER_CASES:
+        raise ScenarioError(f"noise_case={s.noise_case!r}: allowed 1, 2, 3 or none")
+    _finite("dt", s.dt, 0.0, 1.0, lo_open=True)
+    _finite("T", s.T, 0.0, 10.0, lo_open=True)
+    ratio = s.T / s.dt
+    if abs(ratio - round(ratio)) > 1e-9 * max(1.0, ratio) or round(ratio) < 1:
+        raise ScenarioError(f"T={s.T!r}: must be a positive multiple of dt={s.dt!r}")
+    _finite("duration", s.duration, s.T, 1e5)
+    steps = s.duration / s.T
+    if abs(steps - round(steps)) > 1e-9 * max(1.0, steps):
+        raise ScenarioError(f"duration={s.duration!r}: must be a multiple of T={s.T!r}")
+    _finite("steady_start", s.steady_start, 0.0, s.duration - s.T)
+    if not isinstance(s.seed, int) or isinstance(s.seed, bool) or s.seed < 0 or s.seed >= 2**63:
+        raise ScenarioError(f"seed={s.seed!r}: allowed integers in [0, 2^63)")
+    for name in ("kp", "kd"):
+        gains = getattr(s, name)
+        if len(gains) != 3:
+            raise ScenarioError(f"{name}={list(gains)!r}: need 3 gains (x, y, z)")
+        for g in gains:
+            _finite(name, g, 0.0, 1e6)
+    _finite("psi_c", s.psi_c, -math.pi / 2 + 1e-9, math.pi / 2 - 1e-9)
+    if not (isinstance(s.tau_max, (int, float)) and s.tau_max > 0) or math.isnan(s.tau_max):
+        raise ScenarioError(f"tau_max={s.tau_max!r}: allowed range (0, inf] N")
+    for name in ("added_mass_scale", "drag_scale", "buoyancy_scale"):
+        _finite(name, getattr(s, name), 0.0, 100.0)
+    if len(s.current) != 3:
+        raise ScenarioError(f"current={list(s.current)!r}: need 3 components (x, y, z)")
+    for c in s.current:
+        _finite("current", c, -10.0, 10.0)
+    _finite("current_tau", s.current_tau, 0.0, 1e6)
+    _finite("current_sigma", s.current_sigma, 0.0, 10.0)
+    if s.current_sigma > 0 and s.current_tau <= 0:
+        raise ScenarioError("current_sigma>0 needs current_tau>0 (the Gauss-Markov time constant)")
+    _finite("divergence_bound", s.divergence_bound, 0.0, 1e9, lo_open=True)
+
+
+# --- built-ins ------------------------------------------------------------------------------------
+
+
+def _paper(case: int, duration: float, suffix: str = "") -> Scenario:
+    return Scenario(
+        name=f"paper-case{case}{suffix}",
+        noise=PAPER_CASES[case],
+        noise_case=case,
+        duration=duration,
+    )
+
+
+def builtin_scenarios() -> dict[str, Scenario]:
+    """The paper's settings: cases 1-3 at T = 0.01 s for 100 s, and the 80-s runs of Table 7."""
+    out: dict[str, Scenario] = {}
+    for case in (1, 2, 3):
+        out[f"paper-case{case}"] = _paper(case, 100.0)
+        out[f"paper-case{case}-mpc"] = _paper(case, 80.0, "-mpc")
+    out["noise-free"] = Scenario(name="noise-free", noise=NOISE_FREE, noise_case=None)
+    return out
+
+
+def builtin_scenario(name: str) -> Scenario:
+    table = builtin_scenarios()
+    if name not in table:
+        raise ScenarioError(f"scenario={name!r}: unknown; built-ins are {', '.join(table)}")
+    return table[name]
+
+
+# --- TOML -----------------------------------------------------------------------------------------
+
+_TOP_KEYS = {f.name for f in dataclasses.fields(Scenario)} - {"vehicle", "noise", "reference"}
+_TOP_KEYS |= {"base", "vehicle", "noise", "reference"}
+
+
+def load_scenario(path: str | Path) -> Scenario:
+    """Read a scenario from TOML. No code is executed; unknown keys are errors.
+
+    Layout: top-level fields of `Scenario` (T, duration, seed, ...), optional `base = "paper-case1"`
+    to start from a built-in, and tables [vehicle], [noise] (case = 1..3 or q = [...], r = [...],
+    mode = "none"|"velocity"|"force"), [reference] (kind = "paper"|"step"|... and its fields).
+    """
+    path = Path(path)
+    try:
+        data = tomllib.loads(path.read_text())
+    except FileNotFoundError:
+        raise ScenarioError(f"scenario file {str(path)!r}: not found") from None
+    except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
+        raise ScenarioError(f"scenario file {str(path)!r}: not valid TOML ({exc})") from None
+    return scenario_from_dict(data, default_name=path.stem)
+
+
+def scenario_from_dict(data: dict[str, Any], default_name: str = "custom") -> Scenario:
+    """Build a Scenario from plain data (as TOML gives it); every error names its key."""
+    if not isinstance(data, dict):
+        raise ScenarioError("scenario: expected a table of fields")
+    unknown = sorted(set(data) - _TOP_KEYS)
+    if unknown:
+        raise ScenarioError(f"{unknown[0]}: unknown key; allowed: {', '.join(sorted(_TOP_KEYS))}")
+    base_name = data.get("base")
+    if base_name is not None and not isinstance(base_name, str):
+        raise ScenarioError(f"base={base_name!r}: must be a built-in scenario name")
+    base = builtin_scenario(base_name) if base_name else Scenario(name=default_name)
+    changes: dict[str, Any] = {"name": data.get("name", base.name if base_name else default_name)}
+    for key, value in data.items():
+        if key in ("base", "name", "vehicle", "noise", "reference"):
+            continue
+        changes[key] = _coerce_top(key, value, getattr(base, key))
+    if "vehicle" in data:
+        changes["vehicle"] = _vehicle(data["vehicle"], base.vehicle)
+    if "noise" in data:
+        noise, case, mode = _noise(data["noise"], base)
+        changes.update(noise=noise, noise_case=case, process_noise=mode)
+    if "reference" in data:
+        changes["reference"] = _reference(data["reference"])
+    try:
+        return replace(base, **changes)
+    except TypeError as exc:  # a wrong type slipped into a comparison inside validate
+        raise ScenarioError(f"scenario: {exc}") from None
+
+
+def _coerce_top(key: str, value: Any, default: Any) -> Any:
+    if key == "tau_max" and isinstance(value, str) and value.lower() in ("inf", "none"):
+        return math.inf
+    if isinstance(default, tuple):
+        if not isinstance(value, list):
+            raise ScenarioError(f"{key}={value!r}: expected a list of {len(default)} numbers")
+        return tuple(_number(key, v) for v in value)
+    if isinstance(default, bool) or key in ("seed", "noise_case"):
+        if key == "noise_case" and value is None:
+            return None
+        if not isinstance(value, int) or isinstance(value, bool):
+            raise ScenarioError(f"{key}={value!r}: expected an integer")
+        return value
+    if isinstance(default, float):
+        return _number(key, value)
+    if isinstance(default, str) and not isinstance(value, str):
+        raise ScenarioError(f"{key}={value!r}: expected a string")
+    return value
+
+
+def _number(key: str, value: Any) -> float:
+    if isinstance(value, bool) or not isinstance(value, (int, float)):
+        raise ScenarioError(f"{key}={value!r}: expected a number")
+    return float(value)
+
+
+def _table(name: str, value: Any) -> dict[str, Any]:
+    if not isinstance(value, dict):
+        raise ScenarioError(f"{name}={value!r}: expected a table")
+    return value
+
+
+def _vehicle(value: Any, base: VehicleParams) -> VehicleParams:
+    table = _table("vehicle", value)
+    allowed = {f.name for f in dataclasses.fields(VehicleParams)}
+    for key, v in table.items():
+        if key not in allowed:
+            raise ScenarioError(
+                f"vehicle.{key}: unknown key; allowed: {', '.join(sorted(allowed))}"
+            )
+        _number(f"vehicle.{key}", v)
+    return replace(base, **{k: float(v) for k, v in table.items()})
+
+
+def _noise(value: Any, base: Scenario) -> tuple[NoiseCase, int | None, str]:
+    table = _table("noise", value)
+    allowed = {"case", "q", "r", "mode"}
+    for key in table:
+        if key not in allowed:
+            raise ScenarioError(f"noise.{key}: unknown key; allowed: {', '.join(sorted(allowed))}")
+    mode = table.get("mode", base.process_noise)
+    if mode not in PROCESS_NOISE_MODES:
+        raise ScenarioError(f"noise.mode={mode!r}: allowed one of {', '.join(PROCESS_NOISE_MODES)}")
+    if "case" in table:
+        case = table["case"]
+        if case not in PAPER_CASES or isinstance(case, bool):
+            raise ScenarioError(f"noise.case={case!r}: allowed 1, 2 or 3")
+        if "q" in table or "r" in table:
+            raise ScenarioError("noise.case: give either case or q and r, not both")
+        return PAPER_CASES[case], case, mode
+    q = table.get("q", list(base.noise.q))
+    r = table.get("r", list(base.noise.r))
+    for key, vals in (("q", q), ("r", r)):
+        if not isinstance(vals, list) or len(vals) != 3:
+            raise ScenarioError(f"noise.{key}={vals!r}: need a list of 3 variances (x, y, z)")
+        for v in vals:
+            _number(f"noise.{key}", v)
+    noise = NoiseCase(q=tuple(float(v) for v in q), r=tuple(float(v) for v in r))
+    try:
+        noise.validate()
+    except ValueError as exc:
+        raise ScenarioError(str(exc)) from None
+    return noise, None, mode
+
+
+def _reference(value: Any) -> Reference:
+    table = dict(_table("reference", value))
+    kind = table.pop("kind", "paper")
+    if kind not in REFERENCE_KINDS:
+        raise ScenarioError(f"reference.kind={kind!r}: allowed one of {', '.join(REFERENCE_KINDS)}")
+    cls = REFERENCE_KINDS[kind]
+    allowed = {f.name for f in dataclasses.fields(cls) if f.init}
+    args: dict[str, Any] = {}
+    for key, v in table.items():
+        if key not in allowed:
+            raise ScenarioError(
+                f"reference.{key}: unknown key for kind {kind!r}; allowed: "
+                f"{', '.join(sorted(allowed)) or 'none'}"
+            )
+        args[key] = _ref_value(f"reference.{key}", v)
+    try:
+        ref = cls(**args)
+        ref.validate()
+    except (ValueError, TypeError) as exc:
+        raise ScenarioError(str(exc)) from None
+    return ref
+
+
+def _ref_value(key: str, v: Any) -> Any:
+    if isinstance(v, list):
+        return tuple(_ref_value(key, x) for x in v)
+    return _number(key, v)
