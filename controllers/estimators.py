@@ -186,11 +186,15 @@ class KalmanEstimator:
         return self.v_hat
 
 
-ESTIMATORS = ("raw", "enkf", "kf")
+ESTIMATORS = ("raw", "enkf", "kf", "enkf_classic")
 
 
-def make_estimator(name: str, **options) -> RawEstimator | EnKFEstimator | KalmanEstimator:
-    """Build an estimator by name; options go to the EnKF (n_ensemble, forecast, ...)."""
+def make_estimator(name: str, **options):
+    """Build an estimator by name; options go to the EnKF (n_ensemble, forecast, ...).
+
+    Every estimator may also define `observe_command(tau)` (called by the law after each step
+    with the command it issued) and `needs_nominal_model` (a model-based forecast).
+    """
     if name == "raw":
         if options:
             raise ValueError(f"estimator raw takes no options (got {', '.join(options)})")
@@ -202,4 +206,8 @@ def make_estimator(name: str, **options) -> RawEstimator | EnKFEstimator | Kalma
         if extra:
             raise ValueError(f"estimator kf: unknown option {sorted(extra)[0]!r}; allowed forecast")
         return KalmanEstimator(**options)
+    if name == "enkf_classic":  # model-based EnKF baseline (no TDE), in its own module
+        from controllers.classic_enkf import ClassicEnKFEstimator
+
+        return ClassicEnKFEstimator(**options)
     raise ValueError(f"estimator={name!r}: allowed one of {', '.join(ESTIMATORS)}")

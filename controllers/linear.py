@@ -23,7 +23,7 @@ from controllers.tdc import estimator_from_options
 @dataclass(frozen=True)
 class LinearOptions:
     form: Literal["pd", "mrb"] = "pd"
-    estimator: Literal["raw", "enkf", "kf"] = "raw"
+    estimator: Literal["raw", "enkf", "kf", "enkf_classic"] = "raw"
     n_ensemble: int = 100
     forecast: Literal["tde", "oracle", "printed"] = "tde"
     enkf_implementation: Literal["fast", "reference"] = "fast"
@@ -38,6 +38,7 @@ class LinearController:
         self.options = make_options(LinearOptions, options, f"controller {self.name}")
         self.estimator = estimator_from_options(self.options, f"controller {self.name}")
         self.needs_oracle = getattr(self.estimator, "needs_oracle", False)
+        self.needs_nominal_model = getattr(self.estimator, "needs_nominal_model", False)
         self.dead_reckoning = DeadReckoning()
 
     def reset(self, ctx: ControlContext) -> None:
@@ -46,6 +47,7 @@ class LinearController:
         self.J = ctx.rotation()
         self.tau_max = np.asarray(ctx.tau_max, float)
         self.estimator.reset(ctx)
+        self._observe_command = getattr(self.estimator, "observe_command", None)
         self.dead_reckoning.reset(ctx)
         self.prediction = np.zeros(3)
         self._eta_hat = self._v_hat = np.zeros(3)
@@ -64,6 +66,8 @@ class LinearController:
         self.prediction = v_hat + self.T * tau / self.m_rb
         self._eta_hat, self._v_hat = eta_hat, v_hat
         self.dead_reckoning.advance(v_hat)
+        if self._observe_command is not None:
+            self._observe_command(tau)
         return tau
 
     def estimate(self) -> tuple[np.ndarray, np.ndarray]:

@@ -32,7 +32,7 @@ from controllers.estimators import make_estimator
 
 @dataclass(frozen=True)
 class TDCOptions:
-    estimator: Literal["raw", "enkf", "kf"] = "raw"
+    estimator: Literal["raw", "enkf", "kf", "enkf_classic"] = "raw"
     reading: Literal["acceleration", "literal"] = "acceleration"
     n_ensemble: int = 100  # EnKF only
     forecast: Literal["tde", "oracle", "printed"] = "tde"  # EnKF / KF only
@@ -46,6 +46,8 @@ def estimator_from_options(opts: Any, owner: str):
             return make_estimator("raw")
         if opts.estimator == "kf":
             return make_estimator("kf", forecast=opts.forecast)
+        if opts.estimator == "enkf_classic":
+            return make_estimator("enkf_classic", n_ensemble=opts.n_ensemble)
         return make_estimator(
             "enkf",
             n_ensemble=opts.n_ensemble,
@@ -75,6 +77,7 @@ class TDCController:
         self.options = make_options(self.options_class, merged, f"controller {self.name}")
         self.estimator = estimator_from_options(self.options, f"controller {self.name}")
         self.needs_oracle = getattr(self.estimator, "needs_oracle", False)
+        self.needs_nominal_model = getattr(self.estimator, "needs_nominal_model", False)
         self.dead_reckoning = DeadReckoning()
 
     def reset(self, ctx: ControlContext) -> None:
@@ -85,6 +88,7 @@ class TDCController:
         self.J = ctx.rotation()
         self.tau_max = np.asarray(ctx.tau_max, float)
         self.estimator.reset(ctx)
+        self._observe_command = getattr(self.estimator, "observe_command", None)
         self.dead_reckoning.reset(ctx)
         self.h = _History()
         self._eta_hat = np.zeros(3)
@@ -106,6 +110,8 @@ class TDCController:
         self._eta_hat, self._v_hat = eta_hat, v_hat
         self.dead_reckoning.advance(v_hat)
         h.tau_prev, h.v_hat_prev, h.prediction = tau, v_hat, u
+        if self._observe_command is not None:
+            self._observe_command(tau)
         return tau
 
     def estimate(self) -> tuple[np.ndarray, np.ndarray]:
