@@ -70,7 +70,7 @@ class VehicleParams:
     def scaled(
         self, added_mass: float = 1.0, drag: float = 1.0, buoyancy: float = 1.0
     ) -> VehicleParams:
-        """The same vehicle with added mass, drag coefficients and W scaled (uncertainty studies)."""
+        """This vehicle with added mass, drag coefficients and W scaled (uncertainty studies)."""
         m = self.m
         out = replace(
             self,

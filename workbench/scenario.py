@@ -293,6 +293,8 @@ def _noise(value: Any, base: Scenario) -> tuple[NoiseCase, int | None, str]:
         if "q" in table or "r" in table:
             raise ScenarioError("noise.case: give either case or q and r, not both")
         return PAPER_CASES[case], case, mode
+    if "q" not in table and "r" not in table:  # only the mode changes
+        return base.noise, base.noise_case, mode
     q = table.get("q", list(base.noise.q))
     r = table.get("r", list(base.noise.r))
     for key, vals in (("q", q), ("r", r)):

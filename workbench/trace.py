@@ -60,7 +60,7 @@ class Trace:
         return {f.name: getattr(self, f.name) for f in fields(self) if f.name not in _ARRAYS}
 
     def save(self, path: str | Path) -> None:
-        """Write atomically (temporary file + rename): an interruption leaves no half-written file."""
+        """Write atomically (temp file + rename): an interruption leaves no half-written file."""
         path = Path(path)
         path.parent.mkdir(parents=True, exist_ok=True)
         arrays = {name: getattr(self, name) for name in _ARRAYS}
