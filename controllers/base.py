@@ -15,7 +15,7 @@ import dataclasses
 import math
 import typing
 from dataclasses import dataclass, field
-from typing import Any, Protocol, runtime_checkable
+from typing import Any, NamedTuple, Protocol, runtime_checkable
 
 import numpy as np
 
@@ -67,9 +67,8 @@ class ControlContext:
         return np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
 
 
-@dataclass(frozen=True)
-class Observation:
-    """What a controller sees at control step k (t = kT).
+class Observation(NamedTuple):
+    """What a controller sees at control step k (t = kT). Immutable (a NamedTuple: cheap to build).
 
     `z` is the measured body velocity. The reference is given with one step of preview
     (k and k+1), earth frame. `oracle_v_prev` is the simulator's true velocity at step k-1 and

@@ -44,6 +44,23 @@ class RawEstimator:
     def update(self, z, prediction, oracle_v_prev=None) -> np.ndarray:
         return z
 
+    def update_floats(self, z: list[float], prediction, oracle_v_prev=None) -> list[float]:
+        return z
+
+
+def _forecast_base_floats(
+    kind: str, prediction: list[float], v_hat_prev: list[float], oracle_v_prev
+) -> list[float]:
+    """`_forecast_base` in plain floats (the fast paths)."""
+    if kind == "tde":
+        return prediction
+    if kind == "oracle":
+        if oracle_v_prev is None:
+            raise RuntimeError("forecast='oracle' needs the runner's oracle_v_prev channel")
+        o = oracle_v_prev
+        return [prediction[i] + (float(o[i]) - v_hat_prev[i]) for i in range(3)]
+    return [v_hat_prev[i] + prediction[i] for i in range(3)]
+
 
 def _forecast_base(
     kind: str, prediction: np.ndarray, v_hat_prev: np.ndarray, oracle_v_prev: np.ndarray | None
@@ -62,8 +79,8 @@ def _forecast_base(
 class EnKFOptions:
     n_ensemble: int = 100
     forecast: ForecastKind = "tde"
-    implementation: Literal["fast", "reference"] = "fast"
-    block: int = 256  # steps of random draws made at once by the fast path
+    implementation: Literal["fast", "reference", "sufficient"] = "fast"
+    block: int = 128  # steps of random draws made at once by the fast path
 
     def validate(self, owner: str) -> None:
         require(2 <= self.n_ensemble <= 100_000, owner, "n_ensemble", self.n_ensemble, "2..100000")
@@ -74,7 +91,9 @@ class EnKFEstimator:
     """The paper's modified EnKF with perturbed observations and H_o = I.
 
     `implementation="reference"` builds the full ensemble each step, literally as section 3.3
-    writes it; `"fast"` uses that the gain depends only on the draws (exact, tested equal).
+    writes it; `"fast"` uses that the gain depends only on the draws (the same draws, the same
+    numbers to 1e-12); `"sufficient"` draws only the statistics the filter uses (same
+    distribution, cost independent of N; see `_sufficient_statistics`).
     """
 
     name = "enkf"
@@ -96,13 +115,15 @@ class EnKFEstimator:
         self.first = True
         self.gains = []
         self._block: tuple[np.ndarray, ...] | None = None
+        self._block_lists: tuple[list, list, list] = ([], [], [])
         self._pos = 0
 
     def update(self, z, prediction, oracle_v_prev=None) -> np.ndarray:
         if self.first:  # v_hat(0) = 0 is given; the filter starts at k = 1
             self.first = False
             return self.v_hat
-        base = _forecast_base(self.options.forecast, prediction, self.v_hat, oracle_v_prev)
+        v_prev = np.asarray(self.v_hat, float)
+        base = _forecast_base(self.options.forecast, prediction, v_prev, oracle_v_prev)
         if self.options.implementation == "reference":
             v_hat, gain = self._update_reference(z, base)
         else:
@@ -111,6 +132,34 @@ class EnKFEstimator:
             self.gains.append(gain)
         self.v_hat = v_hat
         return v_hat
+
+    def update_floats(self, z: list[float], prediction: list[float], oracle_v_prev=None):
+        """The fast path in plain floats: same draws, same gain, same answer as `update`."""
+        if self.options.implementation == "reference":
+            out = self.update(np.asarray(z), np.asarray(prediction), oracle_v_prev)
+            return out.tolist()
+        if self.first:
+            self.first = False
+            return [0.0, 0.0, 0.0]
+        prev = self.v_hat if isinstance(self.v_hat, list) else self.v_hat.tolist()
+        b = _forecast_base_floats(self.options.forecast, prediction, prev, oracle_v_prev)
+        if self._block is None or self._pos == len(self._block[0]):
+            self._draw_block()
+        i = self._pos
+        self._pos += 1
+        mq, mr, g = (lst[i] for lst in self._block_lists)
+        f0, f1, f2 = b[0] + mq[0], b[1] + mq[1], b[2] + mq[2]
+        i0, i1, i2 = z[0] + mr[0] - f0, z[1] + mr[1] - f1, z[2] + mr[2] - f2
+        g0, g1, g2 = g
+        v = [
+            f0 + (g0[0] * i0 + g0[1] * i1 + g0[2] * i2),
+            f1 + (g1[0] * i0 + g1[1] * i1 + g1[2] * i2),
+            f2 + (g2[0] * i0 + g2[1] * i1 + g2[2] * i2),
+        ]
+        if self.record_gains:
+            self.gains.append(self._block[2][i])
+        self.v_hat = v
+        return v
 
     def _update_reference(self, z: np.ndarray, base: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         n = self.options.n_ensemble
@@ -144,16 +193,38 @@ class EnKFEstimator:
     def _draw_block(self) -> None:
         """Draw `block` steps at once, in the per-step order (noise members, then perturbations)."""
         n, b = self.options.n_ensemble, self.options.block
-        draws = self.rng.standard_normal((b, 2, n, 3))
-        q_draw = draws[:, 0] * self.sq
-        r_draw = draws[:, 1] * self.sr
-        mean_q = q_draw.mean(axis=1)
-        mean_r = r_draw.mean(axis=1)
-        dev = q_draw - mean_q[:, None, :]
-        p_minus = np.einsum("bni,bnj->bij", dev, dev) / (n - 1)
+        if self.options.implementation == "sufficient":
+            means, cov = self._sufficient_statistics(b, n)
+        else:
+            draws = self.rng.standard_normal((b, 2, n, 3))
+            # moments of the standard normals by matmul (numpy's axis reductions are slow here),
+            # then scaled: P^- = S C S with S = diag(sqrt(Q))
+            means = (np.ones((1, n)) @ draws)[:, :, 0, :] / n  # (b, 2, 3)
+            members = draws[:, 0]
+            mq = means[:, 0]
+            second = members.transpose(0, 2, 1) @ members
+            cov = (second - n * mq[:, :, None] * mq[:, None, :]) / (n - 1)
+        mean_q, mean_r = means[:, 0] * self.sq, means[:, 1] * self.sr
+        p_minus = cov * np.outer(self.sq, self.sq)
         gain = self._gain(p_minus)
         self._block = (mean_q, mean_r, gain)
+        self._block_lists = (mean_q.tolist(), mean_r.tolist(), gain.tolist())
         self._pos = 0
+
+    def _sufficient_statistics(self, b: int, n: int) -> tuple[np.ndarray, np.ndarray]:
+        """Draw the filter's only inputs directly, from their exact joint law.
+
+        The mean of N standard normals is N(0, I/N), independent of the sample covariance,
+        whose scatter matrix is Wishart(N - 1, I) (Bartlett: A lower-triangular, A_ii^2 ~
+        chi^2(N - 1 - i), A_ij ~ N(0, 1), W = A A^T). 12 draws per step instead of 6N: the
+        estimator's output has exactly the same distribution, not the same numbers.
+        """
+        rng = self.rng
+        means = rng.standard_normal((b, 2, 3)) / np.sqrt(n)
+        a = np.zeros((b, 3, 3))
+        a[:, [0, 1, 2], [0, 1, 2]] = np.sqrt(rng.chisquare(n - 1 - np.arange(3), size=(b, 3)))
+        a[:, [1, 2, 2], [0, 0, 1]] = rng.standard_normal((b, 3))
+        return means, a @ a.transpose(0, 2, 1) / (n - 1)
 
 
 class KalmanEstimator:
@@ -174,6 +245,7 @@ class KalmanEstimator:
         q, r = np.asarray(ctx.q, float), np.asarray(ctx.r, float)
         denom = q + r
         self.gain = np.divide(q, denom, out=np.ones(3), where=denom > 0)
+        self.gain_floats = self.gain.tolist()
         self.v_hat = np.zeros(3)
         self.first = True
 
@@ -183,6 +255,16 @@ class KalmanEstimator:
             return self.v_hat
         base = _forecast_base(self.forecast, prediction, self.v_hat, oracle_v_prev)
         self.v_hat = base + self.gain * (z - base)
+        return self.v_hat
+
+    def update_floats(self, z: list[float], prediction: list[float], oracle_v_prev=None):
+        if self.first:
+            self.first = False
+            self.v_hat = [0.0, 0.0, 0.0]
+            return self.v_hat
+        b = _forecast_base_floats(self.forecast, prediction, self.v_hat, oracle_v_prev)
+        g = self.gain_floats
+        self.v_hat = [b[i] + g[i] * (z[i] - b[i]) for i in range(3)]
         return self.v_hat
 
 

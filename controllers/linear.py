@@ -26,7 +26,10 @@ class LinearOptions:
     estimator: Literal["raw", "enkf", "kf", "enkf_classic"] = "raw"
     n_ensemble: int = 100
     forecast: Literal["tde", "oracle", "printed"] = "tde"
-    enkf_implementation: Literal["fast", "reference"] = "fast"
+    # "reference": numpy law + full-ensemble EnKF, literally as written; "fast": plain-float law
+    # + the EnKF that exploits gain-only-depends-on-draws (tested equal to 1e-12); "sufficient":
+    # the fast law + an EnKF that draws only its sufficient statistics (same distribution).
+    implementation: Literal["fast", "reference", "sufficient"] = "fast"
 
 
 class LinearController:

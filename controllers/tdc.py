@@ -15,6 +15,7 @@ Only M_RB is used: the TDE term tau(k-1) - M_RB dv/T absorbs added mass, drag an
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 from typing import Any, Literal
 
@@ -36,7 +37,10 @@ class TDCOptions:
     reading: Literal["acceleration", "literal"] = "acceleration"
     n_ensemble: int = 100  # EnKF only
     forecast: Literal["tde", "oracle", "printed"] = "tde"  # EnKF / KF only
-    enkf_implementation: Literal["fast", "reference"] = "fast"
+    # "reference": numpy law + full-ensemble EnKF, literally as written; "fast": plain-float law
+    # + the EnKF that exploits gain-only-depends-on-draws (tested equal to 1e-12); "sufficient":
+    # the fast law + an EnKF that draws only its sufficient statistics (same distribution).
+    implementation: Literal["fast", "reference", "sufficient"] = "fast"
 
 
 def estimator_from_options(opts: Any, owner: str):
@@ -52,7 +56,7 @@ def estimator_from_options(opts: Any, owner: str):
             "enkf",
             n_ensemble=opts.n_ensemble,
             forecast=opts.forecast,
-            implementation=opts.enkf_implementation,
+            implementation=opts.implementation,
         )
     except (ValueError, ControllerError) as exc:
         raise ControllerError(f"{owner}: {exc}") from None
@@ -93,8 +97,16 @@ class TDCController:
         self.h = _History()
         self._eta_hat = np.zeros(3)
         self._v_hat = np.zeros(3)
+        self._fast = self.options.implementation != "reference"
+        self._fs = _FloatState.start(ctx, self.options.reading == "acceleration")
 
     def step(self, obs: Observation) -> np.ndarray:
+        if self._fast:
+            return self._step_fast(obs)
+        return self._step_reference(obs)
+
+    def _step_reference(self, obs: Observation) -> np.ndarray:
+        """Eq. (15) + (18) in numpy, as written (the reference the fast path is tested against)."""
         h = self.h
         v_hat = self.estimator.update(obs.z, h.prediction, obs.oracle_v_prev)
         eta_hat = self.dead_reckoning.eta_hat
@@ -114,5 +126,72 @@ class TDCController:
             self._observe_command(tau)
         return tau
 
+    def _step_fast(self, obs: Observation) -> np.ndarray:
+        """The same law in plain floats: numpy's per-call cost dominates 3-vectors."""
+        f = self._fs
+        zl = obs.z.tolist()
+        v = self.estimator.update_floats(zl, f.prediction, obs.oracle_v_prev)
+        c, s, T = f.c, f.s, f.T
+        eta_r, v_r = obs.eta_r.tolist(), obs.v_r.tolist()
+        p = f.eta_hat
+        e0, e1, e2 = eta_r[0] - p[0], eta_r[1] - p[1], eta_r[2] - p[2]
+        jv0, jv1, jv2 = c * v[0] - s * v[1], s * v[0] + c * v[1], v[2]  # J v_hat
+        d0, d1, d2 = v_r[0] - jv0, v_r[1] - jv1, v_r[2] - jv2
+        kp, kd = f.kp, f.kd
+        if f.acceleration:
+            a_r = obs.a_r.tolist()
+            a0 = a_r[0] + kp[0] * e0 + kd[0] * d0
+            a1 = a_r[1] + kp[1] * e1 + kd[1] * d1
+            a2 = a_r[2] + kp[2] * e2 + kd[2] * d2
+            u = [v[0] + T * (c * a0 + s * a1), v[1] + T * (c * a1 - s * a0), v[2] + T * a2]
+        else:
+            vn = obs.v_r_next.tolist()
+            a0 = vn[0] + kp[0] * e0 + kd[0] * d0
+            a1 = vn[1] + kp[1] * e1 + kd[1] * d1
+            a2 = vn[2] + kp[2] * e2 + kd[2] * d2
+            u = [c * a0 + s * a1, c * a1 - s * a0, a2]
+        g, tp, vp, lim = f.gain, f.tau_prev, f.v_prev, f.limit
+        tau = [min(max(tp[i] + g * (u[i] - 2.0 * v[i] + vp[i]), -lim[i]), lim[i]) for i in range(3)]
+        f.estimate = (p, v)
+        f.eta_hat = [p[0] + T * jv0, p[1] + T * jv1, p[2] + T * jv2]  # dead reckoning
+        f.tau_prev, f.v_prev, f.prediction = tau, v, u
+        if self._observe_command is not None:
+            self._observe_command(np.array(tau))
+        return np.array(tau)
+
     def estimate(self) -> tuple[np.ndarray, np.ndarray]:
+        if self._fast:
+            return self._fs.estimate
         return self._eta_hat, self._v_hat
+
+
+@dataclass
+class _FloatState:
+    """Everything the fast path carries between steps, as plain floats."""
+
+    T: float
+    gain: float  # M_RB / T
+    c: float  # cos psi_c
+    s: float  # sin psi_c
+    kp: list[float]
+    kd: list[float]
+    limit: list[float]
+    acceleration: bool
+    tau_prev: list[float] = field(default_factory=lambda: [0.0, 0.0, 0.0])
+    v_prev: list[float] = field(default_factory=lambda: [0.0, 0.0, 0.0])
+    prediction: list[float] = field(default_factory=lambda: [0.0, 0.0, 0.0])
+    eta_hat: list[float] = field(default_factory=lambda: [0.0, 0.0, 0.0])
+    estimate: tuple = ((0.0, 0.0, 0.0), (0.0, 0.0, 0.0))
+
+    @classmethod
+    def start(cls, ctx: ControlContext, acceleration: bool) -> _FloatState:
+        return cls(
+            T=ctx.T,
+            gain=ctx.m_rb / ctx.T,
+            c=math.cos(ctx.psi_c),
+            s=math.sin(ctx.psi_c),
+            kp=np.asarray(ctx.kp, float).tolist(),
+            kd=np.asarray(ctx.kd, float).tolist(),
+            limit=np.asarray(ctx.tau_max, float).tolist(),
+            acceleration=acceleration,
+        )

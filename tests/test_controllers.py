@@ -136,7 +136,7 @@ def test_enkf_estimate_converges_to_kalman_as_n_grows():
 def test_fast_enkf_equals_the_reference_ensemble(forecast):
     scenario = builtin_scenario("paper-case2").with_(duration=10.0, steady_start=5.0)
     fast = run(scenario, EnKFTDEController(forecast=forecast), seed=5)
-    ref = run(scenario, EnKFTDEController(forecast=forecast, enkf_implementation="reference"), 5)
+    ref = run(scenario, EnKFTDEController(forecast=forecast, implementation="reference"), 5)
     # the printed forecast diverges; rounding differences then grow with the state, so it is
     # compared over its first steps only
     n = min(fast.n_done, ref.n_done, 20 if forecast == "printed" else 10**9)
@@ -185,3 +185,21 @@ def test_controllers_never_see_the_true_state():
 def test_bad_options_name_the_field(options, fragment):
     with pytest.raises(ControllerError, match=fragment):
         EnKFTDEController(**options)
+
+
+def test_sufficient_statistics_enkf_has_the_same_distribution():
+    """Drawing only (mean, Wishart scatter) gives gains distributed like the full ensemble's."""
+    stats = {}
+    for impl in ("fast", "sufficient"):
+        enkf = EnKFEstimator(n_ensemble=50, implementation=impl)
+        enkf.record_gains = True
+        estimates = _estimate_sequence(enkf, Q1, R1, 6000, seed=9)
+        gains = np.array(enkf.gains)
+        stats[impl] = (gains.mean(axis=0), gains.std(axis=0), estimates)
+    kf = _estimate_sequence(KalmanEstimator(), Q1, R1, 6000)
+    (m_f, s_f, e_f), (m_s, s_s, e_s) = stats["fast"], stats["sufficient"]
+    np.testing.assert_allclose(m_s, m_f, atol=0.01)  # standard errors ~ s / sqrt(6000) ~ 1e-3
+    np.testing.assert_allclose(s_s, s_f, rtol=0.06, atol=2e-3)
+    # and the estimates scatter around the Kalman estimate by the same amount
+    gap_f, gap_s = np.std(e_f - kf, axis=0), np.std(e_s - kf, axis=0)
+    np.testing.assert_allclose(gap_s, gap_f, rtol=0.08)

@@ -229,32 +229,43 @@ class Plant:
         self.reset()
 
     def reset(self, eta0: np.ndarray | None = None, nu0: np.ndarray | None = None) -> None:
-        self.eta = np.zeros(3) if eta0 is None else np.array(eta0, dtype=float)
-        self.nu_rel = np.zeros(3) if nu0 is None else np.array(nu0, dtype=float)
-        self.current = np.zeros(3)  # water velocity in the body frame (ocean current), m/s
+        # plain floats: this is the hot loop, and numpy's per-call overhead dominates 3-vectors
+        self.pos = [0.0, 0.0, 0.0] if eta0 is None else [float(x) for x in eta0]
+        self.vel_rel = [0.0, 0.0, 0.0] if nu0 is None else [float(x) for x in nu0]
+        self.cur = [0.0, 0.0, 0.0]  # water velocity in the body frame (ocean current), m/s
         self.psi = self.psi_c
         self.r = 0.0
 
     @property
+    def eta(self) -> np.ndarray:
+        """Earth-frame position x, y, z."""
+        return np.array(self.pos)
+
+    @property
     def nu(self) -> np.ndarray:
         """Velocity over ground in the body frame (what a DVL measures): relative + current."""
-        return self.nu_rel + self.current
+        return np.array(self.velocity())
 
-    def set_current(self, current_body: np.ndarray) -> None:
+    def velocity(self) -> list[float]:
+        """nu as plain floats (relative velocity + current)."""
+        (u, v, w), (cu, cv, cw) = self.vel_rel, self.cur
+        return [u + cu, v + cv, w + cw]
+
+    def set_current(self, current_body) -> None:
         """Irrotational current, constant over the next advance: drag acts on nu - current."""
-        self.current = np.asarray(current_body, dtype=float)
+        self.cur = [float(c) for c in current_body]
 
-    def advance(self, tau: np.ndarray, n_substeps: int) -> None:
+    def advance(self, tau, n_substeps: int) -> None:
         """Integrate n_substeps RK4 steps of dt with tau held constant (zero-order hold).
 
         tau may be (3,) [Fu, Fv, Fw], or (4,) [.., Tr] when the vehicle has yaw parameters.
         """
         if self.params.has_yaw:
-            self._advance_4dof(tau, n_substeps)
+            self._advance_4dof(np.asarray(tau, float), n_substeps)
             return
         dt = self.dt
         (mu, ku, kuu, gu), (mv, kv, kvv, gv), (mw, kw, kww, gw) = self._axis
-        u, v, w = float(self.nu_rel[0]), float(self.nu_rel[1]), float(self.nu_rel[2])
+        u, v, w = self.vel_rel
         tu, tv, tw = float(tau[0]) - gu, float(tau[1]) - gv, float(tau[2]) - gw
         dx = dy = dz = 0.0
         for _ in range(n_substeps):
@@ -265,24 +276,24 @@ class Plant:
             dy += dv
             dz += dw
         span = n_substeps * dt
-        cur = self.current
-        dx, dy, dz = dx + cur[0] * span, dy + cur[1] * span, dz + cur[2] * span
+        cu, cv, cw = self.cur
+        dx, dy, dz = dx + cu * span, dy + cv * span, dz + cw * span
         c, s = self._c, self._s
-        self.eta = np.array(
-            [self.eta[0] + c * dx - s * dy, self.eta[1] + s * dx + c * dy, self.eta[2] + dz]
-        )
-        self.nu_rel = np.array([u, v, w])
+        x, y, z = self.pos
+        self.pos = [x + c * dx - s * dy, y + s * dx + c * dy, z + dz]
+        self.vel_rel = [u, v, w]
 
-    def add_velocity(self, dv: np.ndarray) -> None:
+    def add_velocity(self, dv) -> None:
         """Process noise entering as a velocity kick (noise mode `velocity`)."""
-        self.nu_rel = self.nu_rel + dv
+        u, v, w = self.vel_rel
+        self.vel_rel = [u + float(dv[0]), v + float(dv[1]), w + float(dv[2])]
 
     def _advance_4dof(self, tau: np.ndarray, n_substeps: int) -> None:
         tau4 = np.zeros(4)
         tau4[: len(tau)] = tau
-        if np.any(self.current):
+        if any(self.cur):
             raise NotImplementedError("ocean currents are modelled with heading held only")
-        state = np.concatenate([self.eta, [self.psi], self.nu_rel, [self.r]])
+        state = np.array([*self.pos, self.psi, *self.vel_rel, self.r])
         p = self.params
 
         def f(x: np.ndarray) -> np.ndarray:
@@ -290,8 +301,8 @@ class Plant:
 
         for _ in range(n_substeps):
             state = rk4_step(f, state, self.dt)
-        self.eta, self.psi = state[:3].copy(), float(state[3])
-        self.nu_rel, self.r = state[4:7].copy(), float(state[7])
+        self.pos, self.psi = state[:3].tolist(), float(state[3])
+        self.vel_rel, self.r = state[4:7].tolist(), float(state[7])
 
 
 def terminal_velocity(k: float, kq: float, force: float) -> float:

@@ -114,7 +114,7 @@ def run(
     seed = scenario.seed if seed is None else seed
     rngs = streams(seed)
     n, T = scenario.n_steps, scenario.T
-    t = np.arange(n + 2) * T
+    t = np.arange(n + 2) * T  # t_k = k T exactly as the controller sees it
     pos_r, vel_r, acc_r = scenario.reference.sample(t)  # k = 0..n+1: one step of preview
     proc = process_noise_blocks(
         rngs["process"], scenario.noise.q_array, n, scenario.process_noise, T
@@ -124,14 +124,13 @@ def run(
 
     plant = Plant(scenario.plant_vehicle(), psi_c=scenario.psi_c, dt=scenario.dt)
     J = plant_rotation(scenario.psi_c)
-    eta = np.full((n + 1, 3), np.nan)
-    nu = np.full((n + 1, 3), np.nan)
-    tau_log = np.zeros((n, 3))
-    z_log = np.zeros((n, 3))
-    compute = np.zeros(n, dtype=np.int64)
-    eta_hat = np.full((n, 3), np.nan)
-    v_hat = np.full((n, 3), np.nan)
-    eta[0], nu[0] = plant.eta, plant.nu
+    # logs are Python lists of rows (an append is far cheaper than a numpy row assignment)
+    eta_log: list = [plant.pos]
+    nu_log: list = [plant.velocity()]
+    tau_log: list = []
+    z_log: list = []
+    compute: list[int] = []
+    est_log: list = []
 
     name = str(getattr(controller, "name", type(controller).__name__))
     wants_oracle = bool(getattr(controller, "needs_oracle", False))
@@ -147,69 +146,89 @@ def run(
     estimate = getattr(controller, "estimate", None)
     force_noise = scenario.process_noise == "force"
     velocity_noise = scenario.process_noise == "velocity"
+    saturate = scenario.tau_max < math.inf
     tau_max = scenario.tau_max
     substeps = scenario.substeps
     bound = scenario.divergence_bound
-    budget_ns = None if step_budget_s is None else int(step_budget_s * 1e9)
-    prev_nu = plant.nu
+    budget_ns = math.inf if step_budget_s is None else step_budget_s * 1e9
+    # row views made once: per-step indexing of a list is far cheaper than of an array
+    pos_rows, vel_rows, acc_rows = list(pos_r), list(vel_r), list(acc_r)
+    pos_list = pos_r.tolist()
+    meas_list = meas.tolist()
+    proc_list = proc.tolist()
+    current_body = None if current is None else (current @ J).tolist()  # J^T c per row
+    clock = time.perf_counter_ns
+    prev_nu = plant.velocity()
     k = 0
     for k in range(n_run):
-        if current is not None:
-            plant.set_current(J.T @ current[k])
-        true_nu = plant.nu
-        z = true_nu + meas[k]
+        if current_body is not None:
+            plant.set_current(current_body[k])
+        vel = plant.velocity()
+        noise = meas_list[k]
+        zl = [vel[0] + noise[0], vel[1] + noise[1], vel[2] + noise[2]]
+        z = np.array(zl)
         obs = Observation(
             k,
-            t[k],
+            k * T,
             z,
-            pos_r[k],
-            vel_r[k],
-            acc_r[k],
-            pos_r[k + 1],
-            vel_r[k + 1],
-            acc_r[k + 1],
-            prev_nu if wants_oracle else None,
+            pos_rows[k],
+            vel_rows[k],
+            acc_rows[k],
+            pos_rows[k + 1],
+            vel_rows[k + 1],
+            acc_rows[k + 1],
+            np.array(prev_nu) if wants_oracle else None,
         )
-        t0 = time.perf_counter_ns()
+        t0 = clock()
         try:
             tau = controller.step(obs)
         except Exception as exc:  # noqa: BLE001
             status, reason, fail_step = "failed", f"step raised {type(exc).__name__}: {exc}", k
             break
-        compute[k] = time.perf_counter_ns() - t0
-        problem = _bad_command(tau)
-        if problem:
-            status, reason, fail_step = "failed", problem, k
+        elapsed = clock() - t0
+        compute.append(elapsed)
+        cmd = _command_floats(tau)
+        if isinstance(cmd, str):
+            status, reason, fail_step = "failed", cmd, k
             break
-        if budget_ns is not None and compute[k] > budget_ns:
+        if elapsed > budget_ns:
             status, fail_step = "failed", k
-            reason = (
-                f"step took {compute[k] / 1e6:.3f} ms, over the budget {step_budget_s * 1e3:g} ms"
-            )
+            reason = f"step took {elapsed / 1e6:.3f} ms, over the budget {step_budget_s * 1e3:g} ms"
             break
-        tau_log[k], z_log[k] = tau, z
+        tau_log.append(cmd)
+        z_log.append(zl)
         if estimate is not None:
-            eta_hat[k], v_hat[k] = estimate()
-        applied = np.clip(tau, -tau_max, tau_max) if tau_max < math.inf else tau
+            est_log.append(estimate())
+        if saturate:
+            cmd = [min(max(c, -tau_max), tau_max) for c in cmd]
         if force_noise:
-            applied = applied + proc[k]
-        prev_nu = true_nu
-        plant.advance(applied, substeps)
+            p = proc_list[k]
+            cmd = [cmd[0] + p[0], cmd[1] + p[1], cmd[2] + p[2]]
+        prev_nu = vel
+        plant.advance(cmd, substeps)
         if velocity_noise:
-            plant.add_velocity(proc[k])
-        eta[k + 1], nu[k + 1] = plant.eta, plant.nu
-        err = np.abs(pos_r[k + 1] - eta[k + 1])
-        if (
-            not (np.all(np.isfinite(eta[k + 1])) and np.all(np.isfinite(nu[k + 1])))
-            or err.max() > bound
-        ):
+            plant.add_velocity(proc_list[k])
+        pos = plant.pos
+        x, y, zz = pos
+        eta_log.append(pos)
+        nu_log.append(plant.velocity())
+        ref = pos_list[k + 1]
+        worst = max(abs(ref[0] - x), abs(ref[1] - y), abs(ref[2] - zz))
+        if not worst <= bound:  # also catches NaN
             status, fail_step = "diverged", k + 1
-            reason = f"position error {err.max():.3g} m beyond the bound {bound:g} m"
-            if not np.all(np.isfinite(err)):
+            if math.isfinite(worst) and all(math.isfinite(c) for c in nu_log[-1]):
+                reason = f"position error {worst:.3g} m beyond the bound {bound:g} m"
+            else:
                 reason = "non-finite vehicle state"
             break
     done = (k + 1) if status == "diverged" else (fail_step if status == "failed" else n_run)
     wall = time.perf_counter() - start
+    est = est_log[:done]
+    if est:
+        eta_hat = _rows([e[0] for e in est])
+        v_hat = _rows([e[1] for e in est])
+    else:
+        eta_hat = v_hat = np.full((done, 3), np.nan)
     info_fn = getattr(controller, "info", None)
     info: dict[str, float] = {}
     if info_fn is not None and n_run:
@@ -220,15 +239,15 @@ def run(
             reason = reason or f"info() raised {type(exc).__name__}: {exc}"
     return Trace(
         t=t[: done + 1].copy(),
-        eta=eta[: done + 1],
-        nu=nu[: done + 1],
+        eta=_rows(eta_log[: done + 1]),
+        nu=_rows(nu_log[: done + 1]),
         eta_r=pos_r[: done + 1].copy(),
         v_r=vel_r[: done + 1].copy(),
-        tau=tau_log[:done],
-        z=z_log[:done],
-        compute_ns=compute[:done],
-        eta_hat=eta_hat[:done],
-        v_hat=v_hat[:done],
+        tau=_rows(tau_log[:done]),
+        z=_rows(z_log[:done]),
+        compute_ns=np.array(compute[:done], dtype=np.int64),
+        eta_hat=eta_hat,
+        v_hat=v_hat,
         scenario=scenario.name,
         scenario_digest=scenario.digest(),
         controller=name,
@@ -254,14 +273,24 @@ def plant_rotation(psi_c: float) -> np.ndarray:
     return np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
 
 
-def _bad_command(tau: Any) -> str:
-    """'' if tau is a finite float vector of shape (3,), else the problem in words."""
-    try:
-        arr = np.asarray(tau, dtype=float)
-    except (TypeError, ValueError):
-        return f"step returned {type(tau).__name__}, not an array of 3 forces"
-    if arr.shape != (3,):
-        return f"step returned shape {arr.shape}, expected (3,)"
-    if not np.all(np.isfinite(arr)):
-        return f"step returned a non-finite command {arr.tolist()}"
-    return ""
+def _rows(rows: list) -> np.ndarray:
+    """A list of 3-rows as a float (m, 3) array (also for m = 0)."""
+    return np.array(rows, dtype=float).reshape(len(rows), 3)
+
+
+def _command_floats(tau: Any) -> list[float] | str:
+    """tau as 3 finite floats, or the problem in words (wrong type, shape or non-finite)."""
+    if isinstance(tau, np.ndarray) and tau.shape == (3,):
+        values = tau.tolist()
+    else:
+        try:
+            arr = np.asarray(tau, dtype=float)
+        except (TypeError, ValueError):
+            return f"step returned {type(tau).__name__}, not an array of 3 forces"
+        if arr.shape != (3,):
+            return f"step returned shape {arr.shape}, expected (3,)"
+        values = arr.tolist()
+    a, b, c = values
+    if not (math.isfinite(a) and math.isfinite(b) and math.isfinite(c)):
+        return f"step returned a non-finite command {values}"
+    return [float(a), float(b), float(c)]
