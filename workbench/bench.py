@@ -1,0 +1,353 @@
+"""`python -m workbench bench`: per-step compute time of every controller, estimator and MPC
+backend, whole-run wall time, and the plant's RK4 step, all in one process so ratios are fair.
+
+Shared machines are noisy: read ratios measured in the same run, not absolute microseconds.
+Targets (issue "performance"; checked here and reported, never in timed tests):
+  EnKF-TDE N = 100 <= 10 us median per step; fastest exact MPC backend <= 15 us median, OSQP
+  direct <= 30 us; a 100-s EnKF-TDE run (10,000 steps, plant included) <= 0.3 s.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import os
+import platform
+import resource
+import tempfile
+import time
+from collections.abc import Callable
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from controllers.base import ControlContext
+from workbench.model import Plant, VehicleParams, rhs_4dof, rk4_step
+from workbench.registry import ControllerSpec, make_controller
+from workbench.runner import run
+from workbench.scenario import builtin_scenario
+
+TARGETS_US = {"enkf_tde_median": 10.0, "mpc_fastest_median": 15.0, "mpc_osqp_median": 30.0}
+TARGET_RUN_S = 0.3
+
+RUN_CONTROLLERS = [
+    ControllerSpec("linear"),
+    ControllerSpec("tdc"),
+    ControllerSpec("enkf_tde", label="enkf_tde (N=100, fast)"),
+    ControllerSpec("enkf_tde", {"n_ensemble": 50}, "enkf_tde (N=50, fast)"),
+    ControllerSpec("enkf_tde", {"n_ensemble": 200}, "enkf_tde (N=200, fast)"),
+    ControllerSpec("enkf_tde", {"implementation": "sufficient"}, "enkf_tde (N=100, sufficient)"),
+    ControllerSpec("enkf_tde", {"implementation": "reference"}, "enkf_tde (N=100, reference)"),
+    ControllerSpec("kf_tde"),
+]
+
+
+def configure(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("--out", default="reports/bench.json", help="JSON result file")
+    parser.add_argument("--repeats", type=int, default=3, help="runs per controller (best kept)")
+    parser.add_argument("--quick", action="store_true", help="short runs (smoke test)")
+
+
+def execute(args: argparse.Namespace) -> int:
+    from workbench.cli import UserError
+
+    if args.repeats < 1:
+        raise UserError(f"--repeats={args.repeats}: allowed integers >= 1")
+    result = benchmark(repeats=args.repeats, quick=args.quick)
+    out = Path(args.out)
+    write_atomic(out, json.dumps(result, indent=2, default=float))
+    write_atomic(out.with_suffix(".md"), markdown(result))
+    print(markdown(result))
+    print(f"written {out} and {out.with_suffix('.md')}")
+    return 0
+
+
+def write_atomic(path: Path, text: str) -> None:
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(dir=path.parent, suffix=".tmp")
+    with os.fdopen(fd, "w") as fh:
+        fh.write(text)
+    os.replace(tmp, path)
+
+
+def machine() -> dict[str, Any]:
+    model = platform.processor() or ""
+    try:
+        for line in Path("/proc/cpuinfo").read_text().splitlines():
+            if line.startswith("model name"):
+                model = line.split(":", 1)[1].strip()
+                break
+    except OSError:
+        pass
+    return {
+        "cpu_model": model,
+        "cores": os.cpu_count(),
+        "python": platform.python_version(),
+        "numpy": np.__version__,
+        "platform": platform.platform(),
+        "date": time.strftime("%Y-%m-%dT%H:%M:%S%z"),
+    }
+
+
+def _stats(ns: np.ndarray) -> dict[str, float]:
+    us = np.asarray(ns, float) / 1e3
+    return {
+        "median_us": float(np.median(us)),
+        "p95_us": float(np.percentile(us, 95)),
+        "max_us": float(us.max()),
+        "mean_us": float(us.mean()),
+    }
+
+
+def bench_runs(repeats: int, duration: float) -> list[dict[str, Any]]:
+    """Each controller's per-step time (runner's perf_counter_ns) and whole-run wall time."""
+    scenario = builtin_scenario("paper-case1").with_(
+        duration=duration, steady_start=min(20.0, duration / 2)
+    )
+    rows = []
+    for spec in RUN_CONTROLLERS:
+        best: dict[str, Any] | None = None
+        for rep in range(repeats):
+            trace = run(scenario, make_controller(spec), seed=rep)
+            row = {
+                "controller": spec.display,
+                **_stats(trace.compute_ns),
+                "run_wall_s": trace.wall_s,
+            }
+            if best is None or row["run_wall_s"] < best["run_wall_s"]:
+                best = row
+        rows.append(best)
+    return rows
+
+
+def bench_plant(n: int) -> dict[str, float]:
+    """One RK4 step of dt: the scalar fast path vs the numpy equations (reference)."""
+    p = VehicleParams()
+    plant = Plant(p)
+    tau = [100.0, 50.0, 20.0]
+    t0 = time.perf_counter_ns()
+    for _ in range(n):
+        plant.advance(tau, 1)
+    fast = (time.perf_counter_ns() - t0) / n / 1e3
+    state = np.zeros(8)
+    tau4 = np.array([100.0, 50.0, 20.0, 0.0])
+
+    def f(x):
+        return rhs_4dof(p, x, tau4)
+
+    m = max(1, n // 10)
+    t0 = time.perf_counter_ns()
+    for _ in range(m):
+        state = rk4_step(f, state, 0.01)
+    ref = (time.perf_counter_ns() - t0) / m / 1e3
+    return {"rk4_step_fast_us": fast, "rk4_step_numpy_us": ref, "ratio_numpy_over_fast": ref / fast}
+
+
+def _estimation_problem(n: int, seed: int = 0):
+    """The EnKF-TDE's estimation problem: known prediction u(k-1), noisy velocity z(k), case 1."""
+    q, r = np.array([0.16, 0.04, 0.09]), np.array([0.64, 0.04, 1.0])
+    data = np.random.default_rng(seed)
+    prediction = np.cumsum(data.normal(0, 0.01, (n, 3)), axis=0)
+    truth = prediction + data.normal(0, np.sqrt(q), (n, 3))
+    z = truth + data.normal(0, np.sqrt(r), (n, 3))
+    return q, r, prediction, z
+
+
+def _ctx(q: np.ndarray, r: np.ndarray, seed: int) -> ControlContext:
+    return ControlContext(
+        T=0.01, m_rb=219.8, kp=np.zeros(3), kd=np.zeros(3), q=q, r=r,
+        tau_max=np.full(3, math.inf), psi_c=0.0, n_steps=0, rng=np.random.default_rng(seed),
+    )  # fmt: skip
+
+
+def _time_calls(step: Callable[[int], Any], n: int) -> np.ndarray:
+    times = np.zeros(n, dtype=np.int64)
+    clock = time.perf_counter_ns
+    for k in range(n):
+        t0 = clock()
+        step(k)
+        times[k] = clock() - t0
+    return times
+
+
+def bench_estimators(n: int) -> list[dict[str, Any]]:
+    """Per-update time of each EnKF implementation, the exact KF, and filterpy's EnKF (N = 100)."""
+    from controllers.estimators import EnKFEstimator, KalmanEstimator
+
+    q, r, pred, z = _estimation_problem(n)
+    zl, pl = z.tolist(), pred.tolist()
+    rows = []
+    for impl in ("fast", "sufficient", "reference"):
+        est = EnKFEstimator(n_ensemble=100, implementation=impl)
+        est.reset(_ctx(q, r, 1))
+        if impl == "reference":
+            times = _time_calls(lambda k, e=est: e.update(z[k], pred[k]), n)
+        else:
+            times = _time_calls(lambda k, e=est: e.update_floats(zl[k], pl[k]), n)
+        rows.append({"estimator": f"EnKF N=100 ({impl})", **_stats(times)})
+    kf = KalmanEstimator()
+    kf.reset(_ctx(q, r, 1))
+    rows.append(
+        {
+            "estimator": "exact KF",
+            **_stats(_time_calls(lambda k: kf.update_floats(zl[k], pl[k]), n)),
+        }
+    )
+    rows.append(_filterpy_row(q, r, pred, z, n))
+    fast = rows[0]["median_us"]
+    for row in rows:
+        if math.isfinite(row.get("median_us", math.nan)):
+            row["median_ratio_to_fast"] = row["median_us"] / fast
+    return rows
+
+
+def _filterpy_row(q, r, pred, z, n) -> dict[str, Any]:
+    """filterpy's EnsembleKalmanFilter on the same problem (its forecast: fx + N(0, Q) draws).
+
+    filterpy draws from numpy's global RNG; it is seeded here for this baseline only.
+    """
+    try:
+        from filterpy.kalman import EnsembleKalmanFilter
+    except ImportError as exc:  # pragma: no cover - a declared dependency
+        return {"estimator": "filterpy EnsembleKalmanFilter N=100", "error": str(exc)}
+    np.random.seed(0)
+    state = {"k": 0}
+    enkf = EnsembleKalmanFilter(
+        x=np.zeros(3), P=np.diag(q), dim_z=3, dt=0.01, N=100,
+        hx=lambda x: x, fx=lambda x, dt: pred[state["k"]],
+    )  # fmt: skip
+    enkf.Q, enkf.R = np.diag(q), np.diag(r)
+
+    def step(k: int) -> None:
+        state["k"] = k
+        enkf.predict()
+        enkf.update(z[k])
+
+    m = max(1, n // 5)  # ~50x slower: fewer steps suffice
+    return {"estimator": "filterpy EnsembleKalmanFilter N=100", **_stats(_time_calls(step, m))}
+
+
+def bench_mpc(n: int) -> list[dict[str, Any]]:
+    try:
+        from controllers.mpc import bench_backends
+    except Exception as exc:  # noqa: BLE001 - report it, keep the rest of the bench
+        return [{"name": "mpc", "error": f"{type(exc).__name__}: {exc}"}]
+    try:
+        return bench_backends(n=n)
+    except Exception as exc:  # noqa: BLE001
+        return [{"name": "mpc", "error": f"{type(exc).__name__}: {exc}"}]
+
+
+def benchmark(repeats: int = 3, quick: bool = False) -> dict[str, Any]:
+    t0 = time.perf_counter()
+    duration = 10.0 if quick else 100.0
+    result: dict[str, Any] = {"machine": machine(), "quick": quick}
+    result["runs"] = bench_runs(1 if quick else repeats, duration)
+    result["run_duration_s"] = duration
+    result["plant"] = bench_plant(2000 if quick else 20000)
+    result["estimators"] = bench_estimators(500 if quick else 5000)
+    result["mpc"] = bench_mpc(50 if quick else 400)
+    result["targets"] = check_targets(result)
+    result["peak_rss_mb"] = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
+    result["bench_wall_s"] = time.perf_counter() - t0
+    return result
+
+
+def check_targets(result: dict[str, Any]) -> list[dict[str, Any]]:
+    """Each target with the measured value and whether it is met on this machine, this run."""
+    runs = {row["controller"]: row for row in result["runs"]}
+    enkf = runs.get("enkf_tde (N=100, fast)", {})
+    out = [
+        _target(
+            "EnKF-TDE N=100 median step (us)", enkf.get("median_us"), TARGETS_US["enkf_tde_median"]
+        ),
+    ]
+    if result["run_duration_s"] == 100.0:
+        out.append(_target("EnKF-TDE 100-s run wall (s)", enkf.get("run_wall_s"), TARGET_RUN_S))
+        suff = runs.get("enkf_tde (N=100, sufficient)", {})
+        out.append(
+            _target(
+                "EnKF-TDE (sufficient) 100-s run wall (s)", suff.get("run_wall_s"), TARGET_RUN_S
+            )
+        )
+    mpc = [row for row in result["mpc"] if "step_median_us" in row]
+    if mpc:
+        fastest = min(mpc, key=lambda row: row["step_median_us"])
+        out.append(
+            _target(f"MPC fastest median step (us) [{fastest['name']}]", fastest["step_median_us"],
+                    TARGETS_US["mpc_fastest_median"])
+        )  # fmt: skip
+        osqp = [row for row in mpc if row["backend"] == "osqp"]
+        if osqp:
+            out.append(_target("MPC OSQP direct median step (us)", osqp[0]["step_median_us"],
+                               TARGETS_US["mpc_osqp_median"]))  # fmt: skip
+    return out
+
+
+def _target(name: str, value: float | None, limit: float) -> dict[str, Any]:
+    ok = value is not None and math.isfinite(value) and value <= limit
+    return {"target": name, "measured": value, "limit": limit, "met": bool(ok)}
+
+
+def markdown(result: dict[str, Any]) -> str:
+    m = result["machine"]
+    lines = [
+        "# Benchmark",
+        "",
+        f"Machine: {m['cpu_model']} ({m['cores']} cores), Python {m['python']}, numpy {m['numpy']},"
+        f" {m['date']}. One process; read ratios, not absolute values, on a shared machine.",
+        "",
+        f"## Per-step controller time, paper-case1, {result['run_duration_s']:g}-s runs",
+        "",
+        "| controller | median us | p95 us | max us | mean us | run wall s |",
+        "|---|---:|---:|---:|---:|---:|",
+    ]
+    for row in result["runs"]:
+        lines.append(
+            f"| {row['controller']} | {row['median_us']:.1f} | {row['p95_us']:.1f} | "
+            f"{row['max_us']:.0f} | {row['mean_us']:.1f} | {row['run_wall_s']:.3f} |"
+        )
+    p = result["plant"]
+    lines += [
+        "",
+        f"Plant RK4 step (dt = 0.01 s): scalar {p['rk4_step_fast_us']:.2f} us, numpy equations "
+        f"{p['rk4_step_numpy_us']:.2f} us ({p['ratio_numpy_over_fast']:.1f}x).",
+        "",
+        "## Estimators on the same problem (case 1 noise, N = 100)",
+        "",
+        "| estimator | median us | p95 us | mean us | median / fast |",
+        "|---|---:|---:|---:|---:|",
+    ]
+    for row in result["estimators"]:
+        if "error" in row:
+            lines.append(f"| {row['estimator']} | error: {row['error']} | | | |")
+            continue
+        lines.append(
+            f"| {row['estimator']} | {row['median_us']:.1f} | {row['p95_us']:.1f} | "
+            f"{row['mean_us']:.1f} | {row.get('median_ratio_to_fast', math.nan):.1f} |"
+        )
+    lines += ["", "## MPC backends (whole step at decision steps)", ""]
+    lines += ["| backend | median us | p95 us | backend's own solve us | failures |",
+              "|---|---:|---:|---:|---:|"]  # fmt: skip
+    for row in result["mpc"]:
+        if "error" in row:
+            lines.append(f"| {row['name']} | error: {row['error']} | | | |")
+            continue
+        lines.append(
+            f"| {row['name']} | {row['step_median_us']:.1f} | {row['step_p95_us']:.1f} | "
+            f"{row['solver_time_us_mean']:.1f} | {row['solver_failures']} |"
+        )
+    lines += ["", "## Targets", "", "| target | measured | limit | met |", "|---|---:|---:|---|"]
+    for t in result["targets"]:
+        value = "n/a" if t["measured"] is None else f"{t['measured']:.3g}"
+        lines.append(
+            f"| {t['target']} | {value} | {t['limit']:g} | {'yes' if t['met'] else 'NO'} |"
+        )
+    lines += [
+        "",
+        f"Peak RSS {result['peak_rss_mb']:.0f} MB; bench wall {result['bench_wall_s']:.1f} s.",
+        "",
+    ]
+    return "\n".join(lines)
