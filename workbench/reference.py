@@ -22,20 +22,34 @@ def _check_triple(name: str, value: Triple) -> None:
 
 @dataclass(frozen=True)
 class PaperReference:
-    """Eq. (48): a sine in surge, a ramp in sway, a step in heave (the vehicle starts at 0)."""
+    """Eq. (48): x = A sin(pi t / 20), y = rate t + offset, z = depth (the vehicle starts at 0).
 
+    The defaults are the paper's (A = 2 m, 0.4 m/s, 1 m, 5 m); they are fields so that other
+    readings of the paper (e.g. a 0.5-m depth step, see the report) can be run by name.
+    """
+
+    x_amplitude: float = 2.0
+    y_rate: float = 0.4
+    y_offset: float = 1.0
+    z_depth: float = 5.0
     kind: str = field(default="paper", init=False)
 
     def sample(self, t: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         t = np.asarray(t, dtype=float)
         w = math.pi / 20.0
-        pos = np.stack([2.0 * np.sin(w * t), 0.4 * t + 1.0, np.full_like(t, 5.0)], axis=-1)
-        vel = np.stack([2.0 * w * np.cos(w * t), np.full_like(t, 0.4), np.zeros_like(t)], axis=-1)
-        acc = np.stack([-2.0 * w * w * np.sin(w * t), np.zeros_like(t), np.zeros_like(t)], axis=-1)
+        a, rate = self.x_amplitude, self.y_rate
+        pos = np.stack(
+            [a * np.sin(w * t), rate * t + self.y_offset, np.full_like(t, self.z_depth)], axis=-1
+        )
+        vel = np.stack([a * w * np.cos(w * t), np.full_like(t, rate), np.zeros_like(t)], axis=-1)
+        acc = np.stack([-a * w * w * np.sin(w * t), np.zeros_like(t), np.zeros_like(t)], axis=-1)
         return pos, vel, acc
 
     def validate(self) -> None:
-        return None
+        for name in ("x_amplitude", "y_rate", "y_offset", "z_depth"):
+            value = getattr(self, name)
+            if not (isinstance(value, (int, float)) and math.isfinite(value)):
+                raise ValueError(f"reference.{name}={value!r}: must be a finite number")
 
 
 @dataclass(frozen=True)
