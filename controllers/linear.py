@@ -36,6 +36,7 @@ class LinearController:
     """PD position control without any model or disturbance estimate."""
 
     name = "linear"
+    options_class = LinearOptions
 
     def __init__(self, **options: Any) -> None:
         self.options = make_options(LinearOptions, options, f"controller {self.name}")

@@ -88,7 +88,10 @@ def build_parser() -> argparse.ArgumentParser:
     sub.required = True
 
     p_list = sub.add_parser("list", help="list scenarios and controllers")
-    p_list.add_argument("--controller", action="append", default=[], help=argparse.SUPPRESS)
+    p_list.add_argument(
+        "--controller", action="append", default=[], help="also load path/to/file.py:ClassName"
+    )
+    p_list.add_argument("--verbose", action="store_true", help="show each controller's options")
 
     p_run = sub.add_parser("run", help="one run: scenario x controller x seed")
     p_run.add_argument("--scenario", default="paper-case1", help="built-in name or a TOML file")
@@ -117,15 +120,19 @@ def controller_options(args: argparse.Namespace) -> dict[str, Any]:
 
 
 def cmd_list(args: argparse.Namespace) -> int:
-    from workbench.registry import controller_entries
+    from workbench.registry import controller_entries, describe
 
+    entries = controller_entries(args.controller)  # first: a clash fails before any output
     print("Scenarios (built-in):")
     for name, sc in builtin_scenarios().items():
         noise = f"case {sc.noise_case}" if sc.noise_case else "custom noise"
         print(f"  {name:<18} T={sc.T:g} s, {sc.duration:g} s, {noise}, digest {sc.digest()}")
     print("Controllers:")
-    for entry in controller_entries(args.controller).values():
+    for entry in entries.values():
         print(f"  {entry.name:<18} {entry.source}")
+        if args.verbose:
+            for option, kind, default in describe(entry):
+                print(f"      {option:<22} {kind:<40} default {default}")
     return 0
 
 
@@ -147,6 +154,9 @@ def cmd_run(args: argparse.Namespace) -> int:
         f"scenario {scenario.name} (digest {scenario.digest()}), controller {trace.controller}, "
         f"seed {trace.seed}: {trace.status}" + (f" ({trace.reason})" if trace.reason else "")
     )
+    if trace.status != "ok":
+        where = f" at t = {trace.fail_time:g} s" if trace.fail_time is not None else ""
+        print(f"  {trace.status}{where}; controller from {entries[name].source}", file=sys.stderr)
     if trace.used_oracle:
         print("NOTE: this controller used the simulator's true velocity (oracle channel).")
     print(f"  {'':<22}" + "".join(f"{a:>10}" for a in AXES))

@@ -1,17 +1,41 @@
-"""Finds controllers by name: the built-ins (more sources are added by the drop-in issue).
+"""Finds controllers by name: built-ins, installed plug-ins and files named on the command line.
+
+Sources, in the order they are merged (a name defined twice is a ControllerError naming both):
+  - built-ins (`BUILTINS`), imported only when used so a missing optional solver hurts its user;
+  - installed distributions declaring the entry-point group `auv_workbench.controllers`
+    (`name = "package.module:ClassOrFactory"`), imported only when used;
+  - `path/to/file.py:ClassName` given with `--controller` (repeatable).
+    Loading a file *executes* it, exactly like `import`.
 
 A controller *spec* is a name plus options; `make_controller(spec)` builds a fresh instance
-(every run gets its own, so no state leaks between runs or processes).
+(every run gets its own, so no state leaks between runs or processes). Options are validated
+before the constructor runs, against what the controller declares: its `options_class`
+dataclass if it has one, else the keyword parameters of its `__init__`.
+
+Factories are small frozen dataclasses (no closures) so an entry can be pickled to a worker
+process, which re-imports the module or re-executes the file on first use.
 """
 
 from __future__ import annotations
 
+import dataclasses
+import hashlib
 import importlib
+import importlib.metadata
+import importlib.util
+import inspect
+import re
+import sys
+import traceback
+import typing
 from collections.abc import Callable
 from dataclasses import dataclass, field
+from pathlib import Path
 from typing import Any
 
-from controllers.base import ControllerError
+from controllers.base import ControllerError, make_options
+
+ENTRY_POINT_GROUP = "auv_workbench.controllers"
 
 # name -> (module, class): imported lazily so a missing optional solver only hurts its user
 BUILTINS: dict[str, tuple[str, str]] = {
@@ -21,6 +45,10 @@ BUILTINS: dict[str, tuple[str, str]] = {
     "kf_tde": ("controllers.enkf_tde", "KFTDEController"),
     "mpc": ("controllers.mpc", "MPCController"),
 }
+
+# a name must work as a CLI word, a table label and a bare TOML key ([controllers.NAME])
+NAME_PATTERN = re.compile(r"[A-Za-z][A-Za-z0-9_-]*")
+_SIMPLE_TYPES = (bool, int, float, str)
 
 
 @dataclass(frozen=True)
@@ -43,28 +71,356 @@ class ControllerSpec:
 
 @dataclass(frozen=True)
 class ControllerEntry:
+    """One registered controller. `factory(**options)` returns a fresh, validated instance.
+
+    `source` says where it came from (shown by `list`); `origin` is the text that registers it
+    again (`path.py:Class` as given on the command line, the entry-point name, or the name).
+    """
+
     name: str
     factory: Callable[..., Any]
-    source: str  # "built-in", "entry point <dist>", or a file path
+    source: str  # "built-in (module)", "entry point ... (distribution ...)", or a file path
+    origin: str = ""
+
+    def target(self) -> Any:
+        """The class (or factory) behind the entry; imports it if needed."""
+        load = getattr(self.factory, "load", None)
+        return load() if load is not None else self.factory
+
+
+# --- factories ------------------------------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class ImportFactory:
+    """Builds `module:attr` (a class or factory), importing the module on first call."""
+
+    name: str
+    module: str
+    attr: str
+    where: str  # how errors name the source, e.g. "entry point sm (distribution x 1.0)"
+    strict_name: bool = True  # the instance must carry this registry name (not for built-ins)
+
+    def load(self) -> Any:
+        try:
+            obj: Any = importlib.import_module(self.module)
+        except Exception as exc:  # noqa: BLE001 - the plug-in's problem, reported in one line
+            raise ControllerError(
+                f"{self.where}: cannot import module {self.module}: {_one_line(exc)}"
+            ) from None
+        for part in self.attr.split("."):
+            if not hasattr(obj, part):
+                raise ControllerError(f"{self.where}: module {self.module} has no {self.attr!r}")
+            obj = getattr(obj, part)
+        if inspect.isclass(obj):
+            check_interface(obj, self.where)
+        elif not callable(obj):
+            raise ControllerError(f"{self.where}: {self.module}:{self.attr} is not callable")
+        return obj
+
+    def __call__(self, **options: Any) -> Any:
+        return build(self.load(), options, self.name, self.where, self.strict_name)
+
+
+@dataclass(frozen=True)
+class FileFactory:
+    """Builds class `attr` of a Python file; executes the file once per process (and content)."""
+
+    name: str
+    path: str  # absolute, so a worker process with another cwd finds it
+    attr: str
+    shown: str = field(default="", compare=False)  # the path as the user wrote it
+
+    def load(self) -> Any:
+        return load_file_class(self.path, self.attr, self.shown or self.path)
+
+    def __call__(self, **options: Any) -> Any:
+        where = f"{self.shown or self.path}:{self.attr}"
+        return build(self.load(), options, self.name, where, True)
+
+
+# --- building and validating ----------------------------------------------------------------------
+
+
+def check_interface(cls: type, where: str) -> None:
+    """A class must have `name` (a class attribute), `reset(ctx)` and `step(obs)`."""
+    for member, arg in (("reset", "ctx"), ("step", "obs")):
+        method = getattr(cls, member, None)
+        if not callable(method):
+            raise ControllerError(
+                f"{where}: not a controller: missing method {member}(self, {arg})"
+            )
+        try:
+            inspect.signature(method).bind(None, None)
+        except TypeError:
+            raise ControllerError(
+                f"{where}: {member}() must take exactly one argument besides self ({arg})"
+            ) from None
+        except ValueError:  # no signature (a builtin); trust it
+            pass
+    name = getattr(cls, "name", None)
+    if not isinstance(name, str) or not NAME_PATTERN.fullmatch(name):
+        raise ControllerError(
+            f"{where}: needs a class attribute name = '...' (letters, digits, _ or -, starting "
+            f"with a letter); got {name!r}"
+        )
+
+
+def options_schema(target: Any) -> tuple[type | None, dict[str, Any]]:
+    """(dataclass of declared options or None if any keyword is accepted, default overrides).
+
+    `options_class` wins; otherwise the keyword parameters of `__init__` (or of a factory)
+    become a dataclass whose field types are the annotations, or the types of the defaults.
+    """
+    declared = getattr(target, "options_class", None)
+    if declared is not None and dataclasses.is_dataclass(declared):
+        return declared, dict(getattr(target, "default_options", {}) or {})
+    try:
+        sig = inspect.signature(target)
+    except (TypeError, ValueError):
+        return None, {}
+    func = target.__init__ if inspect.isclass(target) else target
+    try:
+        hints = typing.get_type_hints(func)
+    except Exception:  # noqa: BLE001 - unresolvable annotations: fall back to the defaults
+        hints = {}
+    required: list[tuple[str, Any]] = []
+    optional: list[tuple[str, Any, Any]] = []
+    for p in sig.parameters.values():
+        if p.kind is p.VAR_KEYWORD:
+            return None, {}
+        if p.kind in (p.VAR_POSITIONAL, p.POSITIONAL_ONLY):
+            continue
+        hint = hints.get(p.name, inspect.Parameter.empty)
+        if hint is inspect.Parameter.empty:
+            default_type = type(p.default)
+            hint = default_type if default_type in _SIMPLE_TYPES else Any
+        if p.default is p.empty:
+            required.append((p.name, hint))
+        else:
+            optional.append((p.name, hint, field(default=p.default)))
+    name = f"{getattr(target, '__name__', 'Controller')}Options"
+    return dataclasses.make_dataclass(name, [*required, *optional], frozen=True), {}
+
+
+def validate_options(target: Any, options: dict[str, Any], owner: str) -> dict[str, Any]:
+    """The user's options converted to the declared types; ControllerError names the problem."""
+    schema, defaults = options_schema(target)
+    if schema is None:  # **kwargs: the controller validates (built-ins use make_options)
+        return dict(options)
+    names = sorted(f.name for f in dataclasses.fields(schema))
+    unknown = sorted(set(options) - set(names))
+    if unknown:
+        raise ControllerError(
+            f"{owner}: unknown option {unknown[0]!r}; allowed: {', '.join(names) or 'none'}"
+        )
+    missing = [
+        f.name
+        for f in dataclasses.fields(schema)
+        if f.default is dataclasses.MISSING
+        and f.default_factory is dataclasses.MISSING
+        and f.name not in options
+        and f.name not in defaults
+    ]
+    if missing:
+        raise ControllerError(f"{owner}: option {missing[0]!r} is required (it has no default)")
+    opts = make_options(schema, {**defaults, **options}, owner)
+    return {key: getattr(opts, key) for key in options}
+
+
+def build(target: Any, options: dict[str, Any], name: str, where: str, strict_name: bool) -> Any:
+    """Validate options, construct, and check what came out."""
+    owner = f"controller {name} ({where})"
+    converted = validate_options(target, options, owner)
+    try:
+        obj = target(**converted)
+    except ControllerError:
+        raise
+    except Exception as exc:  # noqa: BLE001 - a broken constructor is a one-line user error
+        raise ControllerError(f"{owner}: construction failed: {_one_line(exc)}") from None
+    for member in ("reset", "step"):
+        if not callable(getattr(obj, member, None)):
+            raise ControllerError(f"{owner}: not a controller: the object has no {member}()")
+    obj_name = getattr(obj, "name", None)
+    if strict_name and obj_name != name:
+        raise ControllerError(
+            f"{owner}: the instance calls itself {obj_name!r}; its name attribute must be {name!r}"
+        )
+    return obj
+
+
+def describe(entry: ControllerEntry) -> list[tuple[str, str, str]]:
+    """(option, type, default) for `list --verbose`; ('**options', 'any', ...) if undeclared."""
+    schema, defaults = options_schema(entry.target())
+    if schema is None:
+        return [("**options", "any", "checked by the controller")]
+    hints = typing.get_type_hints(schema)
+    rows = []
+    for f in dataclasses.fields(schema):
+        if f.name in defaults:
+            default = repr(defaults[f.name])
+        elif f.default is not dataclasses.MISSING:
+            default = repr(f.default)
+        elif f.default_factory is not dataclasses.MISSING:
+            default = repr(f.default_factory())
+        else:
+            default = "(required)"
+        rows.append((f.name, _type_name(hints.get(f.name, Any)), default))
+    return rows
+
+
+def _type_name(hint: Any) -> str:
+    if typing.get_origin(hint) is typing.Literal:
+        return " | ".join(repr(c) for c in typing.get_args(hint))
+    return getattr(hint, "__name__", None) or str(hint).replace("typing.", "")
+
+
+def _one_line(exc: BaseException) -> str:
+    text = " ".join(str(exc).split())
+    return f"{type(exc).__name__}: {text}" if text else type(exc).__name__
+
+
+# --- discovery ------------------------------------------------------------------------------------
 
 
 def builtin_entries() -> dict[str, ControllerEntry]:
     out: dict[str, ControllerEntry] = {}
     for name, (module, cls) in BUILTINS.items():
-        out[name] = ControllerEntry(name, _lazy(module, cls), f"built-in ({module})")
+        factory = ImportFactory(name, module, cls, f"built-in {module}", strict_name=False)
+        out[name] = ControllerEntry(name, factory, f"built-in ({module})", name)
     return out
 
 
-def _lazy(module: str, cls: str) -> Callable[..., Any]:
-    def factory(**options: Any) -> Any:
-        try:
-            mod = importlib.import_module(module)
-        except ImportError as exc:
-            raise ControllerError(f"controller module {module} cannot be imported: {exc}") from None
-        return getattr(mod, cls)(**options)
+def entry_point_entries() -> dict[str, ControllerEntry]:
+    """Controllers of installed distributions (group `auv_workbench.controllers`), not imported."""
+    out: dict[str, ControllerEntry] = {}
+    for ep in importlib.metadata.entry_points(group=ENTRY_POINT_GROUP):
+        dist = getattr(ep, "dist", None)
+        dist_text = f"{dist.name} {dist.version}" if dist is not None else "unknown distribution"
+        source = f"entry point {ep.name} = {ep.value} (distribution {dist_text})"
+        if not NAME_PATTERN.fullmatch(ep.name):
+            raise ControllerError(
+                f"{source}: name {ep.name!r} not allowed (letters, digits, _ or -)"
+            )
+        if not ep.attr:
+            raise ControllerError(f"{source}: must name module:ClassOrFactory")
+        entry = ControllerEntry(
+            ep.name, ImportFactory(ep.name, ep.module, ep.attr, source), source, ep.name
+        )
+        previous = out.get(ep.name)
+        if previous is not None:
+            if previous.factory == entry.factory:
+                continue  # the same distribution found twice on sys.path
+            raise _clash(ep.name, previous, entry)
+        out[ep.name] = entry
+    return out
 
-    factory.__qualname__ = f"{module}.{cls}"
-    return factory
+
+def controller_entries(extra: list[str] | None = None) -> dict[str, ControllerEntry]:
+    """Built-ins, entry points, then each `path/to/file.py:ClassName` in `extra`.
+
+    Plain names in `extra` (e.g. `tdc`) are skipped: they select, they do not register.
+    """
+    entries = builtin_entries()
+    found = list(entry_point_entries().values())
+    found += [entry for entry in map(_extra_entry, extra or []) if entry is not None]
+    for entry in found:
+        previous = entries.get(entry.name)
+        if previous is not None:
+            if previous.factory == entry.factory:
+                continue  # the same file:Class given twice
+            raise _clash(entry.name, previous, entry)
+        entries[entry.name] = entry
+    return entries
+
+
+def _clash(name: str, first: ControllerEntry, second: ControllerEntry) -> ControllerError:
+    return ControllerError(
+        f"controller name {name!r} is defined twice: by {first.source} and by {second.source}; "
+        f"rename one (its name attribute)"
+    )
+
+
+def _extra_entry(text: str) -> ControllerEntry | None:
+    """`path/to/file.py:ClassName` -> its entry; a plain name -> None (it only selects)."""
+    if ":" not in text and not text.endswith(".py"):
+        return None
+    left, _, attr = text.rpartition(":")
+    if not left.endswith(".py") or not attr:
+        raise ControllerError(
+            f"--controller {text!r}: expected a controller name or path/to/file.py:ClassName"
+        )
+    return load_file_entry(text)
+
+
+def load_file_entry(text: str) -> ControllerEntry:
+    """Import `file.py:ClassName` (this executes the file) and register its class."""
+    path_text, _, cls_name = text.rpartition(":")
+    if not cls_name:
+        raise ControllerError(f"--controller {text!r}: expected path/to/file.py:ClassName")
+    cls = load_file_class(path_text, cls_name)
+    factory = FileFactory(cls.name, str(Path(path_text).resolve()), cls_name, path_text)
+    return ControllerEntry(cls.name, factory, path_text, text)
+
+
+def load_file_class(path_text: str, cls_name: str, shown: str = "") -> type:
+    """The class `cls_name` of a Python file, checked against the controller interface."""
+    module = load_file_module(path_text, shown)
+    path_text = shown or path_text
+    where = f"{path_text}:{cls_name}"
+    cls = getattr(module, cls_name, None)
+    if cls is None:
+        found = sorted(
+            n for n, v in vars(module).items() if inspect.isclass(v) and hasattr(v, "step")
+        )
+        hint = f"; controller classes there: {', '.join(found)}" if found else ""
+        raise ControllerError(f"{path_text}: no class {cls_name!r}{hint}")
+    if not inspect.isclass(cls):
+        raise ControllerError(f"{where}: is a {type(cls).__name__}, not a class")
+    check_interface(cls, where)
+    return cls
+
+
+def load_file_module(path_text: str, shown: str = "") -> Any:
+    """Execute a Python file as a module, once per process for the same path and content.
+
+    The module name is a hash of path and content, the same in every process, so a worker
+    that gets a pickled factory loads the same file under the same name.
+    """
+    path = Path(path_text)
+    path_text = shown or path_text
+    if not path.is_file():
+        raise ControllerError(f"--controller {path_text!r}: file not found")
+    resolved = path.resolve()
+    data = resolved.read_bytes()
+    digest = hashlib.sha256(str(resolved).encode() + b"\0" + data).hexdigest()[:16]
+    stem = re.sub(r"\W", "_", path.stem)
+    mod_name = f"_auv_controller_{stem}_{digest}"
+    if mod_name in sys.modules:
+        return sys.modules[mod_name]
+    spec = importlib.util.spec_from_file_location(mod_name, resolved)
+    if spec is None or spec.loader is None:
+        raise ControllerError(f"{path_text}: cannot be loaded as a Python module")
+    module = importlib.util.module_from_spec(spec)
+    sys.modules[mod_name] = module  # dataclasses and pickle look classes up here
+    try:
+        spec.loader.exec_module(module)
+    except BaseException as exc:  # noqa: BLE001 - the user's file, reported in one line
+        del sys.modules[mod_name]
+        if isinstance(exc, KeyboardInterrupt):
+            raise
+        raise ControllerError(
+            f"{path_text}: import failed{_line_in(exc, resolved)}: {_one_line(exc)}"
+        ) from None
+    return module
+
+
+def _line_in(exc: BaseException, path: Path) -> str:
+    """' at line N' of the deepest frame of the traceback that is in the user's file."""
+    if isinstance(exc, SyntaxError) and exc.lineno:
+        return f" at line {exc.lineno}"
+    lines = [f.lineno for f in traceback.extract_tb(exc.__traceback__) if Path(f.filename) == path]
+    return f" at line {lines[-1]}" if lines else ""
 
 
 def make_controller(spec: ControllerSpec, entries: dict[str, ControllerEntry] | None = None) -> Any:
@@ -72,7 +428,8 @@ def make_controller(spec: ControllerSpec, entries: dict[str, ControllerEntry] | 
     entries = builtin_entries() if entries is None else entries
     if spec.name not in entries:
         raise ControllerError(
-            f"controller={spec.name!r}: unknown; available: {', '.join(sorted(entries))}"
+            f"controller={spec.name!r}: unknown; available: {', '.join(sorted(entries))} "
+            f"(or path/to/file.py:ClassName)"
         )
     try:
         return entries[spec.name].factory(**spec.options)
@@ -80,48 +437,3 @@ def make_controller(spec: ControllerSpec, entries: dict[str, ControllerEntry] | 
         raise
     except TypeError as exc:
         raise ControllerError(f"controller {spec.name}: bad options ({exc})") from None
-
-
-def controller_entries(extra: list[str] | None = None) -> dict[str, ControllerEntry]:
-    """Built-ins plus controllers named on the command line (`path/to/file.py:ClassName`)."""
-    entries = builtin_entries()
-    for text in extra or []:
-        if ":" in text and text.split(":", 1)[0].endswith(".py"):
-            entry = load_file_entry(text)
-            if entry.name in entries:
-                raise ControllerError(
-                    f"controller name {entry.name!r} from {entry.source} clashes with "
-                    f"{entries[entry.name].source}"
-                )
-            entries[entry.name] = entry
-    return entries
-
-
-def load_file_entry(text: str) -> ControllerEntry:
-    """Import `file.py:ClassName` (this executes the file) and register its class."""
-    import importlib.util
-    from pathlib import Path
-
-    path_text, _, cls_name = text.rpartition(":")
-    path = Path(path_text)
-    if not path.is_file():
-        raise ControllerError(f"--controller {text!r}: file {path_text!r} not found")
-    mod_name = f"auv_user_controller_{abs(hash(str(path.resolve())))}"
-    spec = importlib.util.spec_from_file_location(mod_name, path)
-    module = importlib.util.module_from_spec(spec)
-    try:
-        spec.loader.exec_module(module)
-    except Exception as exc:  # noqa: BLE001 - the user's file, reported in one line
-        raise ControllerError(f"{path_text}: import failed: {type(exc).__name__}: {exc}") from None
-    cls = getattr(module, cls_name, None)
-    if cls is None:
-        raise ControllerError(f"{path_text}: no class {cls_name!r}")
-    for member in ("reset", "step"):
-        if not callable(getattr(cls, member, None)):
-            raise ControllerError(
-                f"{path_text}:{cls_name}: missing method {member}() of Controller"
-            )
-    name = getattr(cls, "name", None)
-    if not isinstance(name, str) or not name:
-        raise ControllerError(f"{path_text}:{cls_name}: needs a class attribute name = '...'")
-    return ControllerEntry(name, cls, str(path))

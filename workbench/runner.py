@@ -116,6 +116,8 @@ def run(
     n, T = scenario.n_steps, scenario.T
     t = np.arange(n + 2) * T  # t_k = k T exactly as the controller sees it
     pos_r, vel_r, acc_r = scenario.reference.sample(t)  # k = 0..n+1: one step of preview
+    for arr in (pos_r, vel_r, acc_r):  # observations are views: a controller cannot edit them
+        arr.setflags(write=False)
     proc = process_noise_blocks(
         rngs["process"], scenario.noise.q_array, n, scenario.process_noise, T
     )
