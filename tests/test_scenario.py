@@ -32,7 +32,10 @@ BAD_TOP = {
     ),
     "kd": st.lists(st.just(math.nan), min_size=3, max_size=3),
     "psi_c": st.one_of(st.floats(min_value=1.58, max_value=1e3), st.floats(max_value=-1.58)),
-    "tau_max": st.one_of(st.floats(max_value=0.0), st.text(min_size=1).filter(str.isalpha)),
+    "tau_max": st.one_of(
+        st.floats(max_value=0.0),
+        st.text(min_size=1).filter(lambda s: s.isalpha() and s.lower() not in ("inf", "none")),
+    ),
     "drag_scale": st.one_of(st.floats(max_value=-1e-6), st.floats(min_value=101.0, max_value=1e9)),
     "added_mass_scale": st.floats(max_value=-1e-6),
     "process_noise": st.text().filter(lambda s: s not in ("none", "velocity", "force")),

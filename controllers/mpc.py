@@ -1,0 +1,723 @@
+"""State-feedback predictive control (the paper's Table 6 MPC) on a condensed QP, any QP backend.
+
+What it does
+  Every Ts = 0.2 s (`decision_period` = round(Ts / T) control steps; the command is held in
+  between while the plant runs at T) it solves, for the state x = [eta_hat; v_hat] (dead-reckoned
+  position + estimated body velocity), the condensed QP in the input moves dU = [du_0 .. du_Nc-1]
+
+      min  ||Y - Yd||^2_Qc + ||dU||^2_Rc      s.t.  -tau_limit <= tau_j <= tau_limit,
+      tau_j = tau_prev + du_0 + .. + du_min(j, Nc-1)   (input held after Nc moves),
+
+  over Np predicted positions Y = [eta_1 .. eta_Np] (every Ts), and applies tau_0. The limit is
+  imposed on the Nc distinct inputs, which *is* every horizon step: tau_j for j >= Nc repeats
+  tau_{Nc-1}, and duplicated rows would only make the active set degenerate.
+  One block QP for the three axes (12 variables, 12 two-sided constraints, as the paper's
+  Rc = I_12x12 = Nc x Nu suggests), not 3 small QPs: one solver call per decision is cheaper than
+  three, and with a held heading psi_c != 0 the earth-frame positions couple x and y anyway.
+  Every backend gets the identical (P, A) and per-decision (q, l, u).
+
+Prediction model (option `prediction_model`), exact zero-order-hold discretisation over Ts of
+  eta_dot = J(psi_c) v,   M v_dot = tau - K v - g   per body axis:
+  - "nominal": M = nominal mass incl. added mass, K = nominal linear drag, g = nominal restoring
+    (the classic model-based MPC of the paper's ref. [26]; quadratic drag is not in a linear
+    model);
+  - "mrb": M = M_RB, K = 0, g = 0 (only what the TDC laws know).
+  The estimator is fed the same model's one-step (T) prediction from v_hat(k-1), tau(k-1).
+
+Reference over the horizon (option `reference_preview`). The runner previews only k and k+1, so
+  Yd_j is built from eta_r, v_r, a_r at k: "taylor" (default) Yd_j = eta_r + jTs v_r +
+  (jTs)^2/2 a_r, exact for the paper's ramp and step and within 1 cm of its sine at the end of
+  the 2-s horizon (third-order term 2 w^3 t^3 / 6); "hold" Yd_j = eta_r (MATLAB's mpcmove
+  without a preview signal: a ramp is then always chased from behind, y RMS 0.71 m noise-free).
+
+Weights (option `weight_scaling`). Table 6 gives Qc = 0.1 I (printed 10 x 10, though Np
+  positions of 3 axes make it 30 x 30) and Rc = I (12 x 12 = Nc x Nu) without units. In SI
+  (m, N) a 1 N move costs as much as a 3.2 m error, so the vehicle barely moves. The option
+  states the force that counts as one unit of input move: "si" (1 N), "normalized" (tau_limit:
+  moves as a fraction of the 300 N limit), "span" (2 tau_limit, the MATLAB MPC toolbox's
+  ScaleFactor = range convention) or a number of N. Qc stays per m^2: Qc_eff = qc,
+  Rc_eff = rc / unit^2.
+  Evidence (runner, 80 s, nominal model, taylor preview, kf estimator; steady = t >= 20 s,
+  whole run in brackets; noise cases: mean of seeds 0-4), RMS x / y / z in m:
+    weight_scaling  noise-free steady (whole)                  case 1 steady      case 2 steady
+    si     (1 N)    1.491 / 21.59 / 7.241 (1.470/18.90/6.810)   1.509/21.59/7.237  1.503/21.59/7.240
+    100 N           0.187 / 0.319 / 1.358 (0.228/0.526/1.672)   -                  -
+    250 N           0.038 / 0.092 / 0.090 (0.053/0.273/1.002)   -                  -
+    normalized      0.038 / 0.092 / 0.024 (0.051/0.264/0.991)   0.322/0.126/0.599  0.203/0.455/0.171
+    span   (600 N)  0.035 / 0.088 / 0.000 (0.044/0.247/0.980)   0.319/0.122/0.587  0.202/0.446/0.148
+    1000 N          0.028 / 0.080 / 0.000 (0.036/0.238/0.980)   0.319/0.117/0.585  0.202/0.446/0.144
+    Table 7 (paper)                                             0.040/0.085/0.041  0.046/0.080/0.041
+  (case 3: normalized 0.127/0.442/0.589, span 0.127/0.436/0.563; paper 0.022/0.065/0.041.)
+  With noise every scaling gives nearly the same numbers: they are dominated by the dead-
+  reckoning drift of a velocity measured with variance R, std ~ sqrt(T R t) (0.57 m after 50 s
+  at R = 0.64), which no estimator with zero-frequency gain 1 removes; the paper's flat z RMS
+  (0.0407-0.0409 for R_z = 1, 0.04, 0.81) shows its numbers do not contain that drift. So the
+  default is chosen on the deterministic part, which Table 7's noise-insensitivity points to:
+  "normalized" is closest (mean |error| over Table 7's 9 entries 0.0135 m; span 0.0205, 1000 N
+  0.0199, 250 N 0.0246, si 10.06) and has a plain meaning. The residual noise-free error is the
+  quadratic drag a linear model lacks (52 N at 0.4 m/s in sway).
+  Estimator (default "kf", the exact Kalman filter of the EnKF's model, forecast = this MPC's
+  one-step prediction): case-1 steady RMS kf 0.322/0.126/0.599, enkf (N = 100)
+  0.384/0.127/0.643, raw 0.392/0.122/0.715 m, and raw saturates the thrusters on 10-15 % of the
+  steps against 6-8 % (the measurement noise goes straight into each plan).
+
+Numerics: the QP is solved in w = dU / tau_limit with the objective divided by mean(diag P), so
+  all backends see O(1) data (absolute tolerances mean the same thing everywhere). The whole
+  per-decision data [q; l; u] is one matmul of a precomputed 36 x 19 matrix with
+  z = [eta_hat, v_hat, tau_prev, eta_r, v_r, a_r, 1], written straight into the backend's buffer.
+
+Failure handling: a solve that does not report success applies the previous successful plan
+  shifted by one move per failed decision (the last move repeated past its end), clipped to the
+  limits; `info()` counts `solver_failures` and `solves`. The applied command is always clipped
+  to +-tau_limit (an interior-point answer may sit 1e-9 outside).
+
+Timing: `info()["solver_time_ns_mean"]` is the backend's own solve time where it reports one
+  (casadi: cumulative stats read once; OSQP: run_time = update + solve + polish; qpsolvers,
+  cvxpy: their timers), so the wrapper's share of the runner's whole-step time is visible.
+  `bench_backends(n)` times the whole `step` of every backend on one recorded closed loop.
+
+Speed (2-core machine shared with other jobs, load ~2, 1200 decisions, median / p95 / min of the
+  whole step at decisions, us): casadi-daqp 14.6 / 20.4 / 8.5 (daqp's own time 5.7), osqp
+  28.4 / 50.6 / 17.0 (own 15.2), casadi-qpoases 24, casadi-qrqp 16, qpsolvers-quadprog 45,
+  qpsolvers-daqp 46, cvxpy ~2100-2300; a hold step between decisions ~1.8. What made the
+  difference: everything but q, l, u precomputed; one matmul writes [q; l; u] into the solver's
+  bound buffer; casadi through `Function.buffer()` with failure as an exception (its `stats()`
+  costs as much as the solve); OSQP through its extension object with live info/solution
+  views; 3-vectors as Python floats and z filled through a memoryview (numpy's per-call cost on
+  (3,) arrays otherwise exceeds the solve).
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass
+from typing import Any, Literal
+
+import numpy as np
+
+from controllers.base import (
+    ControlContext,
+    ControllerError,
+    DeadReckoning,
+    NominalModel,
+    Observation,
+    make_options,
+    require,
+)
+from controllers.estimators import make_estimator
+from controllers.qp_backends import BACKENDS, QPBackend, QPError, make_backend, resolve_solver
+
+WEIGHT_SCALINGS = ("si", "normalized", "span")
+
+
+@dataclass(frozen=True)
+class Options:
+    """MPC options (Table 6 defaults). Validated by `make_options`; errors name the field."""
+
+    ts: float = 0.2  # MPC sampling time, s (a multiple of the control period T)
+    horizon: int = 10  # Np, predicted positions
+    control_horizon: int = 4  # Nc, input moves (input held after)
+    tau_limit: float = 300.0  # |tau_i| <= tau_limit, N, every axis, every horizon step
+    qc: float = 0.1  # weight on predicted position error, 1/m^2
+    rc: float = 1.0  # weight on input moves, per (move / weight_scaling unit)^2
+    weight_scaling: str = "normalized"  # si | normalized | span | <N per unit>
+    prediction_model: Literal["nominal", "mrb"] = "nominal"
+    reference_preview: Literal["taylor", "hold"] = "taylor"
+    estimator: Literal["raw", "enkf", "kf"] = "kf"
+    n_ensemble: int = 100  # enkf only
+    forecast: Literal["tde", "oracle"] = "tde"  # enkf / kf: the forecast is the MPC model's
+    backend: Literal["casadi", "osqp", "qpsolvers", "cvxpy", "numpy"] = "casadi"
+    solver: str = ""  # '' = the backend's default (casadi: daqp)
+    implementation: Literal["fast", "reference"] = "fast"  # per-step bookkeeping, tested equal
+
+    def validate(self, owner: str) -> None:
+        require(0.0 < self.ts <= 100.0, owner, "ts", self.ts, "(0, 100] s")
+        require(1 <= self.horizon <= 200, owner, "horizon", self.horizon, "1..200")
+        require(
+            1 <= self.control_horizon <= self.horizon,
+            owner,
+            "control_horizon",
+            self.control_horizon,
+            f"1..horizon ({self.horizon})",
+        )
+        require(0.0 < self.tau_limit < 1e9, owner, "tau_limit", self.tau_limit, "(0, 1e9) N")
+        require(0.0 <= self.qc <= 1e12, owner, "qc", self.qc, "[0, 1e12]")
+        require(0.0 < self.rc <= 1e12, owner, "rc", self.rc, "(0, 1e12] (P must be definite)")
+        require(2 <= self.n_ensemble <= 100_000, owner, "n_ensemble", self.n_ensemble, "2..100000")
+        try:
+            input_unit(self.weight_scaling, self.tau_limit)
+        except ValueError:
+            raise ControllerError(
+                f"{owner}: option weight_scaling={self.weight_scaling!r} not allowed; choose "
+                f"one of {', '.join(WEIGHT_SCALINGS)} or a positive number of N"
+            ) from None
+        try:
+            resolve_solver(self.backend, self.solver)
+        except QPError as exc:
+            raise ControllerError(f"{owner}: option {exc}") from None
+
+
+def input_unit(weight_scaling: str, tau_limit: float) -> float:
+    """The force (N) that counts as one unit of input move in the cost (see module docstring)."""
+    key = str(weight_scaling).strip().lower()
+    if key == "si":
+        return 1.0
+    if key == "normalized":
+        return tau_limit
+    if key == "span":
+        return 2.0 * tau_limit
+    value = float(key)  # ValueError for anything else
+    if not (math.isfinite(value) and value > 0):
+        raise ValueError(weight_scaling)
+    return value
+
+
+# --- the model: exact ZOH discretisation ---------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class AxisModel:
+    """Per body axis: M v_dot = tau - K v - g (what the MPC believes)."""
+
+    mass: np.ndarray
+    drag: np.ndarray
+    restoring: np.ndarray
+
+    @staticmethod
+    def from_nominal(nominal: NominalModel) -> AxisModel:
+        return AxisModel(
+            np.asarray(nominal.mass, float),
+            np.asarray(nominal.linear_drag, float),
+            np.asarray(nominal.restoring, float),
+        )
+
+    @staticmethod
+    def rigid_body(m_rb: float) -> AxisModel:
+        return AxisModel(np.full(3, float(m_rb)), np.zeros(3), np.zeros(3))
+
+
+def zoh_integrals(a: np.ndarray, h: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """For v_dot = -a v + f (f constant over h): phi = e^{-ah}, e1 = int_0^h e^{-as} ds,
+    e2 = int_0^h e1(s) ds, so v(h) = phi v + e1 f and the displacement is e1 v + e2 f.
+
+    Series for small a h, where (1 - phi)/a and (h - e1)/a cancel catastrophically.
+    """
+    a = np.asarray(a, float)
+    x = a * h
+    small = np.abs(x) < 1e-3
+    safe_a = np.where(small, 1.0, a)
+    phi = np.exp(-x)
+    e1_series = h * (1.0 - x / 2.0 + x * x / 6.0 - x**3 / 24.0)
+    e2_series = h * h * (0.5 - x / 6.0 + x * x / 24.0 - x**3 / 120.0)
+    e1 = np.where(small, e1_series, -np.expm1(-x) / safe_a)
+    e2 = np.where(small, e2_series, (h - e1) / safe_a)
+    return phi, e1, e2
+
+
+def discretise(model: AxisModel, J: np.ndarray, h: float) -> tuple[np.ndarray, ...]:
+    """x+ = Ad x + Bd tau + cd for x = [eta (earth); v (body)], exact for tau held over h."""
+    a = model.drag / model.mass
+    phi, e1, e2 = zoh_integrals(a, h)
+    b = 1.0 / model.mass
+    c = -model.restoring / model.mass
+    Ad = np.eye(6)
+    Ad[:3, 3:] = J * e1  # J @ diag(e1)
+    Ad[3:, 3:] = np.diag(phi)
+    Bd = np.zeros((6, 3))
+    Bd[:3] = J * (e2 * b)
+    Bd[3:] = np.diag(e1 * b)
+    cd = np.concatenate([J @ (e2 * c), e1 * c])
+    return Ad, Bd, cd
+
+
+# --- the condensed QP ----------------------------------------------------------------------------
+
+
+@dataclass
+class CondensedMPC:
+    """Everything that does not change between decisions: prediction matrices, P, A, and the
+    affine map z -> [q; l; u]. `w` (the QP variable) is dU / scale, time-major (du_0 x, y, z, ...).
+    """
+
+    Ad: np.ndarray
+    Bd: np.ndarray
+    cd: np.ndarray
+    Psi: np.ndarray  # (3Np, 6)   Y from x0
+    Gamma: np.ndarray  # (3Np, 3) Y from tau_prev
+    Theta: np.ndarray  # (3Np, 3Nc) Y from dU
+    Cc: np.ndarray  # (3Np,)     Y from the restoring force
+    Sr: np.ndarray  # (3Np, 9)   Yd from [eta_r, v_r, a_r]
+    qw: float
+    rw: float
+    limit: float
+    scale: float  # dU = scale * w
+    norm: float  # objective divided by this
+    P: np.ndarray
+    A: np.ndarray
+    G: np.ndarray  # (3Nc + 2 * 3Nc, 19): [q; l; u] = G @ z
+    nc: int
+    np_: int
+
+    @property
+    def n(self) -> int:
+        return 3 * self.nc
+
+    def zvec(self, x0, tau_prev, eta_r, v_r, a_r) -> np.ndarray:
+        return np.concatenate([x0, tau_prev, eta_r, v_r, a_r, [1.0]])
+
+    def free_error(self, x0, tau_prev, eta_r, v_r, a_r) -> np.ndarray:
+        """Y - Yd with dU = 0 (the readable form of what G encodes)."""
+        r = np.concatenate([eta_r, v_r, a_r])
+        return self.Psi @ x0 + self.Gamma @ tau_prev + self.Cc - self.Sr @ r
+
+    def qp_vectors(self, x0, tau_prev, eta_r, v_r, a_r) -> tuple[np.ndarray, ...]:
+        """(q, l, u) of the scaled QP, written out (tests check G against this)."""
+        f = self.free_error(x0, tau_prev, eta_r, v_r, a_r)
+        q = 2.0 * self.scale * self.qw * (self.Theta.T @ f) / self.norm
+        tiled = np.tile(tau_prev, self.nc)
+        return q, (-self.limit - tiled) / self.scale, (self.limit - tiled) / self.scale
+
+    def cost(self, dU: np.ndarray, x0, tau_prev, eta_r, v_r, a_r) -> float:
+        e = self.free_error(x0, tau_prev, eta_r, v_r, a_r) + self.Theta @ dU
+        return float(self.qw * e @ e + self.rw * dU @ dU)
+
+    def predict(self, x0, tau_prev, dU) -> np.ndarray:
+        """Predicted positions (Np, 3) by stepping the discrete model (independent of Theta)."""
+        x = np.array(x0, float)
+        tau = np.array(tau_prev, float)
+        moves = np.asarray(dU, float).reshape(self.nc, 3)
+        out = []
+        for j in range(self.np_):
+            if j < self.nc:
+                tau = tau + moves[j]
+            x = self.Ad @ x + self.Bd @ tau + self.cd
+            out.append(x[:3].copy())
+        return np.array(out)
+
+
+def condense(
+    Ad: np.ndarray,
+    Bd: np.ndarray,
+    cd: np.ndarray,
+    ts: float,
+    np_: int,
+    nc: int,
+    qw: float,
+    rw: float,
+    limit: float,
+    preview: str = "taylor",
+) -> CondensedMPC:
+    """Build the condensed QP (done once per run)."""
+    C = np.hstack([np.eye(3), np.zeros((3, 3))])
+    powers = [np.eye(6)]
+    for _ in range(np_):
+        powers.append(Ad @ powers[-1])
+    Psi = np.zeros((3 * np_, 6))
+    Gamma = np.zeros((3 * np_, 3))
+    Theta = np.zeros((3 * np_, 3 * nc))
+    Cc = np.zeros(3 * np_)
+    Sr = np.zeros((3 * np_, 9))
+    eye = np.eye(3)
+    for j in range(1, np_ + 1):
+        rows = slice(3 * (j - 1), 3 * j)
+        Psi[rows] = C @ powers[j]
+        for i in range(j):  # input u_i acts over step i, seen at step j through Ad^(j-1-i)
+            m_ji = C @ powers[j - 1 - i] @ Bd
+            Gamma[rows] += m_ji
+            Cc[rows] += C @ powers[j - 1 - i] @ cd
+            for move in range(min(i, nc - 1) + 1):
+                Theta[rows, 3 * move : 3 * move + 3] += m_ji
+        tj = j * ts
+        Sr[rows, 0:3] = eye
+        if preview == "taylor":
+            Sr[rows, 3:6] = tj * eye
+            Sr[rows, 6:9] = 0.5 * tj * tj * eye
+    scale = limit
+    H = 2.0 * scale * scale * (qw * Theta.T @ Theta + rw * np.eye(3 * nc))
+    norm = float(np.mean(np.diag(H)))
+    P = H / norm
+    P = 0.5 * (P + P.T)
+    A = np.kron(np.tril(np.ones((nc, nc))), eye)
+    n = 3 * nc
+    G = np.zeros((3 * n, 19))
+    lin = 2.0 * scale * qw * Theta.T / norm  # q = lin @ f
+    G[:n, 0:6] = lin @ Psi
+    G[:n, 6:9] = lin @ Gamma
+    G[:n, 9:18] = -lin @ Sr
+    G[:n, 18] = lin @ Cc
+    tile = np.tile(eye, (nc, 1))
+    G[n : 2 * n, 6:9] = -tile / scale
+    G[n : 2 * n, 18] = -limit / scale
+    G[2 * n :, 6:9] = -tile / scale
+    G[2 * n :, 18] = limit / scale
+    return CondensedMPC(
+        Ad, Bd, cd, Psi, Gamma, Theta, Cc, Sr, qw, rw, limit, scale, norm, P, A, G, nc, np_
+    )
+
+
+def build_condensed(opts: Options, model: AxisModel, J: np.ndarray, limit: float) -> CondensedMPC:
+    """The condensed QP an options object asks for."""
+    Ad, Bd, cd = discretise(model, J, opts.ts)
+    unit = input_unit(opts.weight_scaling, opts.tau_limit)
+    return condense(
+        Ad,
+        Bd,
+        cd,
+        opts.ts,
+        opts.horizon,
+        opts.control_horizon,
+        opts.qc,
+        opts.rc / unit**2,
+        limit,
+        opts.reference_preview,
+    )
+
+
+# --- the controller ------------------------------------------------------------------------------
+
+
+class MPCController:
+    """Table 6's state-feedback MPC; see the module docstring for every choice it makes.
+
+    Two implementations of the per-step bookkeeping (option `implementation`), tested equal:
+    "reference" uses the shared estimator objects and `DeadReckoning` on numpy arrays;
+    "fast" (default) keeps the 3-vectors as Python floats, because numpy's ~0.5 us per call on
+    a (3,) array would otherwise cost more than the QP solve. The fast path computes the `raw`
+    and `kf` estimators inline (the same arithmetic as `controllers.estimators`, bit for bit);
+    `enkf` always runs the shared object.
+    """
+
+    name = "mpc"
+    options_class = Options
+    needs_nominal_model = True
+
+    def __init__(self, **options: Any) -> None:
+        self.options: Options = make_options(Options, options, f"controller {self.name}")
+        self.solver = resolve_solver(self.options.backend, self.options.solver)
+        self.estimator = self._make_estimator()
+        self.needs_oracle = bool(getattr(self.estimator, "needs_oracle", False))
+        self.dead_reckoning = DeadReckoning()
+        self.decision_period = 1  # set from ctx.T in reset
+        self.tau_limit = self.options.tau_limit
+        self.backend: QPBackend | None = None
+        self.mpc: CondensedMPC | None = None
+
+    def _make_estimator(self) -> Any:
+        o = self.options
+        owner = f"controller {self.name}"
+        try:
+            if o.estimator == "raw":
+                return make_estimator("raw")
+            if o.estimator == "kf":
+                return make_estimator("kf", forecast=o.forecast)
+            return make_estimator("enkf", n_ensemble=o.n_ensemble, forecast=o.forecast)
+        except (ValueError, ControllerError) as exc:
+            raise ControllerError(f"{owner}: {exc}") from None
+
+    def reset(self, ctx: ControlContext) -> None:
+        o = self.options
+        owner = f"controller {self.name}"
+        ratio = o.ts / ctx.T
+        period = int(round(ratio))
+        require(
+            period >= 1 and abs(ratio - period) <= 1e-9 * max(1.0, ratio),
+            owner,
+            "ts",
+            o.ts,
+            f"a positive multiple of the control period T={ctx.T:g} s",
+        )
+        self.decision_period = period
+        if o.prediction_model == "nominal":
+            if ctx.nominal is None:
+                raise ControllerError(f"{owner}: prediction_model='nominal' needs ctx.nominal")
+            model = AxisModel.from_nominal(ctx.nominal)
+        else:
+            model = AxisModel.rigid_body(ctx.m_rb)
+        limit = float(min(o.tau_limit, float(np.min(ctx.tau_max))))
+        self.tau_limit = limit
+        J = ctx.rotation()
+        self.mpc = mpc = build_condensed(o, model, J, limit)
+        zero = np.zeros(mpc.n)
+        self.backend = make_backend(o.backend, self.solver)
+        self.backend.setup(mpc.P, mpc.A, zero, zero)
+        # the estimator's one-step (T) prediction from the same model
+        phi, e1, _ = zoh_integrals(model.drag / model.mass, ctx.T)
+        self._phi_T = phi
+        self._g_T = e1 / model.mass
+        self._c_T = -e1 * model.restoring / model.mass
+        self.estimator.reset(ctx)
+        self.dead_reckoning.reset(ctx)
+        self._lim = limit
+        self._neg_lim = -limit
+        self._z = np.zeros(19)
+        self._z[18] = 1.0
+        self._mv = memoryview(self._z)
+        self._tau = np.zeros(3)
+        self._v_pred = np.zeros(3)
+        self._count = 0
+        self._eta_hat = np.zeros(3)
+        self._v_hat = np.zeros(3)
+        self._plan_w = np.zeros(mpc.n)
+        self._plan_list = [0.0] * mpc.n
+        self._plan_base = np.zeros(3)
+        self._plan_age = 0
+        self._solves = 0
+        self._failures = 0
+        # fast path: the same state as Python floats
+        self._fast = o.implementation == "fast"
+        self._inline = self._fast and o.estimator in ("raw", "kf") and o.forecast == "tde"
+        self._raw = o.estimator == "raw"
+        if self._inline and not self._raw:
+            self._gain = tuple(float(g) for g in self.estimator.gain)
+        self._first = True
+        self._T = float(ctx.T)
+        self._c, self._s = float(J[0, 0]), float(J[1, 0])
+        self._pf = tuple(float(v) for v in phi)
+        self._gf = tuple(float(v) for v in self._g_T)
+        self._cf = tuple(float(v) for v in self._c_T)
+        self._scale = float(mpc.scale)
+        self._G = mpc.G
+        self._data = self.backend.data
+        self._solve = self.backend.solve_buffered
+        self._e = [0.0, 0.0, 0.0]  # dead-reckoned position
+        self._eta_now = (0.0, 0.0, 0.0)  # ... as it was when used at the last step
+        self._v = (0.0, 0.0, 0.0)  # velocity estimate
+        self._p = (0.0, 0.0, 0.0)  # the model's one-step prediction for the estimator
+        self._u = (0.0, 0.0, 0.0)  # command (held)
+
+    def step(self, obs: Observation) -> np.ndarray:
+        if self._fast:
+            return self._step_fast(obs)
+        return self._step_reference(obs)
+
+    # readable version: numpy arrays and the shared estimator / dead-reckoning objects
+    def _step_reference(self, obs: Observation) -> np.ndarray:
+        v_hat = self.estimator.update(obs.z, self._v_pred, obs.oracle_v_prev)
+        eta_hat = self.dead_reckoning.eta_hat
+        if self._count == 0:
+            z = self._z
+            z[0:3] = eta_hat
+            z[3:6] = v_hat
+            z[6:9] = self._tau
+            z[9:12] = obs.eta_r
+            z[12:15] = obs.v_r
+            z[15:18] = obs.a_r
+            np.dot(self.mpc.G, z, out=self.backend.data)
+            w, ok, _ = self._solve()
+            tau = self._accept(w, ok, self._tau)
+            self._tau = np.minimum(np.maximum(tau, self._neg_lim), self._lim)
+        self._count += 1
+        if self._count == self.decision_period:
+            self._count = 0
+        self._eta_hat, self._v_hat = eta_hat, v_hat
+        self.dead_reckoning.advance(v_hat)
+        tau = self._tau
+        self._v_pred = self._phi_T * v_hat + self._g_T * tau + self._c_T
+        return tau
+
+    def _step_fast(self, obs: Observation) -> np.ndarray:
+        z0, z1, z2 = obs.z.tolist()
+        if self._inline:
+            if self._raw:
+                v0, v1, v2 = z0, z1, z2
+            elif self._first:  # v_hat(0) = 0 is given; the filter starts at k = 1
+                v0 = v1 = v2 = 0.0
+            else:
+                p0, p1, p2 = self._p
+                k0, k1, k2 = self._gain
+                v0 = p0 + k0 * (z0 - p0)
+                v1 = p1 + k1 * (z1 - p1)
+                v2 = p2 + k2 * (z2 - p2)
+            self._first = False
+        else:
+            v0, v1, v2 = self.estimator.update(obs.z, np.array(self._p), obs.oracle_v_prev).tolist()
+        e = self._e
+        self._v = (v0, v1, v2)
+        u0, u1, u2 = self._u
+        if self._count == 0:
+            # z into the buffer through a memoryview: item stores on it cost a third of
+            # numpy's, and this fill was the largest piece of the step after the solve
+            mv = self._mv
+            mv[0], mv[1], mv[2], mv[3], mv[4], mv[5], mv[6], mv[7], mv[8] = (
+                e[0],
+                e[1],
+                e[2],
+                v0,
+                v1,
+                v2,
+                u0,
+                u1,
+                u2,
+            )
+            mv[9], mv[10], mv[11] = obs.eta_r.tolist()
+            mv[12], mv[13], mv[14] = obs.v_r.tolist()
+            mv[15], mv[16], mv[17] = obs.a_r.tolist()
+            np.dot(self._G, self._z, out=self._data)
+            w, ok, _ = self._solve()
+            if ok:
+                self._solves += 1
+                plan = w.tolist()  # kept for the fallback: the backend reuses its buffer
+                self._plan_list = plan
+                self._plan_base = (u0, u1, u2)
+                self._plan_age = 0
+                s = self._scale
+                u0, u1, u2 = u0 + s * plan[0], u1 + s * plan[1], u2 + s * plan[2]
+            else:
+                u0, u1, u2 = self._accept(w, ok, np.array(self._u)).tolist()
+            lim, neg = self._lim, self._neg_lim
+            u0 = lim if u0 > lim else (neg if u0 < neg else u0)
+            u1 = lim if u1 > lim else (neg if u1 < neg else u1)
+            u2 = lim if u2 > lim else (neg if u2 < neg else u2)
+            self._u = (u0, u1, u2)
+            self._tau = np.array(self._u)
+        self._count += 1
+        if self._count == self.decision_period:
+            self._count = 0
+        # dead reckoning eta(k+1) = eta(k) + T J v_hat(k), and the model's prediction of v(k+1)
+        T, c, sn = self._T, self._c, self._s
+        self._eta_now = (e[0], e[1], e[2])
+        e[0] += T * (c * v0 - sn * v1)
+        e[1] += T * (sn * v0 + c * v1)
+        e[2] += T * v2
+        pf, gf, cf = self._pf, self._gf, self._cf
+        self._p = (
+            pf[0] * v0 + gf[0] * u0 + cf[0],
+            pf[1] * v1 + gf[1] * u1 + cf[1],
+            pf[2] * v2 + gf[2] * u2 + cf[2],
+        )
+        return self._tau
+
+    def _accept(self, w: np.ndarray, ok: bool, tau_prev: np.ndarray) -> np.ndarray:
+        """The move to apply: the QP's first move, or on failure the shifted previous plan."""
+        if ok:
+            self._solves += 1
+            self._plan_base = tau_prev
+            np.copyto(self._plan_w, w)
+            self._plan_age = 0
+            return tau_prev + self.mpc.scale * w[:3]
+        self._solves += 1
+        self._failures += 1
+        return self._fallback()
+
+    def _fallback(self) -> np.ndarray:
+        """The previous successful plan, shifted by one move per failed decision, clipped."""
+        self._plan_age += 1
+        mpc = self.mpc
+        base = np.asarray(self._plan_base, float)
+        moves = np.array(self._plan_list) if self._fast else self._plan_w
+        plan = base + mpc.scale * np.cumsum(moves.reshape(mpc.nc, 3), axis=0)
+        return np.array(plan[min(self._plan_age, mpc.nc - 1)], dtype=float)
+
+    def estimate(self) -> tuple[np.ndarray, np.ndarray]:
+        if self._fast:
+            return np.array(self._eta_now), np.array(self._v)
+        return self._eta_hat, self._v_hat
+
+    def info(self) -> dict[str, float]:
+        out = {
+            "solves": float(self._solves),
+            "solver_failures": float(self._failures),
+        }
+        if self.backend is not None:
+            total, count = self.backend.timing()
+            if count:
+                out["solver_time_ns_mean"] = total / count
+        return out
+
+
+# --- benchmark -----------------------------------------------------------------------------------
+
+
+class _Recorder:
+    """Wraps a controller and keeps every observation (to replay one closed loop to all)."""
+
+    def __init__(self, inner: MPCController) -> None:
+        self.inner = inner
+        self.name = inner.name
+        self.needs_nominal_model = True
+        self.observations: list[Observation] = []
+
+    def reset(self, ctx: ControlContext) -> None:
+        self.ctx = ctx
+        self.inner.reset(ctx)
+        self.decision_period = self.inner.decision_period
+
+    def step(self, obs: Observation) -> np.ndarray:
+        self.observations.append(obs)
+        return self.inner.step(obs)
+
+
+def _replay(
+    ctrl: MPCController, sc: Any, observations: list[Observation], clock: Any
+) -> np.ndarray:
+    """Reset `ctrl` and time each of its steps on the recorded observations with `clock`."""
+    from workbench.runner import control_context, streams
+
+    ctrl.reset(control_context(sc, ctrl, streams(sc.seed)["controller"]))
+    times = np.zeros(len(observations), dtype=np.int64)
+    for k, obs in enumerate(observations):
+        t0 = clock()
+        ctrl.step(obs)
+        times[k] = clock() - t0
+    return times
+
+
+def bench_backends(
+    n: int = 400,
+    pairs: list[tuple[str, str]] | None = None,
+    scenario: str = "paper-case1-mpc",
+    options: dict[str, Any] | None = None,
+    repeats: int = 1,
+) -> list[dict[str, Any]]:
+    """Time each backend's whole `step` on one recorded closed-loop sequence (n decisions).
+
+    The sequence is a run of the default MPC on `scenario`; every backend replays the same
+    observations from a fresh reset, `repeats` times (pooled). Reported per backend, at decision
+    steps (what the runner's compute-time metric uses): median, p95 and min of the wall time
+    (perf_counter_ns), and the median CPU time of the thread (thread_time_ns, one more replay),
+    which leaves out time the process spent descheduled on a busy machine; plus the median of
+    the hold steps in between, the backend's own mean solve time where it reports one, and the
+    failure count. By default every backend but `numpy` (it fails whenever a limit binds).
+    """
+    from dataclasses import replace
+
+    from workbench.runner import run
+    from workbench.scenario import builtin_scenario
+
+    base = dict(options or {})
+    sc = builtin_scenario(scenario)
+    probe = MPCController(**base)
+    duration = n * probe.options.ts
+    duration = round(duration / sc.T) * sc.T
+    sc = replace(sc, duration=duration, steady_start=min(sc.steady_start, duration / 2))
+    recorder = _Recorder(probe)
+    run(sc, recorder, seed=sc.seed)
+    observations = recorder.observations
+    if pairs is None:
+        pairs = [(b, s) for b, solvers in BACKENDS.items() for s in solvers if b != "numpy"]
+    results = []
+    for backend, solver in pairs:
+        ctrl = MPCController(**{**base, "backend": backend, "solver": solver})
+        walls = [_replay(ctrl, sc, observations, time.perf_counter_ns) for _ in range(repeats)]
+        info = ctrl.info()
+        cpu = _replay(ctrl, sc, observations, time.thread_time_ns)
+        period = ctrl.decision_period
+        decide = np.concatenate([w[::period] for w in walls]) / 1e3
+        hold = np.concatenate([np.delete(w, np.s_[::period]) for w in walls]) / 1e3
+        results.append(
+            {
+                "backend": backend,
+                "solver": solver,
+                "name": f"{backend}-{solver}",
+                "decisions": int(len(decide)),
+                "step_median_us": float(np.median(decide)),
+                "step_p95_us": float(np.percentile(decide, 95)),
+                "step_min_us": float(np.min(decide)),
+                "step_cpu_median_us": float(np.median(cpu[::period])) / 1e3,
+                "hold_step_median_us": float(np.median(hold)) if len(hold) else math.nan,
+                "solver_time_us_mean": info.get("solver_time_ns_mean", math.nan) / 1e3,
+                "solver_failures": int(info["solver_failures"]),
+            }
+        )
+    return results
