@@ -122,10 +122,13 @@ def run(
         rngs["process"], scenario.noise.q_array, n, scenario.process_noise, T
     )
     meas = measurement_noise_block(rngs["measurement"], scenario.noise.r_array, n)
-    current = current_series(scenario, rngs["current"], n)
+    current = current_series(scenario, rngs["current"], n + 1)  # at t_0 .. t_n
 
     plant = Plant(scenario.plant_vehicle(), psi_c=scenario.psi_c, dt=scenario.dt)
     J = plant_rotation(scenario.psi_c)
+    current_body = None if current is None else (current @ J).tolist()  # J^T c per row
+    if current_body is not None:
+        plant.set_current(current_body[0])
     # logs are Python lists of rows (an append is far cheaper than a numpy row assignment)
     eta_log: list = [plant.pos]
     nu_log: list = [plant.velocity()]
@@ -158,13 +161,10 @@ def run(
     pos_list = pos_r.tolist()
     meas_list = meas.tolist()
     proc_list = proc.tolist()
-    current_body = None if current is None else (current @ J).tolist()  # J^T c per row
     clock = time.perf_counter_ns
     prev_nu = plant.velocity()
     k = 0
     for k in range(n_run):
-        if current_body is not None:
-            plant.set_current(current_body[k])
         vel = plant.velocity()
         noise = meas_list[k]
         zl = [vel[0] + noise[0], vel[1] + noise[1], vel[2] + noise[2]]
@@ -210,6 +210,8 @@ def run(
         plant.advance(cmd, substeps)
         if velocity_noise:
             plant.add_velocity(proc_list[k])
+        if current_body is not None:  # the water velocity at t_k+1: logged and measured alike
+            plant.set_current(current_body[k + 1])
         pos = plant.pos
         x, y, zz = pos
         eta_log.append(pos)

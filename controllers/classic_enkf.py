@@ -1,0 +1,150 @@
+"""A classic model-based EnKF velocity estimator: the baseline the paper argues against.
+
+The paper claims the traditional EnKF "underperforms when the hydrodynamic parameters are
+uncertain" but never shows one. This is that filter, textbook style (Evensen's stochastic EnKF),
+with no TDE: each member is propagated through the *nominal* vehicle model under the command
+actually issued, per axis
+
+    M_i dv_i/dt = tau_i - (k_i + kq_i |v_i|) v_i - g_i        (RK4, sub-steps <= 0.01 s),
+
+then a process-noise draw N(0, q_scale * Q) is added (Q per step, the paper's velocity-level
+units, so the same Q as the modified EnKF), the measurement is perturbed N(0, R) per member, and
+the analysed ensemble is kept for the next step (unlike the paper's modified EnKF, which restarts
+every member from one prediction). The model comes from `ctx.nominal` (the runner fills it in
+because `needs_nominal_model = True`): an uncertainty scenario scales the plant, not this model,
+and the model assumes still water (an ocean current is unknown to it).
+
+Conventions shared with the paper's filters: v_hat(0) = 0 and the first measurement is not
+used (the filter starts at k = 1); an axis with Q = R = 0 is noise-free and takes the exact
+measurement (gain 1). Random draws per step from the controller's own stream: the N process
+noise members (N, 3), then the N measurement perturbations (N, 3).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from controllers.base import ControlContext, ControllerError, make_options, require
+
+MAX_SUBSTEP = 0.01  # s, the forecast's RK4 step never exceeds the plant's
+
+
+@dataclass(frozen=True)
+class ClassicEnKFOptions:
+    n_ensemble: int = 100
+    q_scale: float = 1.0  # the filter assumes q_scale * Q (small: trusts its model more)
+    block: int = 256  # steps of random draws made at once (same numbers as one step at a time)
+
+    def validate(self, owner: str) -> None:
+        require(2 <= self.n_ensemble <= 100_000, owner, "n_ensemble", self.n_ensemble, "2..100000")
+        require(0.0 <= self.q_scale <= 1e6, owner, "q_scale", self.q_scale, "0..1e6")
+        require(1 <= self.block <= 100_000, owner, "block", self.block, "1..100000")
+
+
+class ClassicEnKFEstimator:
+    """Stochastic EnKF whose forecast is the nominal per-axis vehicle model (no TDE)."""
+
+    name = "enkf_classic"
+    needs_oracle = False
+    needs_nominal_model = True
+
+    def __init__(self, **options) -> None:
+        self.options: ClassicEnKFOptions = make_options(
+            ClassicEnKFOptions, options, "estimator enkf_classic"
+        )
+
+    def reset(self, ctx: ControlContext) -> None:
+        nominal = ctx.nominal
+        if nominal is None:
+            raise ControllerError(
+                "estimator enkf_classic: needs a nominal model (ctx.nominal is None); "
+                "its law must forward needs_nominal_model = True"
+            )
+        mass = np.asarray(nominal.mass, float)
+        self.inv_mass = 1.0 / mass
+        self.lin = np.asarray(nominal.linear_drag, float) / mass  # per unit mass: fewer ops
+        self.quad = np.asarray(nominal.quadratic_drag, float) / mass
+        self.restoring = np.asarray(nominal.restoring, float)
+        self.n_sub = max(1, math.ceil(ctx.T / MAX_SUBSTEP - 1e-9))
+        self.h = ctx.T / self.n_sub
+        q = self.options.q_scale * np.asarray(ctx.q, float)
+        r = np.asarray(ctx.r, float)
+        self.sq, self.sr = np.sqrt(q), np.sqrt(r)
+        self.R = np.diag(r)
+        self.exact_axes = np.flatnonzero((q + r) == 0)
+        self.rng = ctx.rng
+        self.members = np.zeros((self.options.n_ensemble, 3))
+        self.tau_prev = np.zeros(3)
+        self.v_hat = np.zeros(3)
+        self.first = True
+        self._draws: np.ndarray | None = None
+        self._pos = 0
+
+    def observe_command(self, tau: np.ndarray) -> None:
+        """The command issued at this step, held over the next period (the forecast's input)."""
+        self.tau_prev = np.array(tau, dtype=float)
+
+    def update(self, z, prediction, oracle_v_prev=None) -> np.ndarray:
+        """Forecast the ensemble through the model, assimilate z; `prediction` is ignored."""
+        if self.first:
+            self.first = False
+            return self.v_hat
+        q_draw, r_draw = self._next_draws()
+        n = self.options.n_ensemble
+        forecast = self.propagate(self.members, self.tau_prev) + q_draw
+        dev = forecast - forecast.sum(axis=0) * (1.0 / n)  # sum * 1/n: cheaper than mean()
+        gain = self._gain(dev.T @ dev * (1.0 / (n - 1)))
+        self.members = forecast + (np.asarray(z, float) + r_draw - forecast) @ gain.T
+        self.v_hat = self.members.sum(axis=0) * (1.0 / n)
+        return self.v_hat
+
+    def update_floats(self, z: list[float], prediction: list[float], oracle_v_prev=None):
+        """The laws' plain-float path: the same filter, answered as a list."""
+        return self.update(np.asarray(z, float), prediction).tolist()
+
+    def propagate(self, v: np.ndarray, tau: np.ndarray) -> np.ndarray:
+        """Every member (rows of v) through the nominal model over T with tau held (RK4)."""
+        net = (tau - self.restoring) * self.inv_mass
+        lin, quad, h = self.lin, self.quad, self.h
+        half = 0.5 * h
+        for _ in range(self.n_sub):
+            a1 = net - (lin + quad * np.abs(v)) * v
+            x = v + half * a1
+            a2 = net - (lin + quad * np.abs(x)) * x
+            x = v + half * a2
+            a3 = net - (lin + quad * np.abs(x)) * x
+            x = v + h * a3
+            a4 = net - (lin + quad * np.abs(x)) * x
+            v = v + (h / 6.0) * (a1 + a4 + 2.0 * (a2 + a3))
+        return v
+
+    def _next_draws(self) -> tuple[np.ndarray, np.ndarray]:
+        """This step's process-noise members and measurement perturbations, (N, 3) each.
+
+        Drawn `block` steps at a time as one (block, 2, N, 3) array: the stream is consumed in
+        exactly the per-step order (N process draws, then N perturbations), so the numbers do
+        not depend on `block`.
+        """
+        if self._draws is None or self._pos == len(self._draws):
+            n, b = self.options.n_ensemble, self.options.block
+            draws = self.rng.standard_normal((b, 2, n, 3))
+            draws[:, 0] *= self.sq
+            draws[:, 1] *= self.sr
+            self._draws, self._pos = draws, 0
+        step = self._draws[self._pos]
+        self._pos += 1
+        return step[0], step[1]
+
+    def _gain(self, p_minus: np.ndarray) -> np.ndarray:
+        """K = P^- (P^- + R)^-1 with the full sample covariance; gain 1 on noise-free axes."""
+        p = p_minus
+        s = p + self.R
+        if len(self.exact_axes):
+            p = p.copy()
+            for i in self.exact_axes:
+                p[i, :] = p[:, i] = s[i, :] = s[:, i] = 0.0
+                p[i, i] = s[i, i] = 1.0
+        return np.linalg.solve(s, p).T  # P S^-1 = (S^-1 P)^T, both symmetric
