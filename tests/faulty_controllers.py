@@ -1,0 +1,85 @@
+"""Fault-injection controllers for the reliability tests, loaded by path
+(`--controller tests/faulty_controllers.py:RaiseAtStep`). Each is a plain PD law in force units
+that misbehaves at step FAIL_STEP in one specific way."""
+
+from __future__ import annotations
+
+import time
+
+import numpy as np
+
+FAIL_STEP = 50
+SLOW_S = 0.4  # seconds SlowStep sleeps at FAIL_STEP (tests use a 200 ms budget)
+
+
+class _PD:
+    name = "pd_base"
+
+    def reset(self, ctx) -> None:
+        self.kp, self.kd = np.asarray(ctx.kp, float), np.asarray(ctx.kd, float)
+        self.T = ctx.T
+        self.eta_hat = np.zeros(3)
+
+    def law(self, obs) -> np.ndarray:
+        tau = self.kp * (obs.eta_r - self.eta_hat) + self.kd * (obs.v_r - obs.z)
+        self.eta_hat = self.eta_hat + self.T * obs.z
+        return tau
+
+    def step(self, obs) -> np.ndarray:
+        return self.law(obs)
+
+
+class RaiseAtStep(_PD):
+    name = "raise_at_step"
+
+    def step(self, obs):
+        if obs.k == FAIL_STEP:
+            raise RuntimeError("injected fault")
+        return self.law(obs)
+
+
+class NaNAtStep(_PD):
+    name = "nan_at_step"
+
+    def step(self, obs):
+        tau = self.law(obs)
+        return np.full(3, np.nan) if obs.k == FAIL_STEP else tau
+
+
+class WrongShape(_PD):
+    name = "wrong_shape"
+
+    def step(self, obs):
+        tau = self.law(obs)
+        return tau[:2] if obs.k == FAIL_STEP else tau
+
+
+class SlowStep(_PD):
+    name = "slow_step"
+
+    def step(self, obs):
+        if obs.k == FAIL_STEP:
+            time.sleep(SLOW_S)
+        return self.law(obs)
+
+
+EVIL = "<script>alert(1)</script>"
+
+
+class ScriptError(_PD):
+    """Fails with an error message that is an HTML injection attempt (the registry already
+    refuses such a controller *name*; messages and options still reach the report)."""
+
+    name = "script_error"
+
+    def step(self, obs):
+        if obs.k == FAIL_STEP:
+            raise RuntimeError(EVIL)
+        return self.law(obs)
+
+
+class BrokenInit(_PD):
+    name = "broken_init"
+
+    def __init__(self, **options) -> None:
+        raise ValueError("constructor exploded")

@@ -1,0 +1,456 @@
+"""Issue 9: the classic model-based EnKF baseline, uncertainty, currents, and the beyond section.
+
+Closed-loop numbers asserted here were measured first (the comments give them) and are asserted
+with a margin; every run is deterministic for its seed (common random numbers).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pandas as pd
+import pytest
+from matplotlib.figure import Figure
+
+import workbench.beyond as B
+from controllers.base import ControlContext, ControllerError
+from controllers.classic_enkf import ClassicEnKFEstimator
+from controllers.enkf_tde import EnKFTDEController, KFTDEController
+from controllers.estimators import EnKFEstimator, KalmanEstimator
+from controllers.linear import LinearController
+from controllers.tdc import TDCController
+from workbench.experiments import Plan, cell_run_ids, experiment_to_dict
+from workbench.metrics import run_metrics
+from workbench.model import VehicleParams, axis_rk4
+from workbench.noise import PAPER_CASES, NoiseCase
+from workbench.reference import StepReference
+from workbench.registry import ControllerSpec
+from workbench.runner import nominal_model, run
+from workbench.scenario import builtin_scenario
+from workbench.tables import Results
+
+CASE1 = builtin_scenario("paper-case1")
+SHORT = CASE1.with_(duration=60.0)  # 60-s runs, steady state t >= 20 s
+LOW_Q = NoiseCase(q=tuple(B.LOW_Q * q for q in CASE1.noise.q), r=CASE1.noise.r)
+
+
+def classic_tdc() -> TDCController:
+    return TDCController(estimator="enkf_classic")
+
+
+def context(q, r, T=0.01, seed=0, nominal=True, n_steps=1000) -> ControlContext:
+    return ControlContext(
+        T=T,
+        m_rb=219.8,
+        kp=np.array([19.0, 8.0, 3.0]),
+        kd=np.array([37.0, 15.0, 4.0]),
+        q=np.asarray(q, float),
+        r=np.asarray(r, float),
+        tau_max=np.full(3, np.inf),
+        psi_c=0.0,
+        n_steps=n_steps,
+        rng=np.random.default_rng(seed),
+        nominal=nominal_model(CASE1) if nominal else None,
+    )
+
+
+def steady_3d(trace) -> float:
+    m = run_metrics(trace)
+    return math.sqrt(sum(m[f"rms_steady_{a}"] ** 2 for a in "xyz"))
+
+
+# --- the estimator itself ---------------------------------------------------------------------
+
+
+@pytest.mark.parametrize("T", [0.01, 0.05])
+def test_forecast_is_the_plants_rk4_with_exact_parameters(T):
+    """With the nominal (= exact) model, a member moves exactly as the plant's RK4 would."""
+    est = ClassicEnKFEstimator()
+    est.reset(context(PAPER_CASES[1].q, PAPER_CASES[1].r, T=T))
+    p = VehicleParams()
+    v0 = np.array([[0.3, -0.2, 0.1], [-1.0, 0.5, 0.0]])
+    tau = np.array([40.0, -25.0, 12.0])
+    got = est.propagate(v0, tau)
+    axes = [(p.m_u, p.k_u, p.k_uu, 0.0), (p.m_v, p.k_v, p.k_vv, 0.0), (p.m_w, p.k_w, p.k_ww, -p.W)]
+    for row in range(2):
+        for i, (m, k, kq, g) in enumerate(axes):
+            v = v0[row, i]
+            for _ in range(round(T / 0.01)):
+                v, _ = axis_rk4(v, tau[i] - g, m, k, kq, 0.01)
+            assert got[row, i] == pytest.approx(v, abs=1e-12)
+
+
+def literal_classic_enkf(z, taus, q, r, n, seed):
+    """Textbook stochastic EnKF, one member and axis at a time (the reference)."""
+    rng = np.random.default_rng(seed)
+    p = VehicleParams()
+    axes = [(p.m_u, p.k_u, p.k_uu, 0.0), (p.m_v, p.k_v, p.k_vv, 0.0), (p.m_w, p.k_w, p.k_ww, -p.W)]
+    members = np.zeros((n, 3))
+    out = [np.zeros(3)]  # v_hat(0) = 0, the first measurement is not used
+    for k in range(1, len(z)):
+        forecast = np.array(
+            [
+                [
+                    axis_rk4(members[j, i], taus[k - 1][i] - g, m, kk, kq, 0.01)[0]
+                    for i, (m, kk, kq, g) in enumerate(axes)
+                ]
+                for j in range(n)
+            ]
+        )
+        forecast += rng.standard_normal((n, 3)) * np.sqrt(q)
+        obs = z[k] + rng.standard_normal((n, 3)) * np.sqrt(r)
+        dev = forecast - forecast.mean(axis=0)
+        p_minus = dev.T @ dev / (n - 1)
+        gain = p_minus @ np.linalg.inv(p_minus + np.diag(r))
+        members = forecast + (obs - forecast) @ gain.T
+        out.append(members.mean(axis=0))
+    return np.array(out)
+
+
+def test_equals_a_literal_textbook_enkf_whatever_the_draw_block():
+    q, r = PAPER_CASES[2].q_array, PAPER_CASES[2].r_array
+    rng = np.random.default_rng(3)
+    steps, n = 40, 12
+    z = rng.standard_normal((steps, 3)) * 0.5
+    taus = rng.standard_normal((steps, 3)) * 50.0
+    ref = literal_classic_enkf(z, taus, q, r, n, seed=9)
+    for block in (1, 7, 256):
+        est = ClassicEnKFEstimator(n_ensemble=n, block=block)
+        est.reset(context(q, r, seed=9))
+        got = []
+        for k in range(steps):
+            got.append(est.update(z[k], np.zeros(3)))
+            est.observe_command(taus[k])
+        np.testing.assert_allclose(np.array(got), ref, atol=1e-10, err_msg=f"block={block}")
+
+
+def test_noise_free_axis_takes_the_measurement_and_zero_q_follows_the_model():
+    # heave noise-free (Q = R = 0): v_hat_z is the measurement exactly
+    est = ClassicEnKFEstimator(n_ensemble=20)
+    est.reset(context([0.1, 0.1, 0.0], [0.2, 0.2, 0.0]))
+    est.update(np.zeros(3), np.zeros(3))
+    for k in range(20):
+        est.observe_command(np.array([30.0, 30.0, 30.0]))
+        v = est.update(np.array([0.5, -0.5, 0.01 * k]), np.zeros(3))
+        assert v[2] == pytest.approx(0.01 * k, abs=1e-12)
+    # q_scale = 0: no spread, gain 0, the estimate is the model's prediction and ignores z
+    est = ClassicEnKFEstimator(n_ensemble=20, q_scale=0.0)
+    est.reset(context([0.1, 0.1, 0.1], [0.2, 0.2, 0.2]))
+    est.update(np.zeros(3), np.zeros(3))
+    model = np.zeros((1, 3))
+    tau = np.array([50.0, -20.0, 5.0])
+    for _ in range(30):
+        est.observe_command(tau)
+        v = est.update(np.array([9.0, 9.0, 9.0]), np.zeros(3))
+        model = est.propagate(model, tau)
+        np.testing.assert_allclose(v, model[0], atol=1e-12)
+
+
+def test_needs_the_nominal_model_and_the_laws_forward_that():
+    assert TDCController(estimator="enkf_classic").needs_nominal_model
+    assert LinearController(estimator="enkf_classic").needs_nominal_model
+    assert not TDCController().needs_nominal_model
+    est = ClassicEnKFEstimator()
+    with pytest.raises(ControllerError, match="nominal"):
+        est.reset(context([0.1] * 3, [0.1] * 3, nominal=False))
+    # the runner hands the *nominal* model even when the plant is scaled
+    trace = run(SHORT.with_(duration=1.0, steady_start=0.5, drag_scale=2.0), classic_tdc(), 0)
+    assert trace.status == "ok"
+
+
+def test_fast_and_reference_laws_drive_the_classic_enkf_identically():
+    sc = SHORT.with_(duration=3.0, steady_start=1.0, drag_scale=1.5)
+    for law in (TDCController, LinearController):
+        fast = run(sc, law(estimator="enkf_classic"), 4)
+        ref = run(sc, law(estimator="enkf_classic", implementation="reference"), 4)
+        np.testing.assert_allclose(fast.v_hat, ref.v_hat, atol=1e-9)
+        np.testing.assert_allclose(fast.eta, ref.eta, atol=1e-9)
+
+
+@pytest.mark.parametrize(
+    ("options", "text"),
+    [
+        ({"n_ensemble": 1}, "n_ensemble=1"),
+        ({"q_scale": -1}, "q_scale=-1"),
+        ({"spread": 1}, "spread"),
+    ],
+)
+def test_bad_options_name_the_field(options, text):
+    with pytest.raises(ControllerError, match=text):
+        ClassicEnKFEstimator(**options)
+
+
+# --- the issue's claims, closed loop ----------------------------------------------------------
+
+SEEDS = range(6)
+
+
+@pytest.fixture(scope="module")
+def nominal_runs():
+    """Case 1, exact parameters, 60 s: classic EnKF, EnKF-TDE and KF-TDE (TDC law), 6 seeds."""
+    makers = {"classic": classic_tdc, "enkf": EnKFTDEController, "kf": KFTDEController}
+    return {name: [run(SHORT, make(), s) for s in SEEDS] for name, make in makers.items()}
+
+
+def test_classic_enkf_with_exact_parameters_is_at_least_as_good_as_enkf_tde(nominal_runs):
+    rms = {name: np.mean([steady_3d(t) for t in runs]) for name, runs in nominal_runs.items()}
+    # measured: classic 0.682, EnKF-TDE 0.776, KF-TDE 0.709 m (3-D, t >= 20 s, seeds 0-5)
+    assert rms["classic"] <= rms["enkf"]
+    assert rms["classic"] == pytest.approx(rms["kf"], rel=0.1)
+
+
+def test_classic_enkf_error_grows_with_twice_the_drag(nominal_runs):
+    """Paper Q: the classic EnKF's own position estimate acquires a bias (+6.9 cm sway,
+    +14 cm heave after 60 s, the same on every seed), too small to move the RMS against the
+    dead-reckoning drift; EnKF-TDE's estimate does not move. Q x 0.01 (a filter that trusts its
+    model): the steady 3-D RMS grows x1.64 and the sway RMS x8.9 (seeds 0-3)."""
+    drag2 = SHORT.with_(drag_scale=2.0)
+
+    def bias(trace) -> np.ndarray:
+        n = len(trace.eta_hat)
+        return trace.eta_hat[-1] - trace.eta[n - 1]
+
+    for seed in (0, 1):
+        shift = bias(run(drag2, classic_tdc(), seed)) - bias(nominal_runs["classic"][seed])
+        assert 0.06 <= shift[1] <= 0.08  # sway, measured 0.069
+        assert 0.12 <= shift[2] <= 0.17  # heave, measured 0.144
+        tde = bias(run(drag2, EnKFTDEController(), seed)) - bias(nominal_runs["enkf"][seed])
+        assert np.all(np.abs(tde) < 0.01)
+
+    trusting = SHORT.with_(noise=LOW_Q, noise_case=None)
+    ratio3d, ratio_y, kf = [], [], []
+    for s in range(4):
+        a, b = (
+            run(trusting, classic_tdc(), s),
+            run(trusting.with_(drag_scale=2.0), classic_tdc(), s),
+        )
+        ratio3d.append((steady_3d(b), steady_3d(a)))
+        ratio_y.append((run_metrics(b)["rms_steady_y"], run_metrics(a)["rms_steady_y"]))
+        if s < 2:
+            ka = run(trusting, KFTDEController(), s)
+            kb = run(trusting.with_(drag_scale=2.0), KFTDEController(), s)
+            kf.append(steady_3d(kb) / steady_3d(ka))
+    grow = np.mean([x for x, _ in ratio3d]) / np.mean([y for _, y in ratio3d])
+    grow_y = np.mean([x for x, _ in ratio_y]) / np.mean([y for _, y in ratio_y])
+    assert grow >= 1.3  # measured 1.64
+    assert grow_y >= 5.0  # measured 8.9
+    assert all(abs(r - 1) < 0.05 for r in kf)  # the TDE forecast is unbiased: measured < 1%
+
+
+def test_tde_absorbs_a_constant_current_and_the_linear_pd_does_not():
+    """Noise-free, hold the origin in a 0.2 m/s current. TDC and EnKF-TDE end at a constant
+    offset no larger than T |c| (forward-Euler dead reckoning of a vehicle that starts drifting
+    with the water; 1.0 mm measured); the PD settles at -(k c + kq c^2) / Kp (its slow sway mode
+    needs ~400 s)."""
+    c = 0.2
+    hold = builtin_scenario("noise-free").with_(
+        reference=StepReference(target=(0.0, 0.0, 0.0)),
+        duration=150.0,
+        steady_start=100.0,
+        current=(c, c, 0.0),
+    )
+    for make in (TDCController, EnKFTDEController, KFTDEController):
+        tr = run(hold, make(), 0)
+        err = (tr.eta_r - tr.eta)[tr.t >= 100.0]
+        assert np.abs(err[:, :2]).max() <= hold.T * c + 1e-9
+        assert np.ptp(err, axis=0).max() < 1e-9  # constant: no steady-state drift
+    tr = run(hold.with_(duration=400.0), LinearController(), 0)
+    err = (tr.eta_r - tr.eta)[tr.t >= 100.0]
+    p = VehicleParams()
+    expect = [-(p.k_u * c + p.k_uu * c * c) / 19.0, -(p.k_v * c + p.k_vv * c * c) / 8.0]
+    np.testing.assert_allclose(err[-1, :2], expect, atol=hold.T * c + 1e-3)  # -0.651, -4.937 m
+    assert np.abs(err[:, :2]).min() > 0.5
+
+
+def kf_enkf_sampling_variance(q, r, n):
+    """Per-step variance of v_hat(EnKF) - v_hat(KF) given the same forecast and measurement.
+
+    d = (I - K) mean(q draws) + K mean(r draws) + dK (z - forecast), to first order, with
+    dK = (I - K) dP (Q + R)^-1 from the sample covariance: K R / N + (1 - K)^2 Q (K + sum K) /
+    (N - 1) per axis when z - forecast has variance Q + R, independent across axes.
+    """
+    k = q / (q + r)
+    return k * r / n + (1 - k) ** 2 * q * (k + k.sum()) / (n - 1)
+
+
+@pytest.mark.parametrize("case", [1, 2, 3])
+def test_kf_and_enkf_estimates_agree_within_the_ensemble_sampling_error(case):
+    q, r = PAPER_CASES[case].q_array, PAPER_CASES[case].r_array
+    n, steps = 100, 20_000
+    rng = np.random.default_rng(123)
+    t = np.arange(steps) * 0.01
+    v = np.stack([np.sin(t), np.cos(0.5 * t), 0.1 * t], axis=1)
+    prediction = v + rng.standard_normal((steps, 3)) * np.sqrt(q)
+    z = v + rng.standard_normal((steps, 3)) * np.sqrt(r)
+    enkf, kf = EnKFEstimator(n_ensemble=n), KalmanEstimator()
+    enkf.reset(context(q, r, seed=7))
+    kf.reset(context(q, r, seed=8))
+    d = np.array(
+        [enkf.update(z[i], prediction[i]) - kf.update(z[i], prediction[i]) for i in range(steps)]
+    )
+    d = d[1:]
+    theory = kf_enkf_sampling_variance(q, r, n)
+    np.testing.assert_allclose(d.var(axis=0) / theory, 1.0, atol=0.1)  # measured within 2.5%
+    assert np.all(np.abs(d.mean(axis=0)) < 4 * np.sqrt(theory / len(d)))
+
+
+def test_kf_and_enkf_closed_loop_estimates_stay_within_a_few_sampling_stds(nominal_runs):
+    """Closed loop the two estimates feed back through the law; on seeds 0-1 the per-step RMS
+    difference is 1.2-2.5x the open-loop sampling std (x, y, z: 1.6, 1.2, 2.4)."""
+    std = np.sqrt(kf_enkf_sampling_variance(CASE1.noise.q_array, CASE1.noise.r_array, 100))
+    for a, b in zip(nominal_runs["enkf"][:2], nominal_runs["kf"][:2], strict=True):
+        d = (a.v_hat - b.v_hat)[1:]
+        ratio = np.sqrt((d**2).mean(axis=0)) / std
+        assert np.all((ratio > 1.0) & (ratio < 3.5))
+        assert np.all(np.abs(d.mean(axis=0)) < 0.05 * std)
+
+
+def test_traced_velocity_is_the_measured_one_when_noise_free_in_a_current():
+    sc = builtin_scenario("noise-free").with_(
+        duration=2.0, steady_start=1.0, current=(0.2, 0.1, 0.0), current_tau=5.0, current_sigma=0.2
+    )
+    tr = run(sc, TDCController(), 0)
+    np.testing.assert_allclose(tr.nu[:-1], tr.z, atol=1e-12)
+
+
+# --- the experiment grid and the report section -----------------------------------------------
+
+
+def test_experiment_grid():
+    plan = Plan(seeds=(0, 1, 2))
+    exps = {e.name: e for e in B.experiments(plan)}
+    assert set(exps) == {"beyond_uncertainty", "beyond_trusting", "beyond_disturbance"}
+    assert all(e.section == "beyond" and e.kind == "rms" for e in exps.values())
+    sweep = exps["beyond_uncertainty"]
+    labels = {e.spec.display for e in B.controllers(plan)}
+    assert len(labels) == 7
+    grid = {(c.labels["parameter"], c.labels["scale"], c.labels["controller"]) for c in sweep.cells}
+    assert grid == {(p, s, c) for p in B.PARAMETERS for s in B.SCALES for c in labels}
+    nominal = plan.scenario("paper-case1")
+    for cell in sweep.cells:
+        sc, field = cell.scenario, B.PARAMETERS[cell.labels["parameter"]]
+        assert getattr(sc, field) == cell.labels["scale"]
+        others = set(B.PARAMETERS.values()) - {field}
+        assert all(getattr(sc, f) == 1.0 for f in others)
+        assert sc.vehicle == nominal.vehicle and sc.noise == nominal.noise  # controllers' view
+        if cell.labels["scale"] == 1.0:  # the same runs as the paper's tables
+            assert sc.digest() == nominal.digest()
+        assert cell.seeds == (0, 1, 2)
+    for cell in exps["beyond_trusting"].cells:
+        assert cell.scenario.noise.q == pytest.approx(tuple(0.01 * q for q in nominal.noise.q))
+        assert cell.scenario.noise.r == nominal.noise.r
+        assert cell.scenario.process_noise == "none"  # Q changes only the filters
+    dist = exps["beyond_disturbance"].cells
+    kinds = {c.labels["disturbance"] for c in dist}
+    assert len(kinds) == 4
+    for cell in dist:
+        sc = cell.scenario
+        d = cell.labels["disturbance"]
+        assert (sc.current == B.CURRENT) == d.startswith("current")
+        assert (sc.current_sigma == B.GM_SIGMA) == ("Gauss-Markov" in d)
+        assert (sc.tau_max == B.TAU_MAX) == d.startswith("saturation")
+        assert len(cell.seeds) == (1 if cell.labels["noise"] == "noise-free" else 3)
+    quick = B.experiments(Plan(seeds=(0,), quick=True))[0]
+    assert {c.labels["scale"] for c in quick.cells} == set(B.QUICK_SCALES)
+    off = B.experiments(Plan(mpc_unavailable="no casadi"))[0]
+    assert {c.unavailable for c in off.cells if c.spec.name == "mpc"} == {"no casadi"}
+    mine = ControllerSpec("my_ctrl", {"gain": 2}, "Mine")
+    extra = B.experiments(Plan(seeds=(0,), extra=(mine, ControllerSpec("kf_tde"))))
+    assert sum(c.spec == mine for c in extra[0].cells) == len(B.PARAMETERS) * len(B.SCALES)
+    assert sum(c.spec.key() == "kf_tde[]" for c in extra[0].cells) == sum(
+        c.spec.key() == "kf_tde[]" for c in sweep.cells
+    )  # a drop-in equal to a built-in is not run twice
+
+
+def synthetic_rows(classic_at_drag2: float) -> pd.DataFrame:
+    """Sweep rows: RMS 1 for everyone, the classic EnKF's x `classic_at_drag2` at drag x2."""
+    rows = []
+    for p in B.PARAMETERS:
+        for s in (0.5, 1.0, 2.0):
+            for c in (B.TDC, B.ENKF, B.KF, B.TDC_CLASSIC):
+                for seed in range(4):
+                    f = (
+                        classic_at_drag2
+                        if (c == B.TDC_CLASSIC and p == "drag" and s == 2.0)
+                        else 1.0
+                    )
+                    base = 1.0 + 0.01 * seed
+                    rows.append(
+                        {
+                            "parameter": p,
+                            "scale": s,
+                            "controller": c,
+                            "seed": seed,
+                            "status": "ok",
+                            "rms_steady_x": 0.0,
+                            "rms_steady_y": base * f,
+                            "rms_steady_z": 0.0,
+                            "rms_whole_x": 0.0,
+                            "rms_whole_y": base * f,
+                            "rms_whole_z": 0.0,
+                        }
+                    )
+    rows.append({**rows[-1], "seed": 9, "status": "failed", "rms_steady_y": 1e9})  # never averaged
+    return B.add_3d(pd.DataFrame(rows))
+
+
+def test_analysis_is_computed_from_the_rows():
+    rows = synthetic_rows(2.5)
+    assert rows["rms_steady_3d"].iloc[0] == pytest.approx(1.0)
+    r, lo, hi, n = B.paired_ratio(
+        rows,
+        {"controller": B.TDC_CLASSIC, "parameter": "drag", "scale": 2.0},
+        {"controller": B.TDC_CLASSIC, "parameter": "drag", "scale": 1.0},
+    )
+    assert (r, n) == (pytest.approx(2.5), 4) and lo == pytest.approx(2.5) == hi
+    sens = B.sensitivity(rows).set_index(["controller", "parameter"])
+    assert sens.loc[(B.TDC_CLASSIC, "drag"), "worst_ratio"] == pytest.approx(2.5)
+    assert sens.loc[(B.TDC_CLASSIC, "drag"), "at_scale"] == 2.0
+    assert sens.loc[(B.KF, "drag"), "worst_ratio"] == pytest.approx(1.0)
+    table = B.sweep_table(rows, "drag").set_index("controller")
+    assert list(table.columns[:3]) == ["x0.5", "x1", "x2"]
+    assert table.loc[B.TDC_CLASSIC, "x2"] == pytest.approx(2.5 * 1.015)  # failed run excluded
+    text = " ".join(B.uncertainty_sentences(rows))
+    assert "x2.5 (drag x2)" in text and "degrades" in text and "+150%" in text
+    calm = " ".join(B.uncertainty_sentences(synthetic_rows(1.02)))
+    assert "not noticeably hurt" in calm and "+2%" in calm
+
+
+def test_section_renders_from_results():
+    plan = Plan(seeds=(0, 1))
+    exps = B.experiments(plan)
+    rng = np.random.default_rng(0)
+    runs = []
+    for exp in exps:
+        for cell in exp.cells:
+            if cell.unavailable:
+                continue
+            for seed, rid in zip(cell.seeds, cell_run_ids(cell, "v"), strict=True):
+                m = {
+                    f"rms_{k}_{a}": float(rng.uniform(0.1, 1))
+                    for k in ("whole", "steady")
+                    for a in "xyz"
+                }
+                runs.append(
+                    {
+                        "run_id": rid,
+                        "seed": seed,
+                        "status": "ok",
+                        "effort": 100.0,
+                        "saturation": 0.5,
+                        "duration": 100.0,
+                        **m,
+                    }
+                )
+    frame = pd.DataFrame(runs).drop_duplicates("run_id")
+    res = Results({"experiments": [experiment_to_dict(e, "v") for e in exps]}, frame, None)
+    sec = B.section(res)
+    assert sec["title"] == "Beyond the paper"
+    text = " ".join(sec["paragraphs"])
+    assert "2 seeds" in text and "KF-TDE vs EnKF-TDE" in text and "saturation 150 N" in text
+    assert {t["name"] for t in sec["tables"]} >= {"uncertainty_drag", "disturbance_case_1"}
+    assert all(isinstance(t["frame"], pd.DataFrame) and len(t["frame"]) for t in sec["tables"])
+    assert all(isinstance(f["figure"], Figure) for f in sec["figures"])
+    empty = B.section(Results({"experiments": []}, pd.DataFrame(), None))
+    assert empty["paragraphs"] and not empty["tables"]

@@ -1,0 +1,480 @@
+"""`python -m workbench compare`: run every experiment and write the report.
+
+Flow: options (CLI > --config TOML > defaults) -> experiments (workbench.experiments) -> unique
+runs -> cached rows reused with --resume -> the rest on the executor, each row saved atomically
+as it arrives -> data/runs.csv + data/manifest.json -> the report (workbench.report).
+The previous report stays untouched until every run is done.
+
+Compare config (TOML, parsed by workbench.compare_config with tomllib: never executes code):
+    seeds = 20                    # Monte Carlo seeds 0..seeds-1, 1..1000
+    jobs = 2                      # local worker processes
+    quick = false                 # short runs, 2 seeds unless `seeds` is given
+    step_budget_ms = 50.0         # a controller step slower than this fails the run
+    extra_controllers = ["my_ctrl.py:MyController", "kf_tde"]   # like repeated --controller
+    [controllers.enkf_tde]        # options for any controller, checked by the controller
+    enkf_implementation = "reference"
+Options under [controllers.NAME] apply to every run of NAME; an experiment's own varied option
+(e.g. Table 3's n_ensemble) wins over them, and the report lists the options in force.
+Loading a controller *file* (`path.py:Class`) executes that file: only load files you trust.
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import importlib
+import math
+import sys
+import time
+from pathlib import Path
+from typing import Any
+
+from controllers.base import ControllerError
+from workbench.cli import UserError, add_controller_arguments, controller_options, entry_name
+from workbench.compare_config import CompareConfig, check_controller_names, load_compare_config
+from workbench.executor import ExecutorError, make_executor
+from workbench.experiments import (
+    Experiment,
+    Plan,
+    all_experiments,
+    experiment_to_dict,
+    plan_tasks,
+    run_task,
+)
+from workbench.registry import ControllerSpec, controller_entries, make_controller
+from workbench.results import ResultStore, code_version
+
+QUICK_SEEDS = 2
+
+
+def configure(parser: argparse.ArgumentParser) -> None:
+    parser.description = (
+        "Run the paper's experiments and write OUT/index.html. A controller given as "
+        "path/to/file.py:ClassName is imported, which executes that file: only load files you "
+        "trust. A --config TOML is only read (tomllib), never executed."
+    )
+    parser.add_argument("--seeds", type=int, default=None, help="Monte Carlo seeds (default 20)")
+    parser.add_argument(
+        "--beyond-seeds",
+        type=int,
+        default=5,
+        help="seeds of the beyond-the-paper grids, at most --seeds (default 5: ~2600 runs "
+        "at 20 seeds would take 40 min on 2 cores)",
+    )
+    parser.add_argument("--quick", action="store_true", default=None, help="2 seeds, short runs")
+    parser.add_argument("--jobs", type=int, default=None, help="worker processes (default: cores)")
+    parser.add_argument("--out", default="reports", help="report directory (default reports/)")
+    parser.add_argument("--resume", action="store_true", help="reuse finished runs in OUT/data")
+    parser.add_argument("--config", default=None, help="compare config TOML (see module doc)")
+    parser.add_argument("--step-budget-ms", type=float, default=None, help="per-step time limit")
+    parser.add_argument("--only", default=None, help="comma-separated experiment names")
+    parser.add_argument("--executor", choices=("local", "dask"), default="local")
+    parser.add_argument("--scheduler", default=None, help="dask scheduler address")
+    add_controller_arguments(parser, multiple=True)
+
+
+# --- options --------------------------------------------------------------------------------------
+
+
+def load_config(path: str | None) -> CompareConfig:
+    """The --config file (workbench.compare_config: tomllib only), or an empty config."""
+    return CompareConfig() if path is None else load_compare_config(path)
+
+
+def _int_in(key: str, value: Any, lo: int, hi: int) -> int:
+    if isinstance(value, bool) or not isinstance(value, int) or not lo <= value <= hi:
+        raise UserError(f"{key}={value!r}: allowed integers {lo}..{hi}")
+    return value
+
+
+def _settings(args: argparse.Namespace, config: CompareConfig) -> dict[str, Any]:
+    """Command line > config file > defaults."""
+    quick = bool(args.quick if args.quick is not None else config.quick or False)
+    seeds = args.seeds if args.seeds is not None else config.seeds
+    if seeds is None:
+        seeds = QUICK_SEEDS if quick else 20
+    _int_in("--seeds", seeds, 1, 1000)
+    jobs = args.jobs if args.jobs is not None else config.jobs
+    if jobs is not None:
+        _int_in("--jobs", jobs, 1, 256)
+    budget = args.step_budget_ms if args.step_budget_ms is not None else config.step_budget_ms
+    if budget is not None and (not math.isfinite(budget) or budget <= 0):
+        raise UserError(f"--step-budget-ms={budget!r}: allowed a number > 0")
+    if args.executor == "dask" and not args.scheduler:
+        raise UserError("--executor=dask: needs --scheduler ADDRESS (e.g. tcp://127.0.0.1:8786)")
+    beyond = min(_int_in("--beyond-seeds", args.beyond_seeds, 1, 1000), seeds)
+    return {"quick": quick, "seeds": seeds, "jobs": jobs, "budget_ms": budget, "beyond": beyond}
+
+
+def _mpc_unavailable(entries: dict[str, Any]) -> str:
+    if "mpc" not in entries:
+        return "no controller named mpc is registered"
+    if not entries["mpc"].source.startswith("built-in"):
+        return ""
+    try:
+        importlib.import_module("controllers.mpc")
+    except Exception as exc:  # noqa: BLE001 - reported in the report, not raised
+        return f"controllers.mpc cannot be imported: {type(exc).__name__}: {exc}"
+    return ""
+
+
+def build_plan(args: argparse.Namespace, config: CompareConfig, settings: dict[str, Any]):
+    """The plan, the registry entries and the extra controller sources."""
+    sources = list(config.controller_sources) + list(args.controller)
+    entries = controller_entries(sources)
+    check_controller_names(config, entries, f"compare config {args.config!r}")
+    cfg_opts = {k: dict(v) for k, v in config.controller_options.items()}
+    mpc_reason = _mpc_unavailable(entries)
+    for name, opts in cfg_opts.items():  # checked even if no selected experiment uses them
+        if name != "mpc" or not mpc_reason:
+            _check_options(ControllerSpec(name, opts), entries, f"config controllers.{name}")
+    cli_opts = controller_options(args)
+    if args.mpc_backend:
+        cli_opts.pop("backend", None)
+        cfg_opts.setdefault("mpc", {})["backend"] = args.mpc_backend
+    extra = []
+    for text in sources:
+        name = entry_name(text, entries)
+        if name not in entries:
+            raise UserError(
+                f"--controller={text!r}: unknown controller; available: "
+                f"{', '.join(sorted(entries))} (or give path/to/file.py:ClassName)"
+            )
+        spec = ControllerSpec(name, {**cfg_opts.get(name, {}), **cli_opts}, name)
+        if spec.key() not in {s.key() for s in extra}:
+            extra.append(spec)
+    plan = Plan(
+        seeds=tuple(range(settings["seeds"])),
+        beyond_seeds=settings["beyond"],
+        quick=settings["quick"],
+        extra=tuple(extra),
+        options=cfg_opts,
+        mpc_unavailable=mpc_reason,
+    )
+    file_sources = tuple(s for s in sources if ":" in s and s.split(":", 1)[0].endswith(".py"))
+    return plan, entries, file_sources
+
+
+def _check_options(spec: ControllerSpec, entries: dict[str, Any], where: str) -> None:
+    """Build the controller once so a bad option is a one-line user error before any run."""
+    try:
+        make_controller(spec, entries)
+    except ControllerError as exc:
+        raise UserError(f"{where}: {exc}") from None
+    except Exception:  # noqa: BLE001 - a crashing constructor is reported per run instead
+        return
+
+
+def _constructs(name: str, entries: dict[str, Any]) -> bool:
+    try:
+        make_controller(ControllerSpec(name, {}), entries)
+    except Exception:  # noqa: BLE001
+        return False
+    return True
+
+
+def check_specs(
+    experiments: list[Experiment], entries: dict[str, Any], plan: Plan
+) -> tuple[list[Experiment], dict[str, dict[str, Any]]]:
+    """Build every spec once: bad options are user errors (exit 2) before any run; an MPC
+    backend that cannot be built marks its cells unavailable; a drop-in whose constructor
+    crashes is left to fail its runs (reported). Returns the options in force per spec key."""
+    in_force: dict[str, dict[str, Any]] = {}
+    broken: dict[str, str] = {}
+    default_mpc = ControllerSpec("mpc", dict(plan.options.get("mpc", {})))
+    for exp in experiments:
+        for cell in exp.cells:
+            key = cell.spec.key()
+            if cell.unavailable or key in in_force or key in broken:
+                continue
+            try:
+                ctrl = make_controller(cell.spec, entries)
+            except ControllerError as exc:
+                alt_backend = cell.spec.name == "mpc" and key != default_mpc.key()
+                if alt_backend and entries["mpc"].source.startswith("built-in"):
+                    broken[key] = str(exc)
+                    continue
+                if cell.spec.options and _constructs(cell.spec.name, entries):
+                    raise  # it builds without these options: they are wrong (exit 2)
+                in_force[key] = {"error": str(exc)}  # a broken constructor: its runs fail
+                continue
+            except Exception as exc:  # noqa: BLE001 - a broken drop-in: its runs will fail
+                in_force[key] = {"error": f"{type(exc).__name__}: {exc}"}
+                continue
+            in_force[key] = _options_of(ctrl)
+    if broken:
+        experiments = [
+            dataclasses.replace(
+                e,
+                cells=tuple(
+                    dataclasses.replace(c, unavailable=broken[c.spec.key()])
+                    if c.spec.key() in broken
+                    else c
+                    for c in e.cells
+                ),
+            )
+            for e in experiments
+        ]
+    return experiments, in_force
+
+
+def _options_of(ctrl: Any) -> dict[str, Any]:
+    opts = getattr(ctrl, "options", None)
+    if opts is not None and dataclasses.is_dataclass(opts):
+        return dataclasses.asdict(opts)
+    return dict(opts) if isinstance(opts, dict) else {}
+
+
+# --- the model and assumptions in force -----------------------------------------------------------
+
+
+def assumptions(plan: Plan, in_force: dict[str, dict[str, Any]]) -> list[dict[str, str]]:
+    """Every modelling choice behind the numbers, with the value in force and where the report
+    shows the alternatives. Values come from the code, not from this text."""
+    sc = plan.scenario("paper-case1")
+    v = sc.vehicle
+
+    def opt(name: str, key: str, default: str = "?") -> str:
+        for spec_key, opts in in_force.items():
+            if spec_key.startswith(f"{name}[") and key in opts:
+                return str(opts[key])
+        return default
+
+    enkf_key = ControllerSpec("enkf_tde", {**plan.options.get("enkf_tde", {}), "n_ensemble": 100})
+    enkf = in_force.get(enkf_key.key(), {})
+    mpc = next((o for k, o in in_force.items() if k.startswith("mpc[") and "qc" in o), {})
+    mpc_text = ", ".join(f"{k}={mpc[k]}" for k in sorted(mpc)) if mpc else "not available"
+    evidence = ""
+    if not plan.mpc_unavailable:
+        try:
+            evidence = str(importlib.import_module("controllers.mpc").WEIGHT_EVIDENCE).strip()
+        except Exception:  # noqa: BLE001
+            evidence = ""
+    return [
+        {
+            "topic": "Yaw",
+            "choice": f"heading held, psi = psi_c = {sc.psi_c:g} rad, J = J(psi_c); surge, sway "
+            "and heave decouple exactly (Table 2 gives no yaw parameters)",
+            "alternatives": "none run",
+        },
+        {
+            "topic": "Mass",
+            "choice": f"plant M = diag({v.m_u:g}, {v.m_v:g}, {v.m_w:g}) kg (added mass "
+            f"included); the paper's laws know only M_RB = {v.m:g} I kg",
+            "alternatives": "mismatch sweeps: Beyond the paper (if present)",
+        },
+        {
+            "topic": "Buoyancy",
+            "choice": f"g = [0, 0, -W] on the left of eq. (1), W = {v.W:g} N",
+            "alternatives": "none run",
+        },
+        {
+            "topic": "Drag",
+            "choice": f"per axis k + k_|.| |v|: ({v.k_u:g}, {v.k_v:g}, {v.k_w:g}) N s/m and "
+            f"({v.k_uu:g}, {v.k_vv:g}, {v.k_ww:g}) N s^2/m^2",
+            "alternatives": "none run",
+        },
+        {
+            "topic": "Position",
+            "choice": "never measured: eta_hat(k+1) = eta_hat(k) + T J v_hat(k), eta_hat(0) = 0 "
+            "(dead reckoning); measurement z(k) = v(kT) + N(0, R)",
+            "alternatives": "none run",
+        },
+        {
+            "topic": "Eq. (15)",
+            "choice": f"TDC reading = {opt('tdc', 'reading')}",
+            "alternatives": "literal: section reading_tdc",
+        },
+        {
+            "topic": "Process noise",
+            "choice": f"Q enters the plant as: {sc.process_noise} (Q is always the EnKF forecast "
+            "spread, eq. 44)",
+            "alternatives": "velocity, force: section reading_process_noise",
+        },
+        {
+            "topic": "EnKF forecast",
+            "choice": "EnKF-TDE options: " + ", ".join(f"{k}={enkf[k]}" for k in sorted(enkf)),
+            "alternatives": "oracle (eq. 41 with the true v), printed (eq. 45): reading_forecast",
+        },
+        {
+            "topic": "Linear controller",
+            "choice": f"form = {opt('linear', 'form')} (the paper does not define it)",
+            "alternatives": "mrb: section reading_linear",
+        },
+        {
+            "topic": "RMS window",
+            "choice": f"steady state t >= {sc.steady_start:g} s; whole run from t = 0 beside it "
+            "in every table",
+            "alternatives": "both shown everywhere",
+        },
+        {
+            "topic": "Gains",
+            "choice": f"Kp = {list(sc.kp)}, Kd = {list(sc.kd)} for every controller",
+            "alternatives": "none run",
+        },
+        {
+            "topic": "Integration",
+            "choice": f"RK4, dt = {sc.dt:g} s, zero-order hold of tau over T; T = {sc.T:g} s "
+            f"unless stated; {sc.duration:g}-s runs (80-s for Tables 7, 8)",
+            "alternatives": "T sweep: Figure 5",
+        },
+        {
+            "topic": "MPC",
+            "choice": mpc_text,
+            "alternatives": evidence or "see controllers/mpc.py",
+        },
+        {
+            "topic": "Randomness",
+            "choice": "common random numbers: per seed, independent streams for process noise, "
+            "measurement noise, the controller's draws and currents; all controllers on a seed "
+            "see the same noise",
+            "alternatives": "",
+        },
+    ]
+
+
+# --- execute --------------------------------------------------------------------------------------
+
+
+def _progress(total: int):
+    """tqdm on stderr when it is a terminal; a no-op otherwise (or without tqdm)."""
+    if not sys.stderr.isatty():
+        return None
+    try:
+        from tqdm import tqdm
+    except ImportError:
+        return None
+    return tqdm(total=total, file=sys.stderr, unit="run", dynamic_ncols=True)
+
+
+def execute(args: argparse.Namespace) -> int:
+    from workbench.provenance import provenance
+    from workbench.report import render_report
+
+    start = time.perf_counter()
+    config = load_config(args.config)
+    settings = _settings(args, config)
+    plan, entries, file_sources = build_plan(args, config, settings)
+    experiments = all_experiments(plan)
+    if args.only:
+        wanted = [w.strip() for w in args.only.split(",") if w.strip()]
+        names = [e.name for e in experiments]
+        for w in wanted:
+            if w not in names:
+                raise UserError(f"--only={w!r}: unknown experiment; available: {', '.join(names)}")
+        experiments = [e for e in experiments if e.name in wanted]
+    experiments, in_force = check_specs(experiments, entries, plan)
+
+    version = code_version(p.split(":", 1)[0] for p in file_sources)
+    budget_s = None if settings["budget_ms"] is None else settings["budget_ms"] / 1e3
+    tasks = plan_tasks(experiments, version, file_sources, budget_s)
+    store = ResultStore(args.out)
+    rows: dict[str, dict[str, Any]] = {}
+    todo = []
+    for task in tasks:
+        cached = store.load_row(task.run_id) if args.resume else None
+        if cached is not None and (not task.traced or store.has_trace(task.run_id)):
+            rows[task.run_id] = cached
+        else:
+            todo.append(task)
+    reused = len(rows)
+    try:
+        executor = make_executor(args.executor, settings["jobs"], args.scheduler)
+    except ValueError as exc:
+        raise UserError(str(exc)) from None
+    bar = _progress(len(todo))
+    try:
+        for _, result in executor.imap(run_task, todo):
+            row = result["row"]
+            row["code_version"] = version
+            if result["trace"] is not None:
+                store.save_trace(row["run_id"], result["trace"])
+            store.save_row(row)
+            rows[row["run_id"]] = row
+            if bar is not None:
+                bar.update(1)
+    except ExecutorError as exc:
+        print(
+            f"error: {exc}; {len(rows)} finished runs are saved in {store.runs_dir}: "
+            "rerun with --resume to continue",
+            file=sys.stderr,
+        )
+        return 1
+    finally:
+        if bar is not None:
+            bar.close()
+    sim_wall = time.perf_counter() - start
+
+    manifest = {
+        "experiments": [experiment_to_dict(e, version) for e in experiments],
+        "controllers": _controllers_table(experiments, entries, in_force),
+        "scenarios": _scenarios_table(experiments),
+        "assumptions": assumptions(plan, in_force),
+        "provenance": provenance(),
+        "settings": {
+            "seeds": settings["seeds"],
+            "beyond_seeds": settings["beyond"],
+            "quick": plan.quick,
+            "jobs": settings["jobs"] or "one per core",
+            "executor": args.executor,
+            "step_budget_ms": settings["budget_ms"],
+            "code_version": version,
+            "runs": len(tasks),
+            "reused": reused,
+            "wall_s": sim_wall,
+            "only": args.only,
+            "extra_controllers": [s.display for s in plan.extra],
+        },
+    }
+    store.write_runs_table([rows[t.run_id] for t in tasks])
+    store.write_manifest(manifest)
+    render_report(args.out)
+    store.prune(version)
+    n_failed = sum(1 for r in rows.values() if r.get("status") == "failed")
+    n_div = sum(1 for r in rows.values() if r.get("status") == "diverged")
+    print(
+        f"compare: {len(tasks)} runs ({reused} reused, {n_failed} failed, {n_div} diverged) in "
+        f"{time.perf_counter() - start:.1f} s -> {Path(args.out) / 'index.html'}"
+    )
+    return 0
+
+
+def _controllers_table(experiments, entries, in_force) -> list[dict[str, Any]]:
+    seen: dict[str, dict[str, Any]] = {}
+    for exp in experiments:
+        for cell in exp.cells:
+            key = cell.spec.key()
+            if key in seen:
+                continue
+            entry = entries.get(cell.spec.name)
+            seen[key] = {
+                "label": cell.spec.display,
+                "name": cell.spec.name,
+                "source": entry.source if entry else "?",
+                "spec_key": key,
+                "options_in_force": in_force.get(key, {}),
+                "unavailable": cell.unavailable,
+            }
+    return sorted(seen.values(), key=lambda d: (d["name"], d["spec_key"]))
+
+
+def _scenarios_table(experiments) -> list[dict[str, Any]]:
+    seen: dict[str, dict[str, Any]] = {}
+    for exp in experiments:
+        for cell in exp.cells:
+            sc = cell.scenario
+            seen.setdefault(
+                sc.digest(),
+                {
+                    "name": sc.name,
+                    "digest": sc.digest(),
+                    "T": sc.T,
+                    "duration": sc.duration,
+                    "steady_start": sc.steady_start,
+                    "noise_case": sc.noise_case,
+                    "process_noise": sc.process_noise,
+                    "q": list(sc.noise.q),
+                    "r": list(sc.noise.r),
+                },
+            )
+    return sorted(seen.values(), key=lambda d: (d["name"], d["digest"]))

@@ -1,0 +1,562 @@
+"""The paper's tables and figures as data: each an `Experiment`, a list of `Cell`s
+(scenario x controller spec x seeds). Nothing here runs anything but `run_task`.
+
+One run = (scenario digest, controller spec key, seed). Cells of different experiments that name
+the same run share it (Table 3's N = 100 cells, Table 5's EnKF-TDE cells and Figure 4 are the same
+runs), so every number in the report about that run is the same number.
+
+Extension interface (issue 9, "beyond the paper"): if a module `workbench.beyond` exists, the
+compare also runs `workbench.beyond.experiments(plan: Plan) -> list[Experiment]` (use
+`plan.seeds`, `plan.quick`, `plan.scenario(...)`, `plan.spec(...)`; set `section="beyond"`), and
+the report renders `workbench.beyond.section(results)` (see `workbench.report`).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from typing import Any
+
+from controllers.base import ControllerError
+from workbench.reference import PaperReference
+from workbench.registry import ControllerSpec
+from workbench.scenario import Scenario, builtin_scenario
+
+CASES = (1, 2, 3)
+ENSEMBLES = (50, 100, 200)
+SAMPLING_TIMES = (0.01, 0.02, 0.05, 0.1)
+DEFAULT_MPC_BACKEND = "casadi"  # controllers.mpc's own default
+MPC_BACKENDS = ("casadi", "osqp", "qpsolvers", "cvxpy")  # "numpy" is a test helper, not an MPC
+QUICK_FACTOR = 0.1  # --quick: durations x 0.1 (100 s -> 10 s), steady window from half the run
+TIMING_SEEDS = 5  # seeds of the extra MPC backends in Table 8 (a timing, not an RMS)
+KINDS = ("rms", "run_time", "step_time", "tracking")
+
+
+@dataclass(frozen=True)
+class Cell:
+    """One row group of a table: a scenario, a controller spec and the seeds it runs on.
+
+    `labels` are the row labels in order (e.g. {"controller": "TDC", "case": 1});
+    `paper` filters `paper_tables.csv` (table, controller, noise_case, ensemble_N, sampling_T_s)
+    to the paper's value(s) for this cell, or is None; `traced` asks for the first seed's
+    downsampled trace (figures); `unavailable` is a reason when the cell cannot run at all.
+    """
+
+    labels: dict[str, Any]
+    scenario: Scenario
+    spec: ControllerSpec
+    seeds: tuple[int, ...]
+    paper: dict[str, Any] | None = None
+    traced: bool = False
+    unavailable: str = ""
+
+
+@dataclass(frozen=True)
+class Experiment:
+    """A table or figure: `kind` says how cells are summarised (see KINDS)."""
+
+    name: str
+    title: str
+    paper_ref: str
+    kind: str
+    cells: tuple[Cell, ...]
+    paper_rms: str = ""  # which RMS the paper states for its numbers
+    note: str = ""
+    section: str = "paper"  # paper | reading | beyond
+    verdict: bool = True  # count its paper values in "what reproduces" (False: for scale only)
+
+
+@dataclass(frozen=True)
+class Plan:
+    """What the user asked for: seeds, quick mode, extra controllers and option overrides."""
+
+    seeds: tuple[int, ...] = tuple(range(20))
+    beyond_seeds: int = 5  # the beyond-the-paper grids use the first this many seeds
+    quick: bool = False
+    extra: tuple[ControllerSpec, ...] = ()
+    options: dict[str, dict[str, Any]] = field(default_factory=dict)  # [controllers.NAME]
+    mpc_unavailable: str = ""  # why controllers.mpc cannot be used ('' = it can)
+
+    def scenario(self, name: str, **changes: Any) -> Scenario:
+        """A built-in scenario, shortened in quick mode (steady window = second half)."""
+        sc = builtin_scenario(name)
+        if changes:
+            sc = sc.with_(**changes)
+        if self.quick:
+            duration = round(sc.duration * QUICK_FACTOR / sc.T) * sc.T
+            sc = sc.with_(duration=duration, steady_start=min(sc.steady_start, duration / 2))
+        return sc
+
+    def spec(self, name: str, label: str, **explicit: Any) -> ControllerSpec:
+        """A controller spec: the config's options for `name`, then the experiment's own."""
+        return ControllerSpec(name, {**self.options.get(name, {}), **explicit}, label)
+
+
+def _enkf(plan: Plan, n: int = 100, **extra: Any) -> ControllerSpec:
+    return plan.spec("enkf_tde", f"EnKF-TDE (N={n})", n_ensemble=n, **extra)
+
+
+def _paper(table: str, controller: str, case: int | None, n: int | None = None) -> dict[str, Any]:
+    return {"table": table, "controller": controller, "noise_case": case, "ensemble_N": n}
+
+
+def _extras(plan: Plan, taken: list[ControllerSpec]) -> list[ControllerSpec]:
+    """Drop-in controllers not already in an experiment (same spec key = same controller)."""
+    keys = {s.key() for s in taken}
+    return [s for s in plan.extra if s.key() not in keys]
+
+
+def _mpc_spec(plan: Plan, backend: str | None = None) -> ControllerSpec:
+    opts = dict(plan.options.get("mpc", {}))
+    if backend is not None:
+        opts["backend"] = backend
+        opts.pop("solver", None)
+    opts.setdefault("backend", DEFAULT_MPC_BACKEND)  # explicit: one spec key per backend
+    label = f"MPC ({opts['backend']}" + (f"/{opts['solver']})" if opts.get("solver") else ")")
+    return ControllerSpec("mpc", opts, label)
+
+
+def paper_experiments(plan: Plan) -> list[Experiment]:
+    """Tables 3, 4, 5, 7, 8 and Figures 4-8 of the paper."""
+    seeds = plan.seeds
+    out: list[Experiment] = []
+
+    t3 = tuple(
+        Cell(
+            {"N": n, "case": c},
+            plan.scenario(f"paper-case{c}"),
+            _enkf(plan, n),
+            seeds,
+            _paper("table3", "enkf_tde", c, n),
+            traced=True,
+        )
+        for n in ENSEMBLES
+        for c in CASES
+    )
+    out.append(
+        Experiment(
+            "table3",
+            "EnKF-TDE RMS error vs ensemble size N (T = 0.01 s)",
+            "Table 3 / Figure 6",
+            "rms",
+            t3,
+            paper_rms="steady state (stated in the caption)",
+        )
+    )
+    out.append(
+        Experiment(
+            "table4",
+            "EnKF-TDE whole-run computation time vs N",
+            "Table 4",
+            "run_time",
+            tuple(
+                Cell(
+                    c.labels,
+                    c.scenario,
+                    c.spec,
+                    seeds,
+                    _paper("table4", "enkf_tde", c.labels["case"], c.labels["N"]),
+                )
+                for c in t3
+            ),
+            note="Paper: MATLAB time of the modified EnKF over a 100-s run. Ours: the sum of "
+            "controller.step times (law + EnKF) over the run, and the whole run's wall time "
+            "(plant included) beside it.",
+        )
+    )
+
+    base5 = [
+        plan.spec("linear", "Linear (PD)", form="pd"),
+        plan.spec("tdc", "TDC", estimator="raw"),
+        _enkf(plan, 100),
+    ]
+    specs5 = base5 + _extras(plan, base5)
+    paper5 = {"linear": "linear", "tdc": "tdc", "enkf_tde": "enkf_tde"}
+    t5 = tuple(
+        Cell(
+            {"controller": s.display, "case": c},
+            plan.scenario(f"paper-case{c}"),
+            s,
+            seeds,
+            _paper("table5", paper5[s.name], c, 100 if s.name == "enkf_tde" else None)
+            if s in base5
+            else None,
+            traced=True,
+        )
+        for s in specs5
+        for c in CASES
+    )
+    out.append(
+        Experiment(
+            "table5",
+            "RMS error of the linear controller, TDC and EnKF-TDE",
+            "Table 5 / Figure 7",
+            "rms",
+            t5,
+            paper_rms="not stated (its EnKF-TDE rows repeat Table 3, stated as steady state)",
+        )
+    )
+    out.append(
+        Experiment(
+            "fig4",
+            "EnKF-TDE position tracking, noise cases 1-3 (N = 100)",
+            "Figure 4",
+            "tracking",
+            tuple(
+                Cell({"case": c}, plan.scenario(f"paper-case{c}"), _enkf(plan), seeds, traced=True)
+                for c in CASES
+            ),
+        )
+    )
+    out.append(
+        Experiment(
+            "fig5",
+            "EnKF-TDE vs sampling time T (noise case 1, N = 100)",
+            "Figure 5",
+            "rms",
+            tuple(
+                Cell({"T": T}, plan.scenario("paper-case1", T=T), _enkf(plan), seeds, traced=True)
+                for T in SAMPLING_TIMES
+            ),
+            note="The paper shows only 3D plots; the RMS per T is ours.",
+        )
+    )
+
+    mpc_reason = plan.mpc_unavailable
+    base7 = [_mpc_spec(plan), _enkf(plan, 100)]
+    specs7 = base7 + _extras(plan, base7)
+    t7 = tuple(
+        Cell(
+            {"controller": s.display, "case": c},
+            plan.scenario(f"paper-case{c}-mpc"),
+            s,
+            seeds,
+            _paper("table7", s.name, c, 100 if s.name == "enkf_tde" else None)
+            if s in base7
+            else None,
+            traced=True,
+            unavailable=mpc_reason if s.name == "mpc" else "",
+        )
+        for s in specs7
+        for c in CASES
+    )
+    out.append(
+        Experiment(
+            "table7",
+            "MPC vs EnKF-TDE, 80-s runs",
+            "Table 7 / Figure 8",
+            "rms",
+            t7,
+            paper_rms="steady state (stated)",
+        )
+    )
+
+    backends = [_mpc_spec(plan, b) for b in MPC_BACKENDS]
+    default = _mpc_spec(plan)
+    backends = [default] + [b for b in backends if b.key() != default.key()]
+    specs8 = backends + [_enkf(plan, 100)]
+    specs8 += _extras(plan, specs8)
+    # timing needs few seeds: the alternative MPC backends (cvxpy is slow) run on TIMING_SEEDS
+    t8 = tuple(
+        Cell(
+            {"controller": s.display, "case": c},
+            plan.scenario(f"paper-case{c}-mpc"),
+            s,
+            seeds if s.key() == default.key() or s.name != "mpc" else seeds[:TIMING_SEEDS],
+            _paper("table8", s.name, c, 100 if s.name == "enkf_tde" else None)
+            if s.name in ("mpc", "enkf_tde")
+            else None,
+            traced=True,
+            unavailable=mpc_reason if s.name == "mpc" else "",
+        )
+        for s in specs8
+        for c in CASES
+    )
+    out.append(
+        Experiment(
+            "table8",
+            "Mean per-step computation time, MPC (every QP backend) vs EnKF-TDE",
+            "Table 8",
+            "step_time",
+            t8,
+            note="Per decision step: the MPC decides every Ts = 0.2 s, the EnKF-TDE every "
+            "T = 0.01 s. The paper's MPC value is compared with each of our backends; the "
+            f"backends other than Table 7's run on the first {TIMING_SEEDS} seeds only.",
+        )
+    )
+    return out
+
+
+def reading_experiments(plan: Plan) -> list[Experiment]:
+    """The readings the paper leaves open, each with its alternatives (DESIGN.md)."""
+    seeds = plan.seeds
+    out: list[Experiment] = []
+
+    def grid(specs: list[ControllerSpec], key: str, table: str, paper_ctrl: str, n=None):
+        return tuple(
+            Cell(
+                {key: s.display, "case": c},
+                plan.scenario(f"paper-case{c}"),
+                s,
+                seeds,
+                _paper(table, paper_ctrl, c, n),
+            )
+            for s in specs
+            for c in CASES
+        )
+
+    forecasts = [
+        _enkf(plan, 100),
+        plan.spec("enkf_tde", "oracle (true v)", n_ensemble=100, forecast="oracle"),
+        plan.spec("enkf_tde", "printed eq. (45)", n_ensemble=100, forecast="printed"),
+    ]
+    out.append(
+        Experiment(
+            "reading_forecast",
+            "EnKF forecast: realizable TDE prediction vs eq. (41) with the true velocity vs "
+            "eq. (45) as printed",
+            "Table 3 (N = 100)",
+            "rms",
+            grid(forecasts, "forecast", "table3", "enkf_tde", 100),
+            paper_rms="steady state (stated)",
+            note="The oracle forecast uses the simulator's true velocity v(k-1), which no real "
+            "filter has; its rows are labelled so.",
+            section="reading",
+        )
+    )
+    linear = [
+        plan.spec("linear", "Linear (PD)", form="pd"),
+        plan.spec("linear", "M_RB computed torque", form="mrb"),
+    ]
+    out.append(
+        Experiment(
+            "reading_linear",
+            "The undefined 'conventional linear controller': PD in force units vs M_RB law",
+            "Table 5 (linear)",
+            "rms",
+            grid(linear, "reading", "table5", "linear"),
+            paper_rms="not stated",
+            section="reading",
+        )
+    )
+    tdc = [
+        plan.spec("tdc", "TDC", estimator="raw"),
+        plan.spec("tdc", "eq. (15) literal", estimator="raw", reading="literal"),
+    ]
+    out.append(
+        Experiment(
+            "reading_tdc",
+            "Eq. (15): acceleration-level reading vs the literal velocity-level law",
+            "Table 5 (TDC)",
+            "rms",
+            grid(tdc, "reading", "table5", "tdc"),
+            paper_rms="not stated",
+            section="reading",
+        )
+    )
+    modes = tuple(
+        Cell(
+            {"process noise": mode, "case": c},
+            plan.scenario(f"paper-case{c}", process_noise=mode),
+            _enkf(plan, 100),
+            seeds,
+            _paper("table3", "enkf_tde", c, 100),
+        )
+        for mode in ("none", "velocity", "force")
+        for c in CASES
+    )
+    out.append(
+        Experiment(
+            "reading_process_noise",
+            "Does Q drive the vehicle? EnKF-TDE with process noise none / velocity / force",
+            "Table 3 (N = 100)",
+            "rms",
+            modes,
+            paper_rms="steady state (stated)",
+            section="reading",
+        )
+    )
+    free = [
+        plan.spec("linear", "Linear (PD)", form="pd"),
+        plan.spec("tdc", "TDC", estimator="raw"),
+        _enkf(plan, 100),
+    ]
+    out.append(
+        Experiment(
+            "reading_noise_free",
+            "Noise-free runs: the deterministic start-up transient alone",
+            "Table 5 (case 1, for scale)",
+            "rms",
+            tuple(
+                Cell(
+                    {"controller": s.display},
+                    plan.scenario("noise-free"),
+                    s,
+                    seeds[:1],
+                    _paper("table5", s.name, 1, 100 if s.name == "enkf_tde" else None),
+                )
+                for s in free
+            )
+            + tuple(
+                Cell(
+                    {"controller": f"{s.display}, 0.5-m depth step"},
+                    plan.scenario("noise-free", reference=PaperReference(z_depth=0.5)),
+                    s,
+                    seeds[:1],
+                    _paper("table5", s.name, 1, 100 if s.name == "enkf_tde" else None),
+                )
+                for s in free[1:]
+            ),
+            paper_rms="not stated",
+            note="Without noise every run is deterministic, so one seed is run. The paper's "
+            "values beside these are its noisy case-1 numbers, for scale. The last rows test a "
+            "reading of the paper's z numbers: with a 0.5-m depth step instead of eq. (48)'s "
+            "5 m, the noise-free transient alone gives the paper's EnKF-TDE z RMS.",
+            section="reading",
+            verdict=False,
+        )
+    )
+    return out
+
+
+def all_experiments(plan: Plan) -> list[Experiment]:
+    """Paper + readings + (if present) workbench.beyond."""
+    exps = paper_experiments(plan) + reading_experiments(plan)
+    try:
+        import workbench.beyond as beyond  # noqa: PLC0415 - optional extension module
+    except ImportError:
+        return exps
+    return exps + list(beyond.experiments(plan))
+
+
+# --- one run --------------------------------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class RunTask:
+    """Everything a worker needs for one run (picklable: no controller objects)."""
+
+    run_id: str
+    scenario: Scenario
+    spec: ControllerSpec
+    seed: int
+    traced: bool
+    sources: tuple[str, ...]  # extra controller sources for the registry (file paths)
+    step_budget_s: float | None = None
+
+
+def run_task(task: RunTask) -> dict[str, Any]:
+    """Run one task in any process: {"row": metrics row, "trace": small trace or None}.
+
+    Never raises for a misbehaving controller: a constructor or runner exception becomes a
+    failed row with the reason (the runner already handles reset/step failures itself).
+    """
+    from workbench.metrics import run_metrics
+    from workbench.registry import controller_entries, make_controller
+    from workbench.results import downsample_trace
+    from workbench.runner import run
+
+    base = {
+        "run_id": task.run_id,
+        "spec_key": task.spec.key(),
+        "spec_name": task.spec.name,
+        "label": task.spec.display,
+        "scenario": task.scenario.name,
+        "scenario_digest": task.scenario.digest(),
+        "seed": task.seed,
+    }
+    try:
+        controller = make_controller(task.spec, controller_entries(list(task.sources)))
+        trace = run(task.scenario, controller, seed=task.seed, step_budget_s=task.step_budget_s)
+    except Exception as exc:  # noqa: BLE001 - a broken controller is a result, not a crash
+        why = str(exc) if isinstance(exc, ControllerError) else f"{type(exc).__name__}: {exc}"
+        return {
+            "row": {
+                **base,
+                "controller": task.spec.name,
+                "status": "failed",
+                "reason": f"construction failed: {why}",
+                "fail_time": 0.0,
+            },
+            "trace": None,
+        }
+    row = run_metrics(trace)
+    row.update(base)
+    row["fail_step"] = trace.fail_step
+    row["fail_time"] = trace.fail_time
+    return {"row": row, "trace": downsample_trace(trace) if task.traced else None}
+
+
+def cell_run_ids(cell: Cell, version: str) -> list[str]:
+    from workbench.results import run_id
+
+    digest, key = cell.scenario.digest(), cell.spec.key()
+    return [run_id(digest, key, s, version) for s in cell.seeds]
+
+
+def plan_tasks(
+    experiments: list[Experiment],
+    version: str,
+    sources: tuple[str, ...],
+    step_budget_s: float | None,
+) -> list[RunTask]:
+    """The unique runs of all experiments, in a fixed order (first mention)."""
+    tasks: dict[str, RunTask] = {}
+    for exp in experiments:
+        for cell in exp.cells:
+            if cell.unavailable:
+                continue
+            for i, (seed, rid) in enumerate(
+                zip(cell.seeds, cell_run_ids(cell, version), strict=True)
+            ):
+                traced = cell.traced and i == 0
+                old = tasks.get(rid)
+                if old is None:
+                    tasks[rid] = RunTask(
+                        rid, cell.scenario, cell.spec, seed, traced, sources, step_budget_s
+                    )
+                elif traced and not old.traced:
+                    tasks[rid] = RunTask(
+                        rid, cell.scenario, cell.spec, seed, True, sources, step_budget_s
+                    )
+    return list(tasks.values())
+
+
+def cell_to_dict(cell: Cell, version: str) -> dict[str, Any]:
+    """A cell as plain JSON data for the manifest (what `report` needs without simulating)."""
+    ids = cell_run_ids(cell, version)
+    sc = cell.scenario
+    return {
+        "labels": dict(cell.labels),
+        "scenario": sc.name,
+        "scenario_digest": sc.digest(),
+        "T": sc.T,
+        "duration": sc.duration,
+        "steady_start": sc.steady_start,
+        "spec": {"name": cell.spec.name, "options": dict(cell.spec.options)},
+        "label": cell.spec.display,
+        "spec_key": cell.spec.key(),
+        "seeds": list(cell.seeds),
+        "run_ids": [] if cell.unavailable else ids,
+        "trace_run_id": ids[0] if cell.traced and ids and not cell.unavailable else None,
+        "paper": cell.paper,
+        "unavailable": cell.unavailable,
+    }
+
+
+def experiment_to_dict(exp: Experiment, version: str) -> dict[str, Any]:
+    return {
+        "name": exp.name,
+        "title": exp.title,
+        "paper_ref": exp.paper_ref,
+        "kind": exp.kind,
+        "paper_rms": exp.paper_rms,
+        "note": exp.note,
+        "section": exp.section,
+        "verdict": exp.verdict,
+        "cells": [cell_to_dict(c, version) for c in exp.cells],
+    }
+
+
+def is_number(value: Any) -> bool:
+    return isinstance(value, (int, float)) and not isinstance(value, bool) and math.isfinite(value)

@@ -1,0 +1,200 @@
+"""Matplotlib figures (no pyplot, no global state) saved as byte-identical SVG on every rerun.
+
+Inputs are the small downsampled traces of `workbench.results` and the numeric tables of
+`workbench.tables`; nothing here simulates.
+"""
+
+from __future__ import annotations
+
+import io
+import math
+from collections.abc import Sequence
+from pathlib import Path
+from typing import Any
+
+import matplotlib
+import matplotlib.ticker
+import numpy as np
+import pandas as pd
+from matplotlib.figure import Figure
+
+from workbench.results import atomic_write_bytes
+
+AXES = ("x", "y", "z")
+SVG_RC = {"svg.hashsalt": "auv-workbench", "svg.fonttype": "none", "font.size": 8}
+REF_STYLE = {"color": "black", "lw": 1.0, "ls": "--", "label": "reference"}
+
+Line = tuple[str, dict[str, Any] | None]  # (label, trace)
+
+
+def save_svg(fig: Figure, path: Path) -> None:
+    """SVG with a fixed hash salt and no date, written atomically: reruns give identical bytes."""
+    buf = io.BytesIO()
+    with matplotlib.rc_context(SVG_RC):
+        fig.savefig(buf, format="svg", metadata={"Date": None})
+    atomic_write_bytes(path, buf.getvalue())
+
+
+def new_figure(width: float, height: float, **adjust: float) -> Figure:
+    """A Figure with fixed margins (`subplots_adjust`): a layout engine doubles the draw time."""
+    with matplotlib.rc_context(SVG_RC):
+        fig = Figure(figsize=(width, height))
+    fig.subplots_adjust(**adjust)
+    return fig
+
+
+def _suffix(trace: dict[str, Any]) -> str:
+    status = trace.get("status", "ok")
+    if status == "ok":
+        return ""
+    t = trace.get("fail_time")
+    return f" ({status}" + (f" at t = {t:.3g} s)" if t is not None else ")")
+
+
+def _plot3d(ax: Any, lines: Sequence[Line]) -> None:
+    ref_done = False
+    for label, tr in lines:
+        if tr is None:
+            continue
+        if not ref_done:
+            r = tr["eta_r"]
+            ax.plot(r[:, 0], r[:, 1], r[:, 2], **REF_STYLE)
+            ref_done = True
+        e = tr["eta"]
+        ax.plot(e[:, 0], e[:, 1], e[:, 2], lw=0.9, label=label + _suffix(tr))
+    ax.set_xlabel("x (m)")
+    ax.set_ylabel("y (m)")
+    ax.set_zlabel("z (m)")
+    ax.invert_zaxis()  # z is depth, positive down
+
+
+def fig_3d_panels(panels: Sequence[tuple[str, Sequence[Line]]], title: str) -> Figure:
+    """One 3D subplot per panel (title, lines), reference drawn once per panel."""
+    n = len(panels)
+    fig = new_figure(3.3 * n, 3.6, left=0.02, right=0.95, bottom=0.05, top=0.85, wspace=0.15)
+    for i, (ptitle, lines) in enumerate(panels):
+        ax = fig.add_subplot(1, n, i + 1, projection="3d")
+        _plot3d(ax, lines)
+        ax.set_title(ptitle)
+        ax.legend(loc="upper left", fontsize=6)
+    fig.suptitle(title)
+    return fig
+
+
+def fig_tracking(trace: dict[str, Any] | None, title: str) -> Figure:
+    """Figure 4 style: 3D tracking and position vs time per axis, reference dashed."""
+    fig = new_figure(11, 3.2, left=0.02, right=0.98, bottom=0.15, top=0.85, wspace=0.35)
+    ax3 = fig.add_subplot(1, 4, 1, projection="3d")
+    _plot3d(ax3, [("EnKF-TDE", trace)])
+    for i, axis in enumerate(AXES):
+        ax = fig.add_subplot(1, 4, i + 2)
+        if trace is not None:
+            ax.plot(trace["t"], trace["eta_r"][:, i], **REF_STYLE)
+            ax.plot(trace["t"], trace["eta"][:, i], lw=0.9, label="vehicle")
+        ax.set_xlabel("t (s)")
+        ax.set_ylabel(f"{axis} (m)")
+        ax.legend(fontsize=6)
+    fig.suptitle(title)
+    return fig
+
+
+def fig_errors(columns: Sequence[tuple[str, Sequence[Line]]], title: str) -> Figure:
+    """Figure 7 style: tracking error eta_r - eta vs time, rows = axes, columns = panels."""
+    n = len(columns)
+    fig = new_figure(3.6 * n, 6.5, left=0.08, right=0.98, bottom=0.08, top=0.9, wspace=0.35)
+    for j, (ctitle, lines) in enumerate(columns):
+        for i, axis in enumerate(AXES):
+            ax = fig.add_subplot(3, n, i * n + j + 1)
+            peak = 0.0
+            for label, tr in lines:
+                if tr is None:
+                    continue
+                err = tr["eta_r"][:, i] - tr["eta"][:, i]
+                ax.plot(tr["t"], err, lw=0.8, label=label + _suffix(tr))
+                if np.isfinite(err).any():
+                    peak = max(peak, float(np.nanmax(np.abs(err))))
+            ax.set_yscale("symlog", linthresh=0.1)  # small errors visible beside large ones
+            ticks = [v for v in (0.1, 1.0, 10.0, 100.0, 1000.0) if v <= max(peak, 0.1) * 1.5]
+            ax.set_yticks([-v for v in reversed(ticks)] + [0.0] + ticks)
+            ax.yaxis.set_minor_locator(matplotlib.ticker.NullLocator())
+            ax.set_ylabel(f"error {axis} (m)")
+            if i == 0:
+                ax.set_title(ctitle)
+            if i == 2:
+                ax.set_xlabel("t (s)")
+            if i == 0 and j == 0:
+                ax.legend(fontsize=6)
+    fig.suptitle(title)
+    return fig
+
+
+def _label(row: pd.Series, label_cols: Sequence[str]) -> str:
+    return ", ".join(f"{row[c]}" if c != "case" else f"case {row[c]}" for c in label_cols)
+
+
+def fig_rms_bars(table: pd.DataFrame, label_cols: Sequence[str], title: str) -> Figure:
+    """Mean RMS per cell with 95% CI bars (whole run and steady state), paper values as
+    black diamonds; one panel per axis, log scale. Cells without a value are left empty."""
+    fig = new_figure(11, 4.2, left=0.06, right=0.99, bottom=0.42, top=0.88, wspace=0.25)
+    for i, axis in enumerate(AXES):
+        ax = fig.add_subplot(1, 3, i + 1)
+        sub = table[table["axis"] == axis].reset_index(drop=True)
+        xs = np.arange(len(sub))
+        for off, kind in ((-0.18, "whole"), (0.18, "steady")):
+            mean = sub[f"{kind}_mean"].astype(float).to_numpy()
+            lo = sub[f"{kind}_lo"].astype(float).to_numpy()
+            hi = sub[f"{kind}_hi"].astype(float).to_numpy()
+            err = np.vstack([np.nan_to_num(mean - lo), np.nan_to_num(hi - mean)])
+            ax.bar(xs + off, np.nan_to_num(mean), 0.36, yerr=err, capsize=2, label=kind)
+        paper = sub["paper"].astype(float).to_numpy()
+        ax.plot(xs, paper, "kD", ms=4, label="paper")
+        ax.set_yscale("log")
+        ax.set_xticks(xs)
+        ax.set_xticklabels([_label(r, label_cols) for _, r in sub.iterrows()], rotation=70)
+        ax.set_title(f"{axis}")
+        ax.set_ylabel("RMS error (m)")
+        if i == 0:
+            ax.legend(fontsize=6)
+    fig.suptitle(title)
+    return fig
+
+
+def fig_step_time(lines: Sequence[tuple[str, list[float]]], title: str) -> Figure:
+    """Distribution (percentiles 0-100 -> ECDF) of per-step compute time of one run each."""
+    fig = new_figure(7, 4, left=0.1, right=0.98, bottom=0.12, top=0.9)
+    ax = fig.add_subplot(1, 1, 1)
+    for label, pct in lines:
+        if not len(pct):
+            continue
+        ax.plot(pct, np.linspace(0, 1, len(pct)), lw=1.0, label=label)
+    ax.set_xscale("log")
+    ax.set_xlabel("compute time per decision step (us)")
+    ax.set_ylabel("fraction of steps")
+    ax.grid(True, which="both", alpha=0.3)
+    ax.legend(fontsize=6)
+    ax.set_title(title)
+    return fig
+
+
+def fig_run_time(table: pd.DataFrame, label_cols: Sequence[str], title: str) -> Figure:
+    """Whole-run controller compute time per cell (mean, 95% CI) vs the paper's."""
+    fig = new_figure(7, 4.2, left=0.1, right=0.98, bottom=0.3, top=0.9)
+    ax = fig.add_subplot(1, 1, 1)
+    xs = np.arange(len(table))
+    mean = table["compute_mean"].astype(float).to_numpy()
+    lo = table["compute_lo"].astype(float).to_numpy()
+    hi = table["compute_hi"].astype(float).to_numpy()
+    err = np.vstack([np.nan_to_num(mean - lo), np.nan_to_num(hi - mean)])
+    ax.bar(xs, np.nan_to_num(mean), 0.6, yerr=err, capsize=2, label="ours (controller time)")
+    ax.plot(xs, table["paper"].astype(float), "kD", ms=4, label="paper (MATLAB)")
+    ax.set_yscale("log")
+    ax.set_xticks(xs)
+    ax.set_xticklabels([_label(r, label_cols) for _, r in table.iterrows()], rotation=70)
+    ax.set_ylabel("s per run")
+    ax.legend(fontsize=6)
+    ax.set_title(title)
+    return fig
+
+
+def finite(x: Any) -> bool:
+    return isinstance(x, (int, float)) and math.isfinite(x)
