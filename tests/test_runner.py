@@ -169,3 +169,17 @@ def test_trace_round_trips_losslessly(tmp_path):
         a, b = getattr(trace, name), getattr(back, name)
         assert a.dtype == b.dtype and np.array_equal(a, b, equal_nan=True), name
     assert back.meta() == trace.meta()
+
+
+def test_garbage_collector_is_restored_after_a_run():
+    import gc
+
+    assert gc.isenabled()
+    run(builtin_scenario("paper-case1").with_(duration=2.0, steady_start=1.0), Explodes("raise"))
+    assert gc.isenabled()
+    gc.disable()
+    try:
+        run(builtin_scenario("paper-case1").with_(duration=2.0, steady_start=1.0), Constant())
+        assert not gc.isenabled()  # a caller's choice is kept
+    finally:
+        gc.enable()

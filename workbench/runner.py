@@ -22,6 +22,7 @@ a non-finite state or a position error beyond the scenario's `divergence_bound` 
 from __future__ import annotations
 
 import dataclasses
+import gc
 import math
 import time
 from typing import Any
@@ -164,67 +165,79 @@ def run(
     clock = time.perf_counter_ns
     prev_nu = plant.velocity()
     k = 0
-    for k in range(n_run):
-        vel = plant.velocity()
-        noise = meas_list[k]
-        zl = [vel[0] + noise[0], vel[1] + noise[1], vel[2] + noise[2]]
-        z = np.array(zl)
-        obs = Observation(
-            k,
-            k * T,
-            z,
-            pos_rows[k],
-            vel_rows[k],
-            acc_rows[k],
-            pos_rows[k + 1],
-            vel_rows[k + 1],
-            acc_rows[k + 1],
-            np.array(prev_nu) if wants_oracle else None,
-        )
-        t0 = clock()
-        try:
-            tau = controller.step(obs)
-        except Exception as exc:  # noqa: BLE001
-            status, reason, fail_step = "failed", f"step raised {type(exc).__name__}: {exc}", k
-            break
-        elapsed = clock() - t0
-        compute.append(elapsed)
-        cmd = _command_floats(tau)
-        if isinstance(cmd, str):
-            status, reason, fail_step = "failed", cmd, k
-            break
-        if elapsed > budget_ns:
-            status, fail_step = "failed", k
-            reason = f"step took {elapsed / 1e6:.3f} ms, over the budget {step_budget_s * 1e3:g} ms"
-            break
-        tau_log.append(cmd)
-        z_log.append(zl)
-        if estimate is not None:
-            est_log.append(estimate())
-        if saturate:
-            cmd = [min(max(c, -tau_max), tau_max) for c in cmd]
-        if force_noise:
-            p = proc_list[k]
-            cmd = [cmd[0] + p[0], cmd[1] + p[1], cmd[2] + p[2]]
-        prev_nu = vel
-        plant.advance(cmd, substeps)
-        if velocity_noise:
-            plant.add_velocity(proc_list[k])
-        if current_body is not None:  # the water velocity at t_k+1: logged and measured alike
-            plant.set_current(current_body[k + 1])
-        pos = plant.pos
-        x, y, zz = pos
-        eta_log.append(pos)
-        nu_log.append(plant.velocity())
-        ref = pos_list[k + 1]
-        worst = max(abs(ref[0] - x), abs(ref[1] - y), abs(ref[2] - zz))
-        if not worst <= bound:  # also catches NaN
-            status, fail_step = "diverged", k + 1
-            if math.isfinite(worst) and all(math.isfinite(c) for c in nu_log[-1]):
-                reason = f"position error {worst:.3g} m beyond the bound {bound:g} m"
-            else:
-                reason = "non-finite vehicle state"
-            break
+    # The cyclic garbage collector is paused during the loop, as timeit does: its pauses (up
+    # to tens of ms once the logs hold many objects) are not the controller's cost, and the
+    # loop makes no reference cycles. It is restored afterwards, whatever happens.
+    gc_was_enabled = gc.isenabled()
+    gc.disable()
+    try:
+        for k in range(n_run):
+            vel = plant.velocity()
+            noise = meas_list[k]
+            zl = [vel[0] + noise[0], vel[1] + noise[1], vel[2] + noise[2]]
+            z = np.array(zl)
+            obs = Observation(
+                k,
+                k * T,
+                z,
+                pos_rows[k],
+                vel_rows[k],
+                acc_rows[k],
+                pos_rows[k + 1],
+                vel_rows[k + 1],
+                acc_rows[k + 1],
+                np.array(prev_nu) if wants_oracle else None,
+            )
+            t0 = clock()
+            try:
+                tau = controller.step(obs)
+            except Exception as exc:  # noqa: BLE001
+                status, reason, fail_step = "failed", f"step raised {type(exc).__name__}: {exc}", k
+                break
+            elapsed = clock() - t0
+            compute.append(elapsed)
+            cmd = _command_floats(tau)
+            if isinstance(cmd, str):
+                status, reason, fail_step = "failed", cmd, k
+                break
+            if elapsed > budget_ns:
+                status, fail_step = "failed", k
+                reason = (
+                    f"step took {elapsed / 1e6:.3f} ms, over the budget {step_budget_s * 1e3:g} ms"
+                )
+                break
+            tau_log.append(cmd)
+            z_log.append(zl)
+            if estimate is not None:
+                est_log.append(estimate())
+            if saturate:
+                cmd = [min(max(c, -tau_max), tau_max) for c in cmd]
+            if force_noise:
+                p = proc_list[k]
+                cmd = [cmd[0] + p[0], cmd[1] + p[1], cmd[2] + p[2]]
+            prev_nu = vel
+            plant.advance(cmd, substeps)
+            if velocity_noise:
+                plant.add_velocity(proc_list[k])
+            if current_body is not None:  # the water velocity at t_k+1: logged and measured alike
+                plant.set_current(current_body[k + 1])
+            pos = plant.pos
+            x, y, zz = pos
+            eta_log.append(pos)
+            nu_log.append(plant.velocity())
+            ref = pos_list[k + 1]
+            worst = max(abs(ref[0] - x), abs(ref[1] - y), abs(ref[2] - zz))
+            if not worst <= bound:  # also catches NaN
+                status, fail_step = "diverged", k + 1
+                if math.isfinite(worst) and all(math.isfinite(c) for c in nu_log[-1]):
+                    reason = f"position error {worst:.3g} m beyond the bound {bound:g} m"
+                else:
+                    reason = "non-finite vehicle state"
+                break
+    finally:
+        if gc_was_enabled:
+            gc.enable()
+
     done = (k + 1) if status == "diverged" else (fail_step if status == "failed" else n_run)
     wall = time.perf_counter() - start
     est = est_log[:done]
