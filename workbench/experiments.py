@@ -96,7 +96,13 @@ def _enkf(plan: Plan, n: int = 100, **extra: Any) -> ControllerSpec:
     return plan.spec("enkf_tde", f"EnKF-TDE (N={n})", n_ensemble=n, **extra)
 
 
+PAPER_COMPARISON_N = 100  # the ensemble the paper uses for EnKF-TDE in Tables 5, 7 and 8
+
+
 def _paper(table: str, controller: str, case: int | None, n: int | None = None) -> dict[str, Any]:
+    """Which row of the paper's data a cell is compared with (EnKF-TDE: N = 100 unless given)."""
+    if n is None and controller == "enkf_tde":
+        n = PAPER_COMPARISON_N
     return {"table": table, "controller": controller, "noise_case": case, "ensemble_N": n}
 
 
@@ -178,9 +184,7 @@ def paper_experiments(plan: Plan) -> list[Experiment]:
             plan.scenario(f"paper-case{c}"),
             s,
             seeds,
-            _paper("table5", paper5[s.name], c, 100 if s.name == "enkf_tde" else None)
-            if s in base5
-            else None,
+            _paper("table5", paper5[s.name], c) if s in base5 else None,
             traced=True,
         )
         for s in specs5
@@ -231,9 +235,7 @@ def paper_experiments(plan: Plan) -> list[Experiment]:
             plan.scenario(f"paper-case{c}-mpc"),
             s,
             seeds,
-            _paper("table7", s.name, c, 100 if s.name == "enkf_tde" else None)
-            if s in base7
-            else None,
+            _paper("table7", s.name, c) if s in base7 else None,
             traced=True,
             unavailable=mpc_reason if s.name == "mpc" else "",
         )
@@ -263,9 +265,7 @@ def paper_experiments(plan: Plan) -> list[Experiment]:
             plan.scenario(f"paper-case{c}-mpc"),
             s,
             seeds if s.key() == default.key() or s.name != "mpc" else seeds[:TIMING_SEEDS],
-            _paper("table8", s.name, c, 100 if s.name == "enkf_tde" else None)
-            if s.name in ("mpc", "enkf_tde")
-            else None,
+            _paper("table8", s.name, c) if s.name in ("mpc", "enkf_tde") else None,
             traced=True,
             unavailable=mpc_reason if s.name == "mpc" else "",
         )
@@ -393,7 +393,7 @@ def reading_experiments(plan: Plan) -> list[Experiment]:
                     plan.scenario("noise-free"),
                     s,
                     seeds[:1],
-                    _paper("table5", s.name, 1, 100 if s.name == "enkf_tde" else None),
+                    _paper("table5", s.name, 1),
                 )
                 for s in free
             )
@@ -403,7 +403,7 @@ def reading_experiments(plan: Plan) -> list[Experiment]:
                     plan.scenario("noise-free", reference=PaperReference(z_depth=0.5)),
                     s,
                     seeds[:1],
-                    _paper("table5", s.name, 1, 100 if s.name == "enkf_tde" else None),
+                    _paper("table5", s.name, 1),
                 )
                 for s in free[1:]
             ),
