@@ -6,7 +6,7 @@ STAMP := $(VENV)/.installed
 SEEDS ?= 20
 JOBS ?=
 
-.PHONY: test test-slow compare quick report bench lint format clean
+.PHONY: test test-slow test-explore compare quick report bench lint format clean
 
 $(STAMP): pyproject.toml
 	test -x $(PY) || $(PYTHON) -m venv $(VENV)
@@ -14,11 +14,16 @@ $(STAMP): pyproject.toml
 	$(PY) -m pip install --quiet -e ".[dev]"
 	touch $(STAMP)
 
+# `ci` hypothesis profile: derandomized, no example database (the same examples on every run)
 test: $(STAMP)
-	$(PY) -m pytest -q
+	$(PY) -m pytest -q --hypothesis-profile=ci
 
 test-slow: $(STAMP)
-	$(PY) -m pytest -q -m slow
+	$(PY) -m pytest -q -m slow --hypothesis-profile=ci
+
+# random exploration of the property tests: new examples on every run (not for CI)
+test-explore: $(STAMP)
+	$(PY) -m pytest -q --hypothesis-profile=explore tests/test_reliability.py tests/test_scenario.py
 
 compare: $(STAMP)
 	$(PY) -m workbench compare --seeds $(SEEDS) $(if $(JOBS),--jobs $(JOBS),)

@@ -132,8 +132,10 @@ class Estimator(Protocol):
 def make_options(options_cls: type, values: dict[str, Any] | None, owner: str) -> Any:
     """Build a frozen options dataclass from user values, rejecting unknown keys and bad types.
 
-    Strings are converted (so `--controller-opt n_ensemble=50` works); every error names the
-    owner, the field, the value and what is allowed.
+    Values must already have the field's type (an int is accepted for a float field): the one
+    place where text is turned into numbers is `convert_text`, used only where the user can type
+    nothing but text (`--controller-opt`). Every error names the owner, the field, the value and
+    what is allowed.
     """
     values = dict(values or {})
     fields = {f.name: f for f in dataclasses.fields(options_cls)}
@@ -161,33 +163,42 @@ def _convert(owner: str, name: str, raw: Any, hint: Any) -> Any:
                 f"choose one of {', '.join(map(str, choices))}"
             )
         return raw
-    try:
-        if hint is bool:
-            if isinstance(raw, str):
-                if raw.lower() not in ("true", "false", "1", "0", "yes", "no"):
-                    raise ValueError(raw)
-                return raw.lower() in ("true", "1", "yes")
-            if not isinstance(raw, bool):
-                raise ValueError(raw)
-            return raw
-        if hint is int:
-            if isinstance(raw, bool) or (isinstance(raw, float) and not raw.is_integer()):
-                raise ValueError(raw)
-            return int(raw)
-        if hint is float:
-            if isinstance(raw, bool):
-                raise ValueError(raw)
-            value = float(raw)
-            if not math.isfinite(value):
-                raise ValueError(raw)
-            return value
-        if hint is str:
-            return str(raw)
-    except (TypeError, ValueError):
+    ok = True
+    if hint is bool:
+        ok = isinstance(raw, bool)
+    elif hint is int:
+        ok = isinstance(raw, int) and not isinstance(raw, bool)
+    elif hint is float:
+        ok = isinstance(raw, int | float) and not isinstance(raw, bool) and math.isfinite(raw)
+        raw = float(raw) if ok else raw
+    elif hint is str:
+        ok = isinstance(raw, str)
+    if not ok:
         raise ControllerError(
             f"{owner}: option {name}={raw!r} is not a valid {getattr(hint, '__name__', hint)}"
-        ) from None
+            + (" (a finite number)" if hint is float else "")
+        )
     return raw
+
+
+_TRUE, _FALSE = ("true", "1", "yes"), ("false", "0", "no")
+
+
+def convert_text(hint: Any, text: str) -> Any:
+    """A command-line string as a value of the field's type (ASCII digits only: '٣' is no 3).
+
+    Raises ValueError for text that is not of the type; make_options then checks ranges."""
+    if hint is bool:
+        if text.lower() not in _TRUE + _FALSE:
+            raise ValueError(text)
+        return text.lower() in _TRUE
+    if hint in (int, float):
+        if not text.isascii() or not text.strip():
+            raise ValueError(text)
+        if hint is int:
+            return int(text)
+        return float(text)
+    return text
 
 
 def require(cond: bool, owner: str, name: str, value: Any, allowed: str) -> None:

@@ -25,6 +25,7 @@ from workbench.registry import (
     controller_entries,
     describe,
     make_controller,
+    options_from_text,
 )
 from workbench.runner import run
 from workbench.scenario import builtin_scenario
@@ -86,8 +87,12 @@ def test_file_controller_runs_through_registry(tmp_path: Path) -> None:
     path = write(tmp_path, GOOD.format(name="hold"))
     entries = controller_entries([f"{path}:Hold"])
     assert entries["hold"].source == str(path)
-    controller = make_controller(ControllerSpec("hold", {"gain": "0.5"}), entries)
-    assert controller.gain == 0.5  # "0.5" converted by the signature's annotation
+    typed = options_from_text(entries["hold"], {"gain": "0.5"})  # what --controller-opt does
+    assert typed == {"gain": 0.5}  # converted by the signature's annotation
+    controller = make_controller(ControllerSpec("hold", typed), entries)
+    assert controller.gain == 0.5
+    with pytest.raises(ControllerError, match="gain='0.5' is not a valid float"):
+        make_controller(ControllerSpec("hold", {"gain": "0.5"}), entries)  # files: typed values
     trace = run(SHORT, controller, seed=0)
     assert trace.status == "ok"
     assert trace.controller == "hold"
@@ -357,7 +362,7 @@ def test_plugin_package_entry_point_is_found(site: Path) -> None:
     entry = entries["pid_tde"]
     assert "entry point pid_tde = auv_example_plugin:PIDTDE" in entry.source
     assert "distribution auv-example-plugin 0.1.0" in entry.source
-    controller = make_controller(ControllerSpec("pid_tde", {"ki": "0.2"}), entries)
+    controller = make_controller(ControllerSpec("pid_tde", {"ki": 0.2}), entries)
     assert controller.options.ki == 0.2
     scenario = builtin_scenario("noise-free")
     trace = run(scenario, controller, seed=0)
@@ -393,7 +398,7 @@ def test_entry_point_factory_and_failures(site: Path, tmp_path: Path) -> None:
     assert "distribution fake-ctrl 1.2" in entries["hold_ep"].source
     controller = make_controller(ControllerSpec("hold_ep"), entries)  # a factory, not a class
     assert controller.gain == 2.0
-    assert make_controller(ControllerSpec("hold_ep", {"gain": "4"}), entries).gain == 4.0
+    assert make_controller(ControllerSpec("hold_ep", {"gain": 4}), entries).gain == 4.0
     # a broken plug-in only fails when it is used, naming the entry point and distribution
     with pytest.raises(ControllerError, match="missing_ep .*fake-ctrl 1.2.*cannot import module"):
         make_controller(ControllerSpec("missing_ep"), entries)
@@ -421,7 +426,7 @@ def test_options_class_validation_names_controller_option_and_allowed(tmp_path: 
         make_controller(ControllerSpec("sliding_mode", {"estimator": "ukf"}), entries)
     with pytest.raises(ControllerError, match=r"phi=-1.0 out of range; allowed: \(0, 100\]"):
         make_controller(ControllerSpec("sliding_mode", {"phi": -1}), entries)
-    ok = make_controller(ControllerSpec("sliding_mode", {"lam": "0.8", "k_s": 3}), entries)
+    ok = make_controller(ControllerSpec("sliding_mode", {"lam": 0.8, "k_s": 3}), entries)
     assert (ok.options.lam, ok.options.k_s) == (0.8, 3.0)
 
 
@@ -443,7 +448,8 @@ def test_signature_options(tmp_path: Path) -> None:
         """,
     )
     entries = controller_entries([f"{path}:Sig"])
-    c = make_controller(ControllerSpec("sig", {"level": "3", "flag": "true"}), entries)
+    typed = options_from_text(entries["sig"], {"level": "3", "flag": "true"})
+    c = make_controller(ControllerSpec("sig", typed), entries)
     assert (c.level, c.mode, c.flag, c.note) == (3, "a", True, None)
     with pytest.raises(ControllerError, match="option 'level' is required"):
         make_controller(ControllerSpec("sig"), entries)
@@ -474,7 +480,7 @@ def test_class_without_init_accepts_no_options(tmp_path: Path) -> None:
 
 def test_builtin_options_validated_with_their_defaults() -> None:
     entries = controller_entries()
-    c = make_controller(ControllerSpec("enkf_tde", {"n_ensemble": "20"}), entries)
+    c = make_controller(ControllerSpec("enkf_tde", {"n_ensemble": 20}), entries)
     assert (c.options.estimator, c.options.n_ensemble) == ("enkf", 20)
     with pytest.raises(ControllerError, match="controller tdc .*unknown option 'gain'"):
         make_controller(ControllerSpec("tdc", {"gain": "1"}), entries)
@@ -536,7 +542,7 @@ def test_worked_example_is_deterministic_per_seed() -> None:
     """The EnKF variant draws only from ctx.rng: same seed, same numbers, bit for bit."""
     scenario = builtin_scenario("paper-case1").with_(duration=5.0, steady_start=2.0)
     entries = controller_entries([f"{EXAMPLE}:SlidingMode"])
-    spec = ControllerSpec("sliding_mode", {"estimator": "enkf", "n_ensemble": "20"})
+    spec = ControllerSpec("sliding_mode", {"estimator": "enkf", "n_ensemble": 20})
     a, b, c = (run(scenario, make_controller(spec, entries), seed=s) for s in (3, 3, 4))
     np.testing.assert_array_equal(a.tau, b.tau)
     assert not np.array_equal(a.tau, c.tau)
@@ -555,7 +561,7 @@ def test_new_controller_skeleton_runs_and_equals_tdc(tmp_path: Path, capsys) -> 
     tdc = run(SHORT, make_controller(ControllerSpec("tdc"), entries), seed=0)
     assert skeleton.status == "ok"
     np.testing.assert_allclose(skeleton.eta, tdc.eta, rtol=0, atol=1e-9)
-    half = make_controller(ControllerSpec("my_law", {"gain_scale": "0.5"}), entries)
+    half = make_controller(ControllerSpec("my_law", {"gain_scale": 0.5}), entries)
     assert half.options.gain_scale == 0.5
     lint = subprocess.run(
         [sys.executable, "-m", "ruff", "check", "--isolated", "--line-length", "100", str(out)],

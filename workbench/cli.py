@@ -138,13 +138,21 @@ def cmd_list(args: argparse.Namespace) -> int:
 
 def cmd_run(args: argparse.Namespace) -> int:
     from workbench.metrics import run_metrics
-    from workbench.registry import ControllerSpec, controller_entries, make_controller
+    from workbench.registry import (
+        ControllerSpec,
+        controller_entries,
+        make_controller,
+        options_from_text,
+    )
     from workbench.runner import run
 
     scenario = resolve_scenario(args.scenario)
     entries = controller_entries([args.controller])
     name = entry_name(args.controller, entries)
-    controller = make_controller(ControllerSpec(name, controller_options(args)), entries)
+    if name not in entries:
+        make_controller(ControllerSpec(name), entries)  # the one-line "unknown; available" error
+    options = options_from_text(entries[name], controller_options(args))
+    controller = make_controller(ControllerSpec(name, options), entries)
     if args.seed is not None and args.seed < 0:
         raise UserError(f"--seed={args.seed}: allowed integers >= 0")
     budget = None if args.step_budget_ms is None else args.step_budget_ms / 1e3

@@ -41,7 +41,12 @@ from workbench.experiments import (
     plan_tasks,
     run_task,
 )
-from workbench.registry import ControllerSpec, controller_entries, make_controller
+from workbench.registry import (
+    ControllerSpec,
+    controller_entries,
+    make_controller,
+    options_from_text,
+)
 from workbench.results import ResultStore, code_version
 
 QUICK_SEEDS = 2
@@ -140,7 +145,8 @@ def build_plan(args: argparse.Namespace, config: CompareConfig, settings: dict[s
                 f"--controller={text!r}: unknown controller; available: "
                 f"{', '.join(sorted(entries))} (or give path/to/file.py:ClassName)"
             )
-        spec = ControllerSpec(name, {**cfg_opts.get(name, {}), **cli_opts}, name)
+        typed = options_from_text(entries[name], cli_opts)
+        spec = ControllerSpec(name, {**cfg_opts.get(name, {}), **typed}, name)
         if spec.key() not in {s.key() for s in extra}:
             extra.append(spec)
     plan = Plan(

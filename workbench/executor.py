@@ -51,11 +51,19 @@ class ProcessExecutor:
         ctx = multiprocessing.get_context("spawn")
         pool = ProcessPoolExecutor(self.jobs, mp_context=ctx, initializer=_ignore_sigint)
         pending: dict[Future, int] = {}
+
+        def submit(i: int, item: Any) -> None:
+            # a pool whose workers died refuses new work at submit() as well as at result()
+            try:
+                pending[pool.submit(fn, item)] = i
+            except BrokenProcessPool as exc:
+                raise ExecutorError(f"a worker process died ({exc})") from None
+
         try:
             # keep at most 2 x jobs queued, so an interrupt loses little and memory stays flat
             it = iter(enumerate(items))
             for i, item in it:
-                pending[pool.submit(fn, item)] = i
+                submit(i, item)
                 if len(pending) >= 2 * self.jobs:
                     break
             while pending:
@@ -69,7 +77,7 @@ class ProcessExecutor:
                     yield i, result
                     nxt = next(it, None)
                     if nxt is not None:
-                        pending[pool.submit(fn, nxt[1])] = nxt[0]
+                        submit(*nxt)
         except BaseException:
             _terminate(pool)
             raise

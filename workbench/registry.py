@@ -33,7 +33,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from controllers.base import ControllerError, make_options
+from controllers.base import ControllerError, convert_text, make_options
 
 ENTRY_POINT_GROUP = "auv_workbench.controllers"
 
@@ -226,6 +226,36 @@ def validate_options(target: Any, options: dict[str, Any], owner: str) -> dict[s
         raise ControllerError(f"{owner}: option {missing[0]!r} is required (it has no default)")
     opts = make_options(schema, {**defaults, **options}, owner)
     return {key: getattr(opts, key) for key in options}
+
+
+def options_from_text(entry: ControllerEntry, texts: dict[str, str]) -> dict[str, Any]:
+    """`--controller-opt key=value` strings as values of each option's declared type.
+
+    The command line is the only place where text becomes numbers: files (TOML) must give
+    values of the field's type. A controller without declared options gets the strings."""
+    schema, _ = options_schema(entry.target())
+    if schema is None:
+        return dict(texts)
+    hints = typing.get_type_hints(schema)
+    owner = f"controller {entry.name}"
+    out: dict[str, Any] = {}
+    for key, text in texts.items():
+        if key not in hints:
+            allowed = ", ".join(sorted(hints)) or "none"
+            raise ControllerError(f"{owner}: unknown option {key!r}; allowed: {allowed}")
+        hint = hints[key]
+        args = [a for a in typing.get_args(hint) if a is not type(None)]
+        if len(args) == 1 and len(typing.get_args(hint)) == 2:  # Optional[X]
+            if text.lower() == "none":
+                out[key] = None
+                continue
+            hint = args[0]
+        try:
+            out[key] = convert_text(hint, text)
+        except ValueError:
+            kind = getattr(hint, "__name__", str(hint))
+            raise ControllerError(f"{owner}: option {key}={text!r} is not a valid {kind}") from None
+    return out
 
 
 def build(target: Any, options: dict[str, Any], name: str, where: str, strict_name: bool) -> Any:
