@@ -652,7 +652,7 @@ def _replay(
     ctrl: MPCController, sc: Any, observations: list[Observation], clock: Any
 ) -> np.ndarray:
     """Reset `ctrl` and time each of its steps on the recorded observations with `clock`."""
-    from workbench.runner import control_context, streams
+    from workbench.sim.runner import control_context, streams
 
     ctrl.reset(control_context(sc, ctrl, streams(sc.seed)["controller"]))
     times = np.zeros(len(observations), dtype=np.int64)
@@ -682,8 +682,8 @@ def bench_backends(
     """
     from dataclasses import replace
 
-    from workbench.runner import run
-    from workbench.scenario import builtin_scenario
+    from workbench.sim.runner import run
+    from workbench.sim.scenario import builtin_scenario
 
     base = dict(options or {})
     sc = builtin_scenario(scenario)

@@ -4,8 +4,8 @@ from __future__ import annotations
 
 import json
 
-from workbench.bench import markdown
-from workbench.cli import main
+from workbench.cli.bench import markdown
+from workbench.cli.main import main
 
 
 def test_bench_quick_writes_json_and_markdown(tmp_path, capsys):

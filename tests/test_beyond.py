@@ -13,22 +13,23 @@ import pandas as pd
 import pytest
 from matplotlib.figure import Figure
 
-import workbench.beyond as B
+import workbench.report.beyond as BR
+import workbench.study.beyond as B
 from controllers.base import ControlContext, ControllerError
 from controllers.classic_enkf import ClassicEnKFEstimator
 from controllers.enkf_tde import EnKFTDEController, KFTDEController
 from controllers.estimators import EnKFEstimator, KalmanEstimator
 from controllers.linear import LinearController
 from controllers.tdc import TDCController
-from workbench.experiments import Plan, cell_run_ids, experiment_to_dict
-from workbench.metrics import run_metrics
-from workbench.model import VehicleParams, axis_rk4
-from workbench.noise import PAPER_CASES, NoiseCase
-from workbench.reference import StepReference
-from workbench.registry import ControllerSpec
-from workbench.runner import nominal_model, run
-from workbench.scenario import builtin_scenario
-from workbench.tables import Results
+from workbench.report.tables import Results
+from workbench.sim.metrics import run_metrics
+from workbench.sim.model import VehicleParams, axis_rk4
+from workbench.sim.noise import PAPER_CASES, NoiseCase
+from workbench.sim.reference import StepReference
+from workbench.sim.registry import ControllerSpec
+from workbench.sim.runner import nominal_model, run
+from workbench.sim.scenario import builtin_scenario
+from workbench.study.experiments import Plan, cell_run_ids, experiment_to_dict
 
 CASE1 = builtin_scenario("paper-case1")
 SHORT = CASE1.with_(duration=60.0)  # 60-s runs, steady state t >= 20 s
@@ -392,28 +393,28 @@ def synthetic_rows(classic_at_drag2: float) -> pd.DataFrame:
                         }
                     )
     rows.append({**rows[-1], "seed": 9, "status": "failed", "rms_steady_y": 1e9})  # never averaged
-    return B.add_3d(pd.DataFrame(rows))
+    return BR.add_3d(pd.DataFrame(rows))
 
 
 def test_analysis_is_computed_from_the_rows():
     rows = synthetic_rows(2.5)
     assert rows["rms_steady_3d"].iloc[0] == pytest.approx(1.0)
-    r, lo, hi, n = B.paired_ratio(
+    r, lo, hi, n = BR.paired_ratio(
         rows,
         {"controller": B.TDC_CLASSIC, "parameter": "drag", "scale": 2.0},
         {"controller": B.TDC_CLASSIC, "parameter": "drag", "scale": 1.0},
     )
     assert (r, n) == (pytest.approx(2.5), 4) and lo == pytest.approx(2.5) == hi
-    sens = B.sensitivity(rows).set_index(["controller", "parameter"])
+    sens = BR.sensitivity(rows).set_index(["controller", "parameter"])
     assert sens.loc[(B.TDC_CLASSIC, "drag"), "worst_ratio"] == pytest.approx(2.5)
     assert sens.loc[(B.TDC_CLASSIC, "drag"), "at_scale"] == 2.0
     assert sens.loc[(B.KF, "drag"), "worst_ratio"] == pytest.approx(1.0)
-    table = B.sweep_table(rows, "drag").set_index("controller")
+    table = BR.sweep_table(rows, "drag").set_index("controller")
     assert list(table.columns[:3]) == ["x0.5", "x1", "x2"]
     assert table.loc[B.TDC_CLASSIC, "x2"] == pytest.approx(2.5 * 1.015)  # failed run excluded
-    text = " ".join(B.uncertainty_sentences(rows))
+    text = " ".join(BR.uncertainty_sentences(rows))
     assert "x2.5 (drag x2)" in text and "degrades" in text and "+150%" in text
-    calm = " ".join(B.uncertainty_sentences(synthetic_rows(1.02)))
+    calm = " ".join(BR.uncertainty_sentences(synthetic_rows(1.02)))
     assert "not noticeably hurt" in calm and "+2%" in calm
 
 
@@ -445,12 +446,12 @@ def test_section_renders_from_results():
                 )
     frame = pd.DataFrame(runs).drop_duplicates("run_id")
     res = Results({"experiments": [experiment_to_dict(e, "v") for e in exps]}, frame, None)
-    sec = B.section(res)
+    sec = BR.section(res)
     assert sec["title"] == "Beyond the paper"
     text = " ".join(sec["paragraphs"])
     assert "2 seeds" in text and "KF-TDE vs EnKF-TDE" in text and "saturation 150 N" in text
     assert {t["name"] for t in sec["tables"]} >= {"uncertainty_drag", "disturbance_case_1"}
     assert all(isinstance(t["frame"], pd.DataFrame) and len(t["frame"]) for t in sec["tables"])
     assert all(isinstance(f["figure"], Figure) for f in sec["figures"])
-    empty = B.section(Results({"experiments": []}, pd.DataFrame(), None))
+    empty = BR.section(Results({"experiments": []}, pd.DataFrame(), None))
     assert empty["paragraphs"] and not empty["tables"]

@@ -12,8 +12,8 @@ import pandas as pd
 import pytest
 from scipy import stats
 
-from workbench.cli import main
-from workbench.tables import paper_tables, t_interval
+from workbench.cli.main import main
+from workbench.report.tables import paper_tables, t_interval
 
 HERE = Path(__file__).resolve().parent
 FAULTY = HERE / "faulty_controllers.py"

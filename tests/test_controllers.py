@@ -10,11 +10,11 @@ from controllers.enkf_tde import EnKFTDEController, KFTDEController
 from controllers.estimators import EnKFEstimator, KalmanEstimator
 from controllers.linear import LinearController
 from controllers.tdc import TDCController
-from workbench.metrics import run_metrics
-from workbench.noise import NOISE_FREE, NoiseCase
-from workbench.registry import ControllerSpec, make_controller
-from workbench.runner import run
-from workbench.scenario import builtin_scenario
+from workbench.sim.metrics import run_metrics
+from workbench.sim.noise import NOISE_FREE, NoiseCase
+from workbench.sim.registry import ControllerSpec, make_controller
+from workbench.sim.runner import run
+from workbench.sim.scenario import builtin_scenario
 
 # Steady-state (t >= 20 s) RMS bounds per axis, m: twice the worst of seeds 0-4 over noise
 # cases 1-3 as measured when these tests were written (linear 1.22/10.06/2.79, tdc 0.60/1.02/

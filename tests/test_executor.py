@@ -7,7 +7,7 @@ from concurrent.futures.process import BrokenProcessPool
 
 import pytest
 
-from workbench.executor import ExecutorError, ProcessExecutor
+from workbench.study.executor import ExecutorError, ProcessExecutor
 
 
 def _square(x: int) -> int:

@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 from scipy.integrate import solve_ivp
 
-from workbench.model import (
+from workbench.sim.model import (
     Plant,
     VehicleParams,
     axis_rk4,

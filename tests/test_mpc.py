@@ -20,11 +20,16 @@ from controllers.mpc import (
     zoh_integrals,
 )
 from controllers.qp_backends import EXACT, all_backend_pairs, make_backend
-from workbench.metrics import run_metrics
-from workbench.reference import StepReference
-from workbench.registry import ControllerSpec, make_controller
-from workbench.runner import control_context, nominal_model, run, streams
-from workbench.scenario import builtin_scenario
+from workbench.sim.metrics import run_metrics
+from workbench.sim.reference import StepReference
+from workbench.sim.registry import (
+    ControllerSpec,
+    builtin_entries,
+    make_controller,
+    options_from_text,
+)
+from workbench.sim.runner import control_context, nominal_model, run, streams
+from workbench.sim.scenario import builtin_scenario
 
 N_PAIRS = 240
 REFERENCE = ("qpsolvers", "quadprog")  # an exact active-set solver, independent of casadi
@@ -419,8 +424,9 @@ def test_ts_not_a_multiple_of_T_is_rejected_at_reset():
 
 
 def test_options_from_strings_and_the_registry():
+    texts = {"horizon": "12", "weight_scaling": "600", "backend": "osqp"}  # --controller-opt
     ctrl = make_controller(
-        ControllerSpec("mpc", {"horizon": "12", "weight_scaling": "600", "backend": "osqp"})
+        ControllerSpec("mpc", options_from_text(builtin_entries()["mpc"], texts))
     )
     assert ctrl.options.horizon == 12 and ctrl.options.backend == "osqp"
     trace = run(short(builtin_scenario("paper-case1-mpc"), 4.0), ctrl, seed=0)

@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from workbench.reference import (
+from workbench.sim.reference import (
     HelixReference,
     PaperReference,
     RampReference,

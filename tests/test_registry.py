@@ -14,21 +14,21 @@ import numpy as np
 import pytest
 
 from controllers.base import ControllerError
-from workbench.cli import main
-from workbench.compare_config import (
-    CompareConfigError,
-    check_controller_names,
-    load_compare_config,
-)
-from workbench.registry import (
+from workbench.cli.main import main
+from workbench.sim.registry import (
     ControllerSpec,
     controller_entries,
     describe,
     make_controller,
     options_from_text,
 )
-from workbench.runner import run
-from workbench.scenario import builtin_scenario
+from workbench.sim.runner import run
+from workbench.sim.scenario import builtin_scenario
+from workbench.study.compare_config import (
+    CompareConfigError,
+    check_controller_names,
+    load_compare_config,
+)
 
 ROOT = Path(__file__).resolve().parents[1]
 EXAMPLE = ROOT / "examples" / "sliding_mode.py"
@@ -118,8 +118,8 @@ def test_compare_includes_file_controllers_and_keeps_the_others(tmp_path: Path) 
     """Through `compare --config` (the format load_compare_config reads) and --controller."""
     import pandas as pd
 
-    from workbench.experiments import Plan
-    from workbench.metrics import run_metrics
+    from workbench.sim.metrics import run_metrics
+    from workbench.study.experiments import Plan
 
     bad = write(tmp_path, BAD_SHAPE, "bad.py")
     cfg = write(

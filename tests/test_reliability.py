@@ -20,14 +20,14 @@ import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-import workbench.compare as compare_mod
-from workbench.cli import main
-from workbench.compare_config import TOP_KEYS
-from workbench.metrics import run_metrics
-from workbench.registry import ControllerSpec, make_controller
-from workbench.results import atomic_write_text
-from workbench.runner import run
-from workbench.scenario import builtin_scenario
+import workbench.cli.compare as compare_mod
+from workbench.cli.main import main
+from workbench.sim.metrics import run_metrics
+from workbench.sim.registry import ControllerSpec, make_controller
+from workbench.sim.runner import run
+from workbench.sim.scenario import builtin_scenario
+from workbench.study.compare_config import TOP_KEYS
+from workbench.study.results import atomic_write_text
 
 HERE = Path(__file__).resolve().parent
 ROOT = HERE.parent

@@ -5,12 +5,12 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-import workbench.runner as runner_module
+import workbench.sim.runner as runner_module
 from controllers.base import ControlContext, Observation
-from workbench.model import Plant
-from workbench.runner import run
-from workbench.scenario import builtin_scenario
-from workbench.trace import Trace
+from workbench.sim.model import Plant
+from workbench.sim.runner import run
+from workbench.sim.scenario import builtin_scenario
+from workbench.sim.trace import Trace
 
 
 class Wobble:

@@ -8,7 +8,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from workbench.scenario import (
+from workbench.sim.scenario import (
     Scenario,
     ScenarioError,
     builtin_scenario,

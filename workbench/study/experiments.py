@@ -1,14 +1,14 @@
 """The paper's tables and figures as data: each an `Experiment`, a list of `Cell`s
-(scenario x controller spec x seeds). Nothing here runs anything but `run_task`.
+(scenario x controller spec x seeds). Nothing here runs anything (`workbench.study.tasks` does).
 
 One run = (scenario digest, controller spec key, seed). Cells of different experiments that name
 the same run share it (Table 3's N = 100 cells, Table 5's EnKF-TDE cells and Figure 4 are the same
 runs), so every number in the report about that run is the same number.
 
-Extension interface (issue 9, "beyond the paper"): if a module `workbench.beyond` exists, the
+Extension interface (issue 9, "beyond the paper"): if a module `workbench.study.beyond` exists, the
 compare also runs `workbench.beyond.experiments(plan: Plan) -> list[Experiment]` (use
 `plan.seeds`, `plan.quick`, `plan.scenario(...)`, `plan.spec(...)`; set `section="beyond"`), and
-the report renders `workbench.beyond.section(results)` (see `workbench.report`).
+the report renders `workbench.beyond.section(results)` (see `workbench.report.html`).
 """
 
 from __future__ import annotations
@@ -17,10 +17,9 @@ import math
 from dataclasses import dataclass, field
 from typing import Any
 
-from controllers.base import ControllerError
-from workbench.reference import PaperReference
-from workbench.registry import ControllerSpec
-from workbench.scenario import Scenario, builtin_scenario
+from workbench.sim.reference import PaperReference
+from workbench.sim.registry import ControllerSpec
+from workbench.sim.scenario import Scenario, builtin_scenario
 
 CASES = (1, 2, 3)
 ENSEMBLES = (50, 100, 200)
@@ -419,107 +418,11 @@ def reading_experiments(plan: Plan) -> list[Experiment]:
     return out
 
 
-def all_experiments(plan: Plan) -> list[Experiment]:
-    """Paper + readings + (if present) workbench.beyond."""
-    exps = paper_experiments(plan) + reading_experiments(plan)
-    try:
-        import workbench.beyond as beyond  # noqa: PLC0415 - optional extension module
-    except ImportError:
-        return exps
-    return exps + list(beyond.experiments(plan))
-
-
-# --- one run --------------------------------------------------------------------------------------
-
-
-@dataclass(frozen=True)
-class RunTask:
-    """Everything a worker needs for one run (picklable: no controller objects)."""
-
-    run_id: str
-    scenario: Scenario
-    spec: ControllerSpec
-    seed: int
-    traced: bool
-    sources: tuple[str, ...]  # extra controller sources for the registry (file paths)
-    step_budget_s: float | None = None
-
-
-def run_task(task: RunTask) -> dict[str, Any]:
-    """Run one task in any process: {"row": metrics row, "trace": small trace or None}.
-
-    Never raises for a misbehaving controller: a constructor or runner exception becomes a
-    failed row with the reason (the runner already handles reset/step failures itself).
-    """
-    from workbench.metrics import run_metrics
-    from workbench.registry import controller_entries, make_controller
-    from workbench.results import downsample_trace
-    from workbench.runner import run
-
-    base = {
-        "run_id": task.run_id,
-        "spec_key": task.spec.key(),
-        "spec_name": task.spec.name,
-        "label": task.spec.display,
-        "scenario": task.scenario.name,
-        "scenario_digest": task.scenario.digest(),
-        "seed": task.seed,
-    }
-    try:
-        controller = make_controller(task.spec, controller_entries(list(task.sources)))
-        trace = run(task.scenario, controller, seed=task.seed, step_budget_s=task.step_budget_s)
-    except Exception as exc:  # noqa: BLE001 - a broken controller is a result, not a crash
-        why = str(exc) if isinstance(exc, ControllerError) else f"{type(exc).__name__}: {exc}"
-        return {
-            "row": {
-                **base,
-                "controller": task.spec.name,
-                "status": "failed",
-                "reason": f"construction failed: {why}",
-                "fail_time": 0.0,
-            },
-            "trace": None,
-        }
-    row = run_metrics(trace)
-    row.update(base)
-    row["fail_step"] = trace.fail_step
-    row["fail_time"] = trace.fail_time
-    return {"row": row, "trace": downsample_trace(trace) if task.traced else None}
-
-
 def cell_run_ids(cell: Cell, version: str) -> list[str]:
-    from workbench.results import run_id
+    from workbench.study.results import run_id
 
     digest, key = cell.scenario.digest(), cell.spec.key()
     return [run_id(digest, key, s, version) for s in cell.seeds]
-
-
-def plan_tasks(
-    experiments: list[Experiment],
-    version: str,
-    sources: tuple[str, ...],
-    step_budget_s: float | None,
-) -> list[RunTask]:
-    """The unique runs of all experiments, in a fixed order (first mention)."""
-    tasks: dict[str, RunTask] = {}
-    for exp in experiments:
-        for cell in exp.cells:
-            if cell.unavailable:
-                continue
-            for i, (seed, rid) in enumerate(
-                zip(cell.seeds, cell_run_ids(cell, version), strict=True)
-            ):
-                traced = cell.traced and i == 0
-                old = tasks.get(rid)
-                if old is None:
-                    tasks[rid] = RunTask(
-                        rid, cell.scenario, cell.spec, seed, traced, sources, step_budget_s
-                    )
-                elif traced and not old.traced:
-                    tasks[rid] = RunTask(
-                        rid, cell.scenario, cell.spec, seed, True, sources, step_budget_s
-                    )
-    return list(tasks.values())
 
 
 def cell_to_dict(cell: Cell, version: str) -> dict[str, Any]:

@@ -106,8 +106,8 @@ def configure(parser: argparse.ArgumentParser) -> None:
 
 
 def execute(args: argparse.Namespace) -> int:
-    from workbench.cli import UserError
-    from workbench.registry import NAME_PATTERN, controller_entries
+    from workbench.errors import UserError
+    from workbench.sim.registry import NAME_PATTERN, controller_entries
 
     name = args.name
     if not NAME_PATTERN.fullmatch(name):

@@ -17,7 +17,7 @@ import numpy as np
 import pandas as pd
 from scipy import stats
 
-from workbench.results import ResultStore
+from workbench.study.results import ResultStore
 
 AXES = ("x", "y", "z")
 AGREE_LOW, AGREE_HIGH = 0.8, 1.25  # "reproduces": ours/paper inside this band

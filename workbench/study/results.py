@@ -4,7 +4,7 @@ Layout under the report directory (default `reports/`):
   data/runs/<run_id>.json     one metrics row per finished run (the `--resume` cache)
   data/traces/<run_id>.json   a small downsampled trace (every 0.1 s) of runs that figures use
   data/runs.csv               every row the report uses, in a fixed order
-  data/manifest.json          experiments, cells, provenance, wall time (see workbench.compare)
+  data/manifest.json          experiments, cells, provenance, wall time (see workbench.cli.compare)
 
 `run_id` hashes scenario digest + controller spec key + seed + code version, so a cached row is
 reused only for exactly the same run of exactly the same simulation code. Every file is written
@@ -20,30 +20,14 @@ import math
 import os
 import tempfile
 from collections.abc import Iterable
+from importlib import metadata
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 import pandas as pd
 
-# Modules that only orchestrate or present results: editing them does not change any run.
-PRESENTATION_MODULES = {
-    "__init__.py",
-    "__main__.py",
-    "bench.py",
-    "beyond.py",
-    "cli.py",
-    "compare.py",
-    "executor.py",
-    "experiments.py",
-    "figures.py",
-    "provenance.py",
-    "report.py",
-    "results.py",
-    "tables.py",
-    "template.py",
-}
-PACKAGE_ROOT = Path(__file__).resolve().parent.parent
+PACKAGE_ROOT = Path(__file__).resolve().parents[2]
 TRACE_PERIOD = 0.1  # s between stored trace samples
 PERCENTILES = tuple(range(0, 101))  # of per-step compute time, kept with each stored trace
 
@@ -69,18 +53,51 @@ def atomic_write_bytes(path: Path, data: bytes) -> None:
             os.unlink(tmp)
 
 
-def code_version(extra_files: Iterable[str | Path] = ()) -> str:
-    """Hash of the simulation code (workbench + controllers, minus presentation), numpy's version
-    (random streams depend on it) and any controller files loaded by path."""
-    import numpy
+# Everything that can change a result row: the laws, the simulation, and the study layer (which
+# builds the rows). Whole packages, found on disk, so a new module is covered without a list.
+RESULT_PACKAGES = ("controllers", "workbench/sim", "workbench/study")
+# Distributions whose numbers enter a row: random streams (numpy), solvers and their front ends.
+RESULT_DISTRIBUTIONS = (
+    "numpy",
+    "scipy",
+    "casadi",
+    "osqp",
+    "qpsolvers",
+    "cvxpy",
+    "daqp",
+    "quadprog",
+    "proxsuite",
+    "piqp",
+    "clarabel",
+    "filterpy",
+)
 
-    h = hashlib.sha256(f"numpy {numpy.__version__}".encode())
-    files = sorted((PACKAGE_ROOT / "controllers").glob("*.py"))
-    files += sorted(
-        p for p in (PACKAGE_ROOT / "workbench").glob("*.py") if p.name not in PRESENTATION_MODULES
-    )
-    for path in [*files, *(Path(p) for p in extra_files)]:
-        h.update(str(path.name).encode())
+
+def result_sources(root: Path = PACKAGE_ROOT) -> list[Path]:
+    """Every Python file of the result packages under `root`, in a fixed order."""
+    files: list[Path] = []
+    for package in RESULT_PACKAGES:
+        files += sorted((root / package).rglob("*.py"))
+    return files
+
+
+def _distribution_version(name: str) -> str:
+    try:
+        return metadata.version(name)
+    except metadata.PackageNotFoundError:
+        return "absent"
+
+
+def code_version(extra_files: Iterable[str | Path] = (), root: Path = PACKAGE_ROOT) -> str:
+    """Hash of the source of every module that can change a result row, the versions of the
+    numerical distributions, and any controller files loaded by path."""
+    versions = ", ".join(f"{d} {_distribution_version(d)}" for d in RESULT_DISTRIBUTIONS)
+    h = hashlib.sha256(versions.encode())
+    for path in result_sources(root):
+        h.update(path.relative_to(root).as_posix().encode())
+        h.update(path.read_bytes())
+    for path in (Path(p) for p in extra_files):
+        h.update(path.name.encode())
         h.update(path.read_bytes())
     return h.hexdigest()[:16]
 
@@ -186,7 +203,7 @@ def _json_default(obj: Any) -> Any:
 def downsample_trace(trace: Any, period: float = TRACE_PERIOD) -> dict[str, Any]:
     """What figures need from a Trace, every `period` s: time, true, reference and believed
     position, the command, and percentiles of the per-step compute time (decision steps)."""
-    from workbench.metrics import decision_compute_ns
+    from workbench.sim.metrics import decision_compute_ns
 
     stride = max(1, int(round(period / trace.T)))
     idx = np.arange(0, len(trace.t), stride)

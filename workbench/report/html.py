@@ -5,20 +5,18 @@ Outputs: index.html (Jinja2, autoescape on: every controller name, option and er
 escaped), figures/*.svg (byte-identical on rerun), tables/*.csv (numbers) and tables/*.md (the
 same table as shown). Each file is written atomically.
 
-Extension interface (issue 9): if `workbench.beyond` exists and defines
-`section(results: workbench.tables.Results) -> dict`, the dict is rendered as the section
-"Beyond the paper" after the generic tables of the experiments whose `section == "beyond"`:
+The section "Beyond the paper" comes from `workbench.report.beyond.section(results) -> dict`,
+rendered after the generic tables of the experiments whose `section == "beyond"`:
     {"title": str,
      "paragraphs": [str, ...],                                   # plain text, escaped
      "tables": [{"name": str, "title": str, "frame": DataFrame, "note": str}, ...],
      "figures": [{"name": str, "title": str, "figure": matplotlib.figure.Figure}, ...]}
 Tables go to tables/beyond_<name>.csv|.md, figures to figures/beyond_<name>.svg (use
-`workbench.figures.new_figure`). An exception there is shown in the section, never fatal.
+`workbench.report.figures.new_figure`).
 """
 
 from __future__ import annotations
 
-import argparse
 import math
 from pathlib import Path
 from typing import Any
@@ -27,29 +25,13 @@ import numpy as np
 import pandas as pd
 from jinja2 import Environment, FileSystemLoader, StrictUndefined
 
-from workbench import figures as F
-from workbench import tables as T
-from workbench.results import atomic_write_text
+from workbench.report import beyond as beyond_section
+from workbench.report import figures as F
+from workbench.report import tables as T
+from workbench.study.results import atomic_write_text
 
 TEMPLATES = Path(__file__).resolve().parent / "templates"
 CHECK = " ✓"  # marks a value that reproduces the paper's (see tables.agrees)
-
-
-def configure(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("--out", default="reports", help="report directory (default reports/)")
-
-
-def execute(args: argparse.Namespace) -> int:
-    from workbench.cli import UserError
-
-    data = Path(args.out) / "data"
-    if not (data / "manifest.json").is_file() or not (data / "runs.csv").is_file():
-        raise UserError(
-            f"--out={args.out!r}: no {data}/manifest.json and runs.csv; run `compare` first"
-        )
-    path = render_report(args.out)
-    print(f"report: {path}")
-    return 0
 
 
 # --- formatting -----------------------------------------------------------------------------------
@@ -563,28 +545,16 @@ def beyond_blocks(res: T.Results, w: Writer) -> tuple[str, list[dict[str, Any]]]
     for exp in res.experiments("beyond"):
         blocks.append({"kind": "heading", "text": exp["title"], "id": exp["name"]})
         blocks += experiment_blocks(res, exp, w)
-    try:
-        import workbench.beyond as beyond  # noqa: PLC0415
-    except ImportError:
-        return title, blocks
-    fn = getattr(beyond, "section", None)
-    if fn is None:
-        return title, blocks
-    try:
-        sec = fn(res) or {}
-        title = str(sec.get("title", title))
-        blocks += [para(str(p)) for p in sec.get("paragraphs", [])]
-        for t in sec.get("tables", []):
-            cols, rows = frame_display(t["frame"])
-            blocks.append(
-                w.table(
-                    f"beyond_{t['name']}", t["title"], cols, rows, t["frame"], t.get("note", "")
-                )
-            )
-        for f in sec.get("figures", []):
-            blocks.append(w.figure(f"beyond_{f['name']}", f["figure"], f["title"]))
-    except Exception as exc:  # noqa: BLE001 - an extension bug is shown, not fatal
-        blocks.append(para(f"workbench.beyond.section failed: {type(exc).__name__}: {exc}"))
+    sec = beyond_section.section(res)
+    title = str(sec.get("title", title))
+    blocks += [para(str(p)) for p in sec.get("paragraphs", [])]
+    for t in sec.get("tables", []):
+        cols, rows = frame_display(t["frame"])
+        blocks.append(
+            w.table(f"beyond_{t['name']}", t["title"], cols, rows, t["frame"], t.get("note", ""))
+        )
+    for f in sec.get("figures", []):
+        blocks.append(w.figure(f"beyond_{f['name']}", f["figure"], f["title"]))
     return title, blocks
 
 
@@ -624,7 +594,7 @@ def render_report(out_dir: str | Path) -> Path:
         reading.append({"kind": "heading", "text": exp["title"], "id": exp["name"]})
         reading += experiment_blocks(res, exp, w)
     sections.append({"id": "reproducing", "title": "Reproducing the paper", "blocks": reading})
-    if res.experiments("beyond") or _has_beyond():
+    if res.experiments("beyond"):
         title, blocks = beyond_blocks(res, w)
         sections.append({"id": "beyond", "title": title, "blocks": blocks})
     sections.append({"id": "failures", "title": "Failures", "blocks": failure_blocks(res, w)})
@@ -656,9 +626,3 @@ def _remove_stale(out: Path, w: Writer) -> None:
     for path in [*(out / "tables").glob("*.csv"), *(out / "tables").glob("*.md")]:
         if path.stem not in w.tables:
             path.unlink(missing_ok=True)
-
-
-def _has_beyond() -> bool:
-    import importlib.util
-
-    return importlib.util.find_spec("workbench.beyond") is not None

@@ -19,14 +19,10 @@ from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any
 
-from workbench.model import INTEGRATION_STEP, VehicleParams
-from workbench.noise import NOISE_FREE, PAPER_CASES, PROCESS_NOISE_MODES, NoiseCase
-from workbench.reference import REFERENCE_KINDS, PaperReference, Reference
-
-
-class ScenarioError(ValueError):
-    """A scenario field is missing, unknown or out of range (a user error)."""
-
+from workbench.errors import ScenarioError
+from workbench.sim.model import INTEGRATION_STEP, VehicleParams
+from workbench.sim.noise import NOISE_FREE, PAPER_CASES, PROCESS_NOISE_MODES, NoiseCase
+from workbench.sim.reference import REFERENCE_KINDS, PaperReference, Reference
 
 PAPER_KP = (19.0, 8.0, 3.0)
 PAPER_KD = (37.0, 15.0, 4.0)

@@ -30,10 +30,10 @@ from typing import Any
 import numpy as np
 
 from controllers.base import ControlContext, Controller, NominalModel, Observation
-from workbench.model import Plant
-from workbench.noise import measurement_noise_block, process_noise_blocks
-from workbench.scenario import Scenario
-from workbench.trace import Trace
+from workbench.sim.model import Plant
+from workbench.sim.noise import measurement_noise_block, process_noise_blocks
+from workbench.sim.scenario import Scenario
+from workbench.sim.trace import Trace
 
 STREAMS = ("process", "measurement", "controller", "current")
 

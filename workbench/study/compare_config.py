@@ -28,7 +28,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from workbench.cli import UserError
+from workbench.errors import UserError
 
 TOP_KEYS = ("seeds", "jobs", "quick", "step_budget_ms", "extra_controllers", "controllers")
 SEEDS_MAX = 1000

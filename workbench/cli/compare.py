@@ -1,11 +1,12 @@
 """`python -m workbench compare`: run every experiment and write the report.
 
-Flow: options (CLI > --config TOML > defaults) -> experiments (workbench.experiments) -> unique
-runs -> cached rows reused with --resume -> the rest on the executor, each row saved atomically
-as it arrives -> data/runs.csv + data/manifest.json -> the report (workbench.report).
+Flow: options (CLI > --config TOML > defaults) -> experiments (workbench.study.experiments)
+-> unique runs -> cached rows reused with --resume -> the rest on the executor, each row
+saved atomically as it arrives -> data/runs.csv + data/manifest.json -> the report
+(workbench.report.html).
 The previous report stays untouched until every run is done.
 
-Compare config (TOML, parsed by workbench.compare_config with tomllib: never executes code):
+Compare config (TOML, parsed by workbench.study.compare_config with tomllib: never executes code):
     seeds = 20                    # Monte Carlo seeds 0..seeds-1, 1..1000
     jobs = 2                      # local worker processes
     quick = false                 # short runs, 2 seeds unless `seeds` is given
@@ -30,24 +31,28 @@ from pathlib import Path
 from typing import Any
 
 from controllers.base import ControllerError
-from workbench.cli import UserError, add_controller_arguments, controller_options, entry_name
-from workbench.compare_config import CompareConfig, check_controller_names, load_compare_config
-from workbench.executor import ExecutorError, make_executor
-from workbench.experiments import (
-    Experiment,
-    Plan,
-    all_experiments,
-    experiment_to_dict,
-    plan_tasks,
-    run_task,
-)
-from workbench.registry import (
+from workbench.cli.main import add_controller_arguments, controller_options, entry_name
+from workbench.errors import UserError
+from workbench.sim.registry import (
     ControllerSpec,
     controller_entries,
     make_controller,
     options_from_text,
 )
-from workbench.results import ResultStore, code_version
+from workbench.study.catalog import all_experiments
+from workbench.study.compare_config import (
+    CompareConfig,
+    check_controller_names,
+    load_compare_config,
+)
+from workbench.study.executor import ExecutorError, make_executor
+from workbench.study.experiments import (
+    Experiment,
+    Plan,
+    experiment_to_dict,
+)
+from workbench.study.results import ResultStore, code_version
+from workbench.study.tasks import plan_tasks, run_task
 
 QUICK_SEEDS = 2
 
@@ -82,7 +87,7 @@ def configure(parser: argparse.ArgumentParser) -> None:
 
 
 def load_config(path: str | None) -> CompareConfig:
-    """The --config file (workbench.compare_config: tomllib only), or an empty config."""
+    """The --config file (workbench.study.compare_config: tomllib only), or an empty config."""
     return CompareConfig() if path is None else load_compare_config(path)
 
 
@@ -252,10 +257,7 @@ def assumptions(plan: Plan, in_force: dict[str, dict[str, Any]]) -> list[dict[st
     mpc_text = ", ".join(f"{k}={mpc[k]}" for k in sorted(mpc)) if mpc else "not available"
     evidence = ""
     if not plan.mpc_unavailable:
-        try:
-            evidence = str(importlib.import_module("controllers.mpc").WEIGHT_EVIDENCE).strip()
-        except Exception:  # noqa: BLE001
-            evidence = ""
+        evidence = str(getattr(importlib.import_module("controllers.mpc"), "WEIGHT_EVIDENCE", ""))
     return [
         {
             "topic": "Yaw",
@@ -346,16 +348,14 @@ def _progress(total: int):
     """tqdm on stderr when it is a terminal; a no-op otherwise (or without tqdm)."""
     if not sys.stderr.isatty():
         return None
-    try:
-        from tqdm import tqdm
-    except ImportError:
-        return None
+    from tqdm import tqdm
+
     return tqdm(total=total, file=sys.stderr, unit="run", dynamic_ncols=True)
 
 
 def execute(args: argparse.Namespace) -> int:
-    from workbench.provenance import provenance
-    from workbench.report import render_report
+    from workbench.report.html import render_report
+    from workbench.study.provenance import provenance
 
     start = time.perf_counter()
     config = load_config(args.config)

@@ -29,7 +29,7 @@ PACKAGES = (
     "dask",
     "distributed",
 )
-REPO_ROOT = Path(__file__).resolve().parent.parent
+REPO_ROOT = Path(__file__).resolve().parents[2]
 
 
 def _git(*args: str) -> str | None:

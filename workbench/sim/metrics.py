@@ -13,7 +13,7 @@ from typing import Any
 
 import numpy as np
 
-from workbench.trace import Trace
+from workbench.sim.trace import Trace
 
 AXES = ("x", "y", "z")
 

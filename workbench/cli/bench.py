@@ -24,10 +24,10 @@ from typing import Any
 import numpy as np
 
 from controllers.base import ControlContext
-from workbench.model import Plant, VehicleParams, rhs_4dof, rk4_step
-from workbench.registry import ControllerSpec, make_controller
-from workbench.runner import run
-from workbench.scenario import builtin_scenario
+from workbench.sim.model import Plant, VehicleParams, rhs_4dof, rk4_step
+from workbench.sim.registry import ControllerSpec, make_controller
+from workbench.sim.runner import run
+from workbench.sim.scenario import builtin_scenario
 
 TARGETS_US = {"enkf_tde_median": 10.0, "mpc_fastest_median": 15.0, "mpc_osqp_median": 30.0}
 TARGET_RUN_S = 0.3
@@ -51,7 +51,7 @@ def configure(parser: argparse.ArgumentParser) -> None:
 
 
 def execute(args: argparse.Namespace) -> int:
-    from workbench.cli import UserError
+    from workbench.errors import UserError
 
     if args.repeats < 1:
         raise UserError(f"--repeats={args.repeats}: allowed integers >= 1")

@@ -16,28 +16,21 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
-from controllers.base import AXES, ControllerError
-from workbench.scenario import (
+from controllers.base import AXES
+from workbench.errors import USER_ERRORS, UserError
+from workbench.sim.scenario import (
     Scenario,
-    ScenarioError,
     builtin_scenario,
     builtin_scenarios,
     load_scenario,
 )
 
-
-class UserError(Exception):
-    """Anything the user can fix: shown as one line, exit status 2."""
-
-
-USER_ERRORS = (UserError, ScenarioError, ControllerError)
-
 # subcommand -> module providing configure(parser) and execute(args)
 COMMAND_MODULES = {
-    "compare": "workbench.compare",
-    "report": "workbench.report",
-    "bench": "workbench.bench",
-    "new-controller": "workbench.template",
+    "compare": "workbench.cli.compare",
+    "report": "workbench.cli.report",
+    "bench": "workbench.cli.bench",
+    "new-controller": "workbench.cli.new_controller",
 }
 COMMAND_HELP = {
     "compare": "run the paper's experiments and write the HTML report",
@@ -102,11 +95,7 @@ def build_parser() -> argparse.ArgumentParser:
 
     for name, module in COMMAND_MODULES.items():
         p = sub.add_parser(name, help=COMMAND_HELP[name])
-        try:
-            mod = importlib.import_module(module)
-        except ImportError:
-            p.set_defaults(missing_module=module)
-            continue
+        mod = importlib.import_module(module)
         mod.configure(p)
         p.set_defaults(execute=mod.execute)
     return parser
@@ -120,7 +109,7 @@ def controller_options(args: argparse.Namespace) -> dict[str, Any]:
 
 
 def cmd_list(args: argparse.Namespace) -> int:
-    from workbench.registry import controller_entries, describe
+    from workbench.sim.registry import controller_entries, describe
 
     entries = controller_entries(args.controller)  # first: a clash fails before any output
     print("Scenarios (built-in):")
@@ -137,14 +126,14 @@ def cmd_list(args: argparse.Namespace) -> int:
 
 
 def cmd_run(args: argparse.Namespace) -> int:
-    from workbench.metrics import run_metrics
-    from workbench.registry import (
+    from workbench.sim.metrics import run_metrics
+    from workbench.sim.registry import (
         ControllerSpec,
         controller_entries,
         make_controller,
         options_from_text,
     )
-    from workbench.runner import run
+    from workbench.sim.runner import run
 
     scenario = resolve_scenario(args.scenario)
     entries = controller_entries([args.controller])
@@ -201,8 +190,6 @@ def main(argv: Sequence[str] | None = None) -> int:
     try:
         parser = build_parser()
         args = parser.parse_args(argv)
-        if getattr(args, "missing_module", None):
-            raise UserError(f"{args.command}: not available ({args.missing_module} is missing)")
         if args.command == "list":
             return cmd_list(args)
         if args.command == "run":

@@ -1,7 +1,7 @@
 """Matplotlib figures (no pyplot, no global state) saved as byte-identical SVG on every rerun.
 
-Inputs are the small downsampled traces of `workbench.results` and the numeric tables of
-`workbench.tables`; nothing here simulates.
+Inputs are the small downsampled traces of `workbench.study.results` and the numeric tables of
+`workbench.report.tables`; nothing here simulates.
 """
 
 from __future__ import annotations
@@ -18,7 +18,7 @@ import numpy as np
 import pandas as pd
 from matplotlib.figure import Figure
 
-from workbench.results import atomic_write_bytes
+from workbench.study.results import atomic_write_bytes
 
 AXES = ("x", "y", "z")
 SVG_RC = {"svg.hashsalt": "auv-workbench", "svg.fonttype": "none", "font.size": 8}

@@ -1,0 +1,92 @@
+"""One run as a picklable task, and the function a worker process runs for it."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any
+
+from controllers.base import ControllerError
+from workbench.sim.metrics import run_metrics
+from workbench.sim.registry import ControllerSpec, controller_entries, make_controller
+from workbench.sim.runner import run
+from workbench.sim.scenario import Scenario
+from workbench.study.experiments import Experiment, cell_run_ids
+from workbench.study.results import downsample_trace
+
+
+@dataclass(frozen=True)
+class RunTask:
+    """Everything a worker needs for one run (picklable: no controller objects)."""
+
+    run_id: str
+    scenario: Scenario
+    spec: ControllerSpec
+    seed: int
+    traced: bool
+    sources: tuple[str, ...]  # extra controller sources for the registry (file paths)
+    step_budget_s: float | None = None
+
+
+def run_task(task: RunTask) -> dict[str, Any]:
+    """Run one task in any process: {"row": metrics row, "trace": small trace or None}.
+
+    Never raises for a misbehaving controller: a constructor or runner exception becomes a
+    failed row with the reason (the runner already handles reset/step failures itself).
+    """
+    base = {
+        "run_id": task.run_id,
+        "spec_key": task.spec.key(),
+        "spec_name": task.spec.name,
+        "label": task.spec.display,
+        "scenario": task.scenario.name,
+        "scenario_digest": task.scenario.digest(),
+        "seed": task.seed,
+    }
+    try:
+        controller = make_controller(task.spec, controller_entries(list(task.sources)))
+        trace = run(task.scenario, controller, seed=task.seed, step_budget_s=task.step_budget_s)
+    except Exception as exc:  # noqa: BLE001 - a broken controller is a result, not a crash
+        why = str(exc) if isinstance(exc, ControllerError) else f"{type(exc).__name__}: {exc}"
+        return {
+            "row": {
+                **base,
+                "controller": task.spec.name,
+                "status": "failed",
+                "reason": f"construction failed: {why}",
+                "fail_time": 0.0,
+            },
+            "trace": None,
+        }
+    row = run_metrics(trace)
+    row.update(base)
+    row["fail_step"] = trace.fail_step
+    row["fail_time"] = trace.fail_time
+    return {"row": row, "trace": downsample_trace(trace) if task.traced else None}
+
+
+def plan_tasks(
+    experiments: list[Experiment],
+    version: str,
+    sources: tuple[str, ...],
+    step_budget_s: float | None,
+) -> list[RunTask]:
+    """The unique runs of all experiments, in a fixed order (first mention)."""
+    tasks: dict[str, RunTask] = {}
+    for exp in experiments:
+        for cell in exp.cells:
+            if cell.unavailable:
+                continue
+            for i, (seed, rid) in enumerate(
+                zip(cell.seeds, cell_run_ids(cell, version), strict=True)
+            ):
+                traced = cell.traced and i == 0
+                old = tasks.get(rid)
+                if old is None:
+                    tasks[rid] = RunTask(
+                        rid, cell.scenario, cell.spec, seed, traced, sources, step_budget_s
+                    )
+                elif traced and not old.traced:
+                    tasks[rid] = RunTask(
+                        rid, cell.scenario, cell.spec, seed, True, sources, step_budget_s
+                    )
+    return list(tasks.values())
