@@ -17,7 +17,11 @@ same model has P^- = Q and the constant gain K = Q (Q + R)^-1.
 
 Random draws: per step the EnKF draws its N process-noise members (N, 3), then its N
 measurement perturbations (N, 3), from the controller's own stream, in that order. The fast
-path draws many steps at once in exactly that order, so both paths give the same numbers.
+path draws the same numbers in the same order, but ahead of time: each step draws the normals of
+one step `batch` steps later, and every `batch` steps the moments and gains of the next `batch`
+steps are computed at once. Drawing one step per step keeps every step equally long (a whole
+block of 128 steps' draws at once made one step in 128 last over 1 ms); computing the gains in
+a batch keeps numpy's per-call cost off the other steps.
 """
 
 from __future__ import annotations
@@ -80,10 +84,14 @@ class EnKFOptions:
     n_ensemble: int = 100
     forecast: ForecastKind = "tde"
     implementation: Literal["fast", "reference", "sufficient"] = "fast"
-    block: int = 128  # steps of random draws made at once by the fast path
+    # fast: steps whose moments and gains are computed in one batch (the numbers do not depend
+    # on it; 64 keeps that step under ~0.2 ms while numpy's per-call cost stays amortized)
+    batch: int = 64
+    block: int = 128  # sufficient: steps of statistics drawn at once (its numbers depend on it)
 
     def validate(self, owner: str) -> None:
         require(2 <= self.n_ensemble <= 100_000, owner, "n_ensemble", self.n_ensemble, "2..100000")
+        require(1 <= self.batch <= 100_000, owner, "batch", self.batch, "1..100000")
         require(1 <= self.block <= 100_000, owner, "block", self.block, "1..100000")
 
 
@@ -115,8 +123,13 @@ class EnKFEstimator:
         self.first = True
         self.gains = []
         self._block: tuple[np.ndarray, ...] | None = None
-        self._block_lists: tuple[list, list, list] = ([], [], [])
+        self._rows = np.zeros((0, 15))  # per step: mean_q, mean_r, gain (row-major)
         self._pos = 0
+        self._ahead: np.ndarray | None = None  # normals of the next batch, (batch, 2, N, 3)
+        self._spare: np.ndarray | None = None  # the buffer the current batch was computed from
+        self._filled = 0  # steps of `_ahead` drawn so far
+        if self.options.implementation == "fast":
+            self._next_block()  # the first batch's draws now: no step pays for a whole batch
 
     def update(self, z, prediction, oracle_v_prev=None) -> np.ndarray:
         if self.first:  # v_hat(0) = 0 is given; the filter starts at k = 1
@@ -143,18 +156,15 @@ class EnKFEstimator:
             return [0.0, 0.0, 0.0]
         prev = self.v_hat if isinstance(self.v_hat, list) else self.v_hat.tolist()
         b = _forecast_base_floats(self.options.forecast, prediction, prev, oracle_v_prev)
-        if self._block is None or self._pos == len(self._block[0]):
-            self._draw_block()
-        i = self._pos
-        self._pos += 1
-        mq, mr, g = (lst[i] for lst in self._block_lists)
-        f0, f1, f2 = b[0] + mq[0], b[1] + mq[1], b[2] + mq[2]
-        i0, i1, i2 = z[0] + mr[0] - f0, z[1] + mr[1] - f1, z[2] + mr[2] - f2
-        g0, g1, g2 = g
+        i = self._next_index()
+        # this step's mean draws and gain, row-major (one tolist per step, not a batch's worth)
+        q0, q1, q2, r0, r1, r2, k00, k01, k02, k10, k11, k12, k20, k21, k22 = self._rows[i].tolist()
+        f0, f1, f2 = b[0] + q0, b[1] + q1, b[2] + q2
+        i0, i1, i2 = z[0] + r0 - f0, z[1] + r1 - f1, z[2] + r2 - f2
         v = [
-            f0 + (g0[0] * i0 + g0[1] * i1 + g0[2] * i2),
-            f1 + (g1[0] * i0 + g1[1] * i1 + g1[2] * i2),
-            f2 + (g2[0] * i0 + g2[1] * i1 + g2[2] * i2),
+            f0 + (k00 * i0 + k01 * i1 + k02 * i2),
+            f1 + (k10 * i0 + k11 * i1 + k12 * i2),
+            f2 + (k20 * i0 + k21 * i1 + k22 * i2),
         ]
         if self.record_gains:
             self.gains.append(self._block[2][i])
@@ -182,21 +192,35 @@ class EnKFEstimator:
         return p @ np.linalg.inv(s)
 
     def _update_fast(self, z: np.ndarray, base: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        if self._block is None or self._pos == len(self._block[0]):
-            self._draw_block()
-        i = self._pos
-        self._pos += 1
+        i = self._next_index()
         mean_q, mean_r, gain = self._block[0][i], self._block[1][i], self._block[2][i]
         forecast_mean = base + mean_q
         return forecast_mean + gain @ (z + mean_r - forecast_mean), gain
 
-    def _draw_block(self) -> None:
-        """Draw `block` steps at once, in the per-step order (noise members, then perturbations)."""
-        n, b = self.options.n_ensemble, self.options.block
+    def _next_index(self) -> int:
+        """This step's row in the current batch; draws one step of the next batch's normals."""
+        if self._block is None or self._pos == len(self._block[0]):
+            self._next_block()
+        i = self._pos
+        self._pos += 1
+        if self._ahead is not None:  # in stream order: this fills the next batch's row i
+            self.rng.standard_normal(out=self._ahead[self._filled])
+            self._filled += 1
+        return i
+
+    def _next_block(self) -> None:
+        """Moments and gains of the next steps (their normals were drawn ahead, one per step)."""
+        n = self.options.n_ensemble
         if self.options.implementation == "sufficient":
-            means, cov = self._sufficient_statistics(b, n)
+            means, cov = self._sufficient_statistics(self.options.block, n)
         else:
-            draws = self.rng.standard_normal((b, 2, n, 3))
+            b = self.options.batch
+            if self._ahead is None:  # the first batch: drawn now, all at once (same order)
+                draws = self.rng.standard_normal((b, 2, n, 3))
+                self._spare = np.empty_like(draws)
+            else:
+                draws = self._ahead
+            self._ahead, self._spare, self._filled = self._spare, draws, 0
             # moments of the standard normals by matmul (numpy's axis reductions are slow here),
             # then scaled: P^- = S C S with S = diag(sqrt(Q))
             means = (np.ones((1, n)) @ draws)[:, :, 0, :] / n  # (b, 2, 3)
@@ -208,7 +232,7 @@ class EnKFEstimator:
         p_minus = cov * np.outer(self.sq, self.sq)
         gain = self._gain(p_minus)
         self._block = (mean_q, mean_r, gain)
-        self._block_lists = (mean_q.tolist(), mean_r.tolist(), gain.tolist())
+        self._rows = np.concatenate([mean_q, mean_r, gain.reshape(-1, 9)], axis=1)
         self._pos = 0
 
     def _sufficient_statistics(self, b: int, n: int) -> tuple[np.ndarray, np.ndarray]:
