@@ -7,10 +7,15 @@ Readings (option `form`):
   - "mrb": eq. (14) without the TDE term, tau = (M_RB / T)(u(k) - v_hat(k)) = M_RB J^T a_des:
     a computed-torque law that knows only M_RB and ignores added mass, drag and buoyancy.
 e = eta_r - eta_hat (dead-reckoned), e_dot = v_r - J v_hat; any estimator may feed it.
+
+Two implementations (option `implementation`), as the TDC: "reference" runs the law on numpy
+arrays as written; "fast" and "sufficient" run it on Python floats (numpy's per-call cost on
+3-vectors was most of the 8-10 us step), in numpy's order of operations, tested equal to 1e-12.
 """
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from typing import Any, Literal
 
@@ -55,8 +60,23 @@ class LinearController:
         self.dead_reckoning.reset(ctx)
         self.prediction = np.zeros(3)
         self._eta_hat = self._v_hat = np.zeros(3)
+        # the fast path's state, as plain floats
+        self._fast = self.options.implementation != "reference"
+        self._pd = self.options.form == "pd"
+        self._c, self._s = math.cos(ctx.psi_c), math.sin(ctx.psi_c)
+        self._kp, self._kd = self.kp.tolist(), self.kd.tolist()
+        self._limit = self.tau_max.tolist()
+        self._prediction = [0.0, 0.0, 0.0]
+        self._eta = [0.0, 0.0, 0.0]
+        self._estimate: tuple = ([0.0, 0.0, 0.0], [0.0, 0.0, 0.0])
 
     def step(self, obs: Observation) -> np.ndarray:
+        if self._fast:
+            return self._step_fast(obs)
+        return self._step_reference(obs)
+
+    def _step_reference(self, obs: Observation) -> np.ndarray:
+        """The law in numpy, as written (the reference the fast path is tested against)."""
         v_hat = self.estimator.update(obs.z, self.prediction, obs.oracle_v_prev)
         eta_hat = self.dead_reckoning.eta_hat
         e = obs.eta_r - eta_hat
@@ -74,5 +94,36 @@ class LinearController:
             self._observe_command(tau)
         return tau
 
+    def _step_fast(self, obs: Observation) -> np.ndarray:
+        """The same law in plain floats: numpy's per-call cost dominates 3-vectors."""
+        v = self.estimator.update_floats(obs.z.tolist(), self._prediction, obs.oracle_v_prev)
+        c, s, T = self._c, self._s, self.T
+        eta_r, v_r = obs.eta_r.tolist(), obs.v_r.tolist()
+        p = self._eta
+        jv0, jv1, jv2 = c * v[0] - s * v[1], s * v[0] + c * v[1], v[2]  # J v_hat
+        kp, kd = self._kp, self._kd
+        e0, e1, e2 = eta_r[0] - p[0], eta_r[1] - p[1], eta_r[2] - p[2]
+        d0, d1, d2 = v_r[0] - jv0, v_r[1] - jv1, v_r[2] - jv2
+        if self._pd:  # J^T (Kp e + Kd e_dot)
+            a0, a1, a2 = kp[0] * e0 + kd[0] * d0, kp[1] * e1 + kd[1] * d1, kp[2] * e2 + kd[2] * d2
+            t = [c * a0 + s * a1, c * a1 - s * a0, a2]
+        else:  # M_RB J^T (a_r + Kp e + Kd e_dot), summed in numpy's order
+            a_r, mrb = obs.a_r.tolist(), self.m_rb
+            a0 = a_r[0] + kp[0] * e0 + kd[0] * d0
+            a1 = a_r[1] + kp[1] * e1 + kd[1] * d1
+            a2 = a_r[2] + kp[2] * e2 + kd[2] * d2
+            t = [mrb * (c * a0 + s * a1), mrb * (c * a1 - s * a0), mrb * a2]
+        lim = self._limit
+        tau = [min(max(t[i], -lim[i]), lim[i]) for i in range(3)]
+        m = self.m_rb  # what the law expects next, knowing only M_RB, as the reference path
+        self._prediction = [v[0] + T * tau[0] / m, v[1] + T * tau[1] / m, v[2] + T * tau[2] / m]
+        self._estimate = (p, v)
+        self._eta = [p[0] + T * jv0, p[1] + T * jv1, p[2] + T * jv2]  # dead reckoning
+        if self._observe_command is not None:
+            self._observe_command(np.array(tau))
+        return np.array(tau)
+
     def estimate(self) -> tuple[np.ndarray, np.ndarray]:
+        if self._fast:
+            return self._estimate
         return self._eta_hat, self._v_hat
