@@ -10,7 +10,7 @@ The vectors live in one contiguous buffer `data` = [q; l; u] (views `q`, `l`, `u
 wants no per-call copies writes straight into it and calls `solve()` with no arguments. `x` is a
 view into the backend's own output (valid until the next solve): copy what you keep.
 
-Backends (`make_backend(name, solver)`):
+Backends (`REGISTRY`: name -> class; `make_backend(name, solver)`):
   - `casadi`  : a `conic` Function built once and evaluated through `Function.buffer()` on bound
                 numpy buffers (no per-call conversion). Plugins daqp (default), qpoases, qrqp, osqp.
                 With `error_on_fail` set, a failed solve raises, so success costs nothing to
@@ -48,27 +48,6 @@ import numpy as np
 # Tolerance for declaring a constraint satisfied (scaled units: the MPC's variables are O(1)).
 FEASIBILITY_TOL = 1e-9
 
-BACKENDS: dict[str, tuple[str, ...]] = {
-    "casadi": ("daqp", "qpoases", "qrqp", "osqp"),
-    "osqp": ("osqp",),
-    "qpsolvers": ("daqp", "quadprog", "proxqp", "piqp", "clarabel"),
-    "cvxpy": ("CLARABEL", "OSQP", "PIQP", "DAQP"),
-    "numpy": ("unconstrained",),
-}
-# (backend, solver) pairs that are active-set methods: exact to round-off on this small QP.
-EXACT = {
-    ("casadi", "daqp"),
-    ("casadi", "qpoases"),
-    ("casadi", "qrqp"),
-    ("qpsolvers", "daqp"),
-    ("qpsolvers", "quadprog"),
-    ("cvxpy", "DAQP"),
-}
-REFUSED = {
-    ("casadi", "highs"): "casadi's HiGHS conic plugin returned wrong answers labelled optimal "
-    "on this problem",
-}
-
 
 class QPError(ValueError):
     """An unknown or refused backend/solver (a configuration error)."""
@@ -98,15 +77,26 @@ def quiet_fds() -> Iterator[None]:
 
 
 class QPBackend:
-    """Common part: the [q; l; u] buffer, argument copying, and cumulative solve-time counters."""
+    """Common part: the [q; l; u] buffer, argument copying, and cumulative solve-time counters.
+
+    A backend class declares what the registry (`REGISTRY`, at the end) reads: `backend` (its
+    name), `solvers` (the first is the default), `exact_solvers` (active-set methods: exact to
+    round-off on this small QP), `refused` (solver -> why), `for_control` (False: a test helper,
+    not an MPC backend) and a one-line `description`.
+    """
 
     backend = ""
+    solvers: tuple[str, ...] = ()
+    exact_solvers: frozenset[str] = frozenset()
+    refused: dict[str, str] = {}
+    for_control = True
+    description = ""
     exact = False
 
     def __init__(self, solver: str) -> None:
         self.solver = solver
         self.name = f"{self.backend}-{solver}"
-        self.exact = self.exact or (self.backend, solver) in EXACT
+        self.exact = self.exact or solver in self.exact_solvers
         self.n = self.m = 0
         self.data = np.zeros(0)
         self._time_ns = 0
@@ -180,6 +170,13 @@ class CasadiBackend(QPBackend):
     """casadi `conic` built once, evaluated through `Function.buffer()` on bound numpy arrays."""
 
     backend = "casadi"
+    solvers = ("daqp", "qpoases", "qrqp", "osqp")
+    exact_solvers = frozenset({"daqp", "qpoases", "qrqp"})
+    refused = {
+        "highs": "casadi's HiGHS conic plugin returned wrong answers labelled optimal "
+        "on this problem"
+    }
+    description = "casadi conic through Function.buffer() (default; daqp)"
 
     def _options(self) -> dict[str, Any]:
         opts: dict[str, Any] = {"error_on_fail": True, "record_time": True, "print_time": False}
@@ -280,6 +277,8 @@ class OSQPBackend(QPBackend):
     """
 
     backend = "osqp"
+    solvers = ("osqp",)
+    description = "the osqp API directly: update q, l, u; warm start; polishing"
     EPS = 1e-6
 
     def _build(self) -> None:
@@ -375,6 +374,9 @@ class QpsolversBackend(QPBackend):
     """qpsolvers' `solve_problem` with l <= A x <= u as G = [A; -A], h = [u; -l]."""
 
     backend = "qpsolvers"
+    solvers = ("daqp", "quadprog", "proxqp", "piqp", "clarabel")
+    exact_solvers = frozenset({"daqp", "quadprog"})
+    description = "qpsolvers' solve_problem, converted on every call (the careless baseline)"
 
     def _build(self) -> None:
         from qpsolvers import Problem
@@ -420,6 +422,9 @@ class CvxpyBackend(QPBackend):
     """The readable reference: the same QP written in cvxpy with Parameters (DPP, compiled once)."""
 
     backend = "cvxpy"
+    solvers = ("CLARABEL", "OSQP", "PIQP", "DAQP")
+    exact_solvers = frozenset({"DAQP"})
+    description = "cvxpy Parameters (DPP, compiled once): the readable reference formulation"
 
     def _build(self) -> None:
         import cvxpy as cp
@@ -469,6 +474,9 @@ class NumpyBackend(QPBackend):
     """x = -P^-1 q (precomputed); success only if l <= A x <= u holds (then it is optimal)."""
 
     backend = "numpy"
+    solvers = ("unconstrained",)
+    for_control = False
+    description = "the unconstrained minimiser; fails whenever a limit binds (a test helper)"
     exact = True
 
     def _build(self) -> None:
@@ -482,44 +490,57 @@ class NumpyBackend(QPBackend):
         return self._x, ok, time.perf_counter_ns() - t0
 
 
-_CLASSES: dict[str, type[QPBackend]] = {
-    "casadi": CasadiBackend,
-    "osqp": OSQPBackend,
-    "qpsolvers": QpsolversBackend,
-    "cvxpy": CvxpyBackend,
-    "numpy": NumpyBackend,
+# --- the registry: adding a backend = one class above + one line here ---------------------------
+
+REGISTRY: dict[str, type[QPBackend]] = {
+    cls.backend: cls
+    for cls in (CasadiBackend, OSQPBackend, QpsolversBackend, CvxpyBackend, NumpyBackend)
 }
+# derived views, for callers that want plain data
+BACKENDS: dict[str, tuple[str, ...]] = {name: cls.solvers for name, cls in REGISTRY.items()}
+EXACT = {(name, s) for name, cls in REGISTRY.items() for s in cls.exact_solvers}
+REFUSED = {(name, s): why for name, cls in REGISTRY.items() for s, why in cls.refused.items()}
+
+
+def backend_names(for_control: bool = False) -> tuple[str, ...]:
+    """Registered backends; with `for_control`, only those an MPC should run (not `numpy`)."""
+    return tuple(n for n, cls in REGISTRY.items() if cls.for_control or not for_control)
+
+
+def _backend_class(backend: str) -> type[QPBackend]:
+    cls = REGISTRY.get(backend)
+    if cls is None:
+        raise QPError(f"backend={backend!r} not allowed; choose one of {', '.join(REGISTRY)}")
+    return cls
 
 
 def default_solver(backend: str) -> str:
     """The first (recommended) solver of a backend."""
-    if backend not in BACKENDS:
-        raise QPError(f"backend={backend!r}: allowed one of {', '.join(BACKENDS)}")
-    return BACKENDS[backend][0]
+    return _backend_class(backend).solvers[0]
 
 
 def resolve_solver(backend: str, solver: str) -> str:
     """Check a (backend, solver) pair; '' means the backend's default. Case-insensitive."""
-    if backend not in BACKENDS:
-        raise QPError(f"backend={backend!r}: allowed one of {', '.join(BACKENDS)}")
+    cls = _backend_class(backend)
     if not solver:
-        return default_solver(backend)
-    allowed = BACKENDS[backend]
-    match = {s.lower(): s for s in allowed}.get(solver.lower())
-    reason = REFUSED.get((backend, solver.lower()))
+        return cls.solvers[0]
+    match = {s.lower(): s for s in cls.solvers}.get(solver.lower())
+    reason = cls.refused.get(solver.lower())
     if reason:
         raise QPError(f"solver={solver!r} refused for backend {backend}: {reason}")
     if match is None:
-        raise QPError(f"solver={solver!r} not available for backend {backend}: allowed {allowed}")
+        raise QPError(
+            f"solver={solver!r} not available for backend {backend}: allowed {cls.solvers}"
+        )
     return match
 
 
 def make_backend(backend: str, solver: str = "") -> QPBackend:
     """A backend object (not yet set up) for a checked (backend, solver) pair."""
     solver = resolve_solver(backend, solver)
-    return _CLASSES[backend](solver)
+    return REGISTRY[backend](solver)
 
 
-def all_backend_pairs() -> list[tuple[str, str]]:
+def all_backend_pairs(for_control: bool = False) -> list[tuple[str, str]]:
     """Every (backend, solver) pair this module offers, for cross-checks and benchmarks."""
-    return [(b, s) for b, solvers in BACKENDS.items() for s in solvers]
+    return [(b, s) for b in backend_names(for_control) for s in REGISTRY[b].solvers]
