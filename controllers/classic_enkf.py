@@ -48,6 +48,8 @@ class ClassicEnKFEstimator:
     """Stochastic EnKF whose forecast is the nominal per-axis vehicle model (no TDE)."""
 
     name = "enkf_classic"
+    options_class = ClassicEnKFOptions
+    description = "a textbook EnKF forecasting through the nominal model (no TDE; baseline)"
     needs_oracle = False
     needs_nominal_model = True
 

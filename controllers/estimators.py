@@ -36,10 +36,17 @@ from controllers.base import ControlContext, make_options, require
 ForecastKind = Literal["tde", "oracle", "printed"]
 
 
+@dataclass(frozen=True)
+class RawOptions:
+    """The raw measurement takes no options."""
+
+
 class RawEstimator:
     """v_hat(k) = z(k): the measurement as it comes (what the paper's TDC is fed)."""
 
     name = "raw"
+    options_class = RawOptions
+    description = "the measurement as it comes, v_hat = z (the paper's TDC)"
     needs_oracle = False
 
     def reset(self, ctx: ControlContext) -> None:
@@ -105,6 +112,8 @@ class EnKFEstimator:
     """
 
     name = "enkf"
+    options_class = EnKFOptions
+    description = "the paper's modified EnKF (section 3.3): members from one prediction"
 
     def __init__(self, **options) -> None:
         self.options: EnKFOptions = make_options(EnKFOptions, options, "estimator enkf")
@@ -251,6 +260,11 @@ class EnKFEstimator:
         return means, a @ a.transpose(0, 2, 1) / (n - 1)
 
 
+@dataclass(frozen=True)
+class KalmanOptions:
+    forecast: ForecastKind = "tde"
+
+
 class KalmanEstimator:
     """The exact Kalman filter of the same forecast model: P^- = Q, K = Q (Q + R)^-1, constant.
 
@@ -258,12 +272,13 @@ class KalmanEstimator:
     """
 
     name = "kf"
+    options_class = KalmanOptions
+    description = "the exact Kalman filter of the EnKF's model (constant gain Q / (Q + R))"
 
-    def __init__(self, forecast: str = "tde") -> None:
-        if forecast not in ("tde", "oracle", "printed"):
-            raise ValueError(f"estimator kf: forecast={forecast!r}; allowed tde, oracle, printed")
-        self.forecast = forecast
-        self.needs_oracle = forecast == "oracle"
+    def __init__(self, **options) -> None:
+        self.options: KalmanOptions = make_options(KalmanOptions, options, "estimator kf")
+        self.forecast = self.options.forecast
+        self.needs_oracle = self.forecast == "oracle"
 
     def reset(self, ctx: ControlContext) -> None:
         q, r = np.asarray(ctx.q, float), np.asarray(ctx.r, float)
@@ -290,30 +305,3 @@ class KalmanEstimator:
         g = self.gain_floats
         self.v_hat = [b[i] + g[i] * (z[i] - b[i]) for i in range(3)]
         return self.v_hat
-
-
-ESTIMATORS = ("raw", "enkf", "kf", "enkf_classic")
-
-
-def make_estimator(name: str, **options):
-    """Build an estimator by name; options go to the EnKF (n_ensemble, forecast, ...).
-
-    Every estimator may also define `observe_command(tau)` (called by the law after each step
-    with the command it issued) and `needs_nominal_model` (a model-based forecast).
-    """
-    if name == "raw":
-        if options:
-            raise ValueError(f"estimator raw takes no options (got {', '.join(options)})")
-        return RawEstimator()
-    if name == "enkf":
-        return EnKFEstimator(**options)
-    if name == "kf":
-        extra = set(options) - {"forecast"}
-        if extra:
-            raise ValueError(f"estimator kf: unknown option {sorted(extra)[0]!r}; allowed forecast")
-        return KalmanEstimator(**options)
-    if name == "enkf_classic":  # model-based EnKF baseline (no TDE), in its own module
-        from controllers.classic_enkf import ClassicEnKFEstimator
-
-        return ClassicEnKFEstimator(**options)
-    raise ValueError(f"estimator={name!r}: allowed one of {', '.join(ESTIMATORS)}")

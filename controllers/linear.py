@@ -22,19 +22,23 @@ from typing import Any, Literal
 import numpy as np
 
 from controllers.base import ControlContext, DeadReckoning, Observation, make_options
-from controllers.tdc import estimator_from_options
+from controllers.estimator_registry import check_estimator, estimator_for, float_update
+from controllers.tdc import ESTIMATOR_OPTIONS
 
 
 @dataclass(frozen=True)
 class LinearOptions:
     form: Literal["pd", "mrb"] = "pd"
-    estimator: Literal["raw", "enkf", "kf", "enkf_classic"] = "raw"
-    n_ensemble: int = 100
-    forecast: Literal["tde", "oracle", "printed"] = "tde"
+    estimator: str = "raw"  # any registered estimator (controllers.estimator_registry)
+    n_ensemble: int = 100  # given to the estimator if it declares it (enkf, enkf_classic)
+    forecast: Literal["tde", "oracle", "printed"] = "tde"  # ... (enkf, kf)
     # "reference": numpy law + full-ensemble EnKF, literally as written; "fast": plain-float law
     # + the EnKF that exploits gain-only-depends-on-draws (tested equal to 1e-12); "sufficient":
     # the fast law + an EnKF that draws only its sufficient statistics (same distribution).
     implementation: Literal["fast", "reference", "sufficient"] = "fast"
+
+    def validate(self, owner: str) -> None:
+        check_estimator(self.estimator, owner)
 
 
 class LinearController:
@@ -45,7 +49,8 @@ class LinearController:
 
     def __init__(self, **options: Any) -> None:
         self.options = make_options(LinearOptions, options, f"controller {self.name}")
-        self.estimator = estimator_from_options(self.options, f"controller {self.name}")
+        self.estimator = estimator_for(self.options, ESTIMATOR_OPTIONS, f"controller {self.name}")
+        self._update_floats = float_update(self.estimator)
         self.needs_oracle = getattr(self.estimator, "needs_oracle", False)
         self.needs_nominal_model = getattr(self.estimator, "needs_nominal_model", False)
         self.dead_reckoning = DeadReckoning()
@@ -96,7 +101,7 @@ class LinearController:
 
     def _step_fast(self, obs: Observation) -> np.ndarray:
         """The same law in plain floats: numpy's per-call cost dominates 3-vectors."""
-        v = self.estimator.update_floats(obs.z.tolist(), self._prediction, obs.oracle_v_prev)
+        v = self._update_floats(obs.z.tolist(), self._prediction, obs.oracle_v_prev)
         c, s, T = self._c, self._s, self.T
         eta_r, v_r = obs.eta_r.tolist(), obs.v_r.tolist()
         p = self._eta

@@ -74,7 +74,8 @@ Failure handling: a solve that does not report success applies the previous succ
 Timing: `info()["solver_time_ns_mean"]` is the backend's own solve time where it reports one
   (casadi: cumulative stats read once; OSQP: run_time = update + solve + polish; qpsolvers,
   cvxpy: their timers), so the wrapper's share of the runner's whole-step time is visible.
-  `bench_backends(n)` times the whole `step` of every backend on one recorded closed loop.
+  `workbench.bench_mpc.bench_backends(n)` times the whole `step` of every backend on one
+  recorded closed loop.
 
 Speed (2-core machine shared with other jobs, load ~2, 1200 decisions, median / p95 / min of the
   whole step at decisions, us): casadi-daqp 14.6 / 20.4 / 8.5 (daqp's own time 5.7), osqp
@@ -89,8 +90,6 @@ Speed (2-core machine shared with other jobs, load ~2, 1200 decisions, median / 
 
 from __future__ import annotations
 
-import math
-import time
 from dataclasses import dataclass
 from typing import Any, Literal
 
@@ -100,15 +99,35 @@ from controllers.base import (
     ControlContext,
     ControllerError,
     DeadReckoning,
-    NominalModel,
     Observation,
     make_options,
     require,
 )
-from controllers.estimators import make_estimator
-from controllers.qp_backends import BACKENDS, QPBackend, QPError, make_backend, resolve_solver
+from controllers.estimator_registry import check_estimator, estimator_for, float_update
+from controllers.mpc_condense import (
+    AxisModel,
+    CondensedMPC,
+    build_condensed,
+    input_unit,
+    zoh_integrals,
+)
+from controllers.qp_backends import QPBackend, QPError, make_backend, resolve_solver
 
 WEIGHT_SCALINGS = ("si", "normalized", "span")
+
+# Why weight_scaling defaults to "normalized" (the evidence table is in the module docstring).
+WEIGHT_EVIDENCE: str = (
+    "weight_scaling = normalized (one unit of input move = tau_limit = 300 N): Table 6 gives "
+    "Qc = 0.1 and Rc = 1 without units, and in SI (1 N per unit) a 1-N move costs as much as a "
+    "3.2-m error, so the vehicle barely moves: noise-free steady RMS errors of 1.5 / 21.6 / "
+    "7.2 m (x / y / z). Scalings of 100 N .. 1000 N were run (80 s, nominal model, taylor "
+    "preview, kf estimator); normalized gives the smallest mean |error| against Table 7's nine "
+    "entries (0.0135 m; span 0.0205, 1000 N 0.0199, 250 N 0.0246, si 10.06) and has a plain "
+    "meaning: moves as a fraction of the thruster limit."
+)
+
+# the MPC's options an estimator receives when its own options class declares them
+ESTIMATOR_OPTIONS = ("n_ensemble", "forecast")
 
 
 @dataclass(frozen=True)
@@ -124,10 +143,10 @@ class Options:
     weight_scaling: str = "normalized"  # si | normalized | span | <N per unit>
     prediction_model: Literal["nominal", "mrb"] = "nominal"
     reference_preview: Literal["taylor", "hold"] = "taylor"
-    estimator: Literal["raw", "enkf", "kf"] = "kf"
-    n_ensemble: int = 100  # enkf only
+    estimator: str = "kf"  # any registered estimator (controllers.estimator_registry)
+    n_ensemble: int = 100  # given to the estimator if it declares it (enkf, enkf_classic)
     forecast: Literal["tde", "oracle"] = "tde"  # enkf / kf: the forecast is the MPC model's
-    backend: Literal["casadi", "osqp", "qpsolvers", "cvxpy", "numpy"] = "casadi"
+    backend: str = "casadi"  # any registered QP backend (controllers.qp_backends)
     solver: str = ""  # '' = the backend's default (casadi: daqp)
     implementation: Literal["fast", "reference"] = "fast"  # per-step bookkeeping, tested equal
 
@@ -144,7 +163,7 @@ class Options:
         require(0.0 < self.tau_limit < 1e9, owner, "tau_limit", self.tau_limit, "(0, 1e9) N")
         require(0.0 <= self.qc <= 1e12, owner, "qc", self.qc, "[0, 1e12]")
         require(0.0 < self.rc <= 1e12, owner, "rc", self.rc, "(0, 1e12] (P must be definite)")
-        require(2 <= self.n_ensemble <= 100_000, owner, "n_ensemble", self.n_ensemble, "2..100000")
+        check_estimator(self.estimator, owner)
         try:
             input_unit(self.weight_scaling, self.tau_limit)
         except ValueError:
@@ -158,222 +177,6 @@ class Options:
             raise ControllerError(f"{owner}: option {exc}") from None
 
 
-def input_unit(weight_scaling: str, tau_limit: float) -> float:
-    """The force (N) that counts as one unit of input move in the cost (see module docstring)."""
-    key = str(weight_scaling).strip().lower()
-    if key == "si":
-        return 1.0
-    if key == "normalized":
-        return tau_limit
-    if key == "span":
-        return 2.0 * tau_limit
-    value = float(key)  # ValueError for anything else
-    if not (math.isfinite(value) and value > 0):
-        raise ValueError(weight_scaling)
-    return value
-
-
-# --- the model: exact ZOH discretisation ---------------------------------------------------------
-
-
-@dataclass(frozen=True)
-class AxisModel:
-    """Per body axis: M v_dot = tau - K v - g (what the MPC believes)."""
-
-    mass: np.ndarray
-    drag: np.ndarray
-    restoring: np.ndarray
-
-    @staticmethod
-    def from_nominal(nominal: NominalModel) -> AxisModel:
-        return AxisModel(
-            np.asarray(nominal.mass, float),
-            np.asarray(nominal.linear_drag, float),
-            np.asarray(nominal.restoring, float),
-        )
-
-    @staticmethod
-    def rigid_body(m_rb: float) -> AxisModel:
-        return AxisModel(np.full(3, float(m_rb)), np.zeros(3), np.zeros(3))
-
-
-def zoh_integrals(a: np.ndarray, h: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """For v_dot = -a v + f (f constant over h): phi = e^{-ah}, e1 = int_0^h e^{-as} ds,
-    e2 = int_0^h e1(s) ds, so v(h) = phi v + e1 f and the displacement is e1 v + e2 f.
-
-    Series for small a h, where (1 - phi)/a and (h - e1)/a cancel catastrophically.
-    """
-    a = np.asarray(a, float)
-    x = a * h
-    small = np.abs(x) < 1e-3
-    safe_a = np.where(small, 1.0, a)
-    phi = np.exp(-x)
-    e1_series = h * (1.0 - x / 2.0 + x * x / 6.0 - x**3 / 24.0)
-    e2_series = h * h * (0.5 - x / 6.0 + x * x / 24.0 - x**3 / 120.0)
-    e1 = np.where(small, e1_series, -np.expm1(-x) / safe_a)
-    e2 = np.where(small, e2_series, (h - e1) / safe_a)
-    return phi, e1, e2
-
-
-def discretise(model: AxisModel, J: np.ndarray, h: float) -> tuple[np.ndarray, ...]:
-    """x+ = Ad x + Bd tau + cd for x = [eta (earth); v (body)], exact for tau held over h."""
-    a = model.drag / model.mass
-    phi, e1, e2 = zoh_integrals(a, h)
-    b = 1.0 / model.mass
-    c = -model.restoring / model.mass
-    Ad = np.eye(6)
-    Ad[:3, 3:] = J * e1  # J @ diag(e1)
-    Ad[3:, 3:] = np.diag(phi)
-    Bd = np.zeros((6, 3))
-    Bd[:3] = J * (e2 * b)
-    Bd[3:] = np.diag(e1 * b)
-    cd = np.concatenate([J @ (e2 * c), e1 * c])
-    return Ad, Bd, cd
-
-
-# --- the condensed QP ----------------------------------------------------------------------------
-
-
-@dataclass
-class CondensedMPC:
-    """Everything that does not change between decisions: prediction matrices, P, A, and the
-    affine map z -> [q; l; u]. `w` (the QP variable) is dU / scale, time-major (du_0 x, y, z, ...).
-    """
-
-    Ad: np.ndarray
-    Bd: np.ndarray
-    cd: np.ndarray
-    Psi: np.ndarray  # (3Np, 6)   Y from x0
-    Gamma: np.ndarray  # (3Np, 3) Y from tau_prev
-    Theta: np.ndarray  # (3Np, 3Nc) Y from dU
-    Cc: np.ndarray  # (3Np,)     Y from the restoring force
-    Sr: np.ndarray  # (3Np, 9)   Yd from [eta_r, v_r, a_r]
-    qw: float
-    rw: float
-    limit: float
-    scale: float  # dU = scale * w
-    norm: float  # objective divided by this
-    P: np.ndarray
-    A: np.ndarray
-    G: np.ndarray  # (3Nc + 2 * 3Nc, 19): [q; l; u] = G @ z
-    nc: int
-    np_: int
-
-    @property
-    def n(self) -> int:
-        return 3 * self.nc
-
-    def zvec(self, x0, tau_prev, eta_r, v_r, a_r) -> np.ndarray:
-        return np.concatenate([x0, tau_prev, eta_r, v_r, a_r, [1.0]])
-
-    def free_error(self, x0, tau_prev, eta_r, v_r, a_r) -> np.ndarray:
-        """Y - Yd with dU = 0 (the readable form of what G encodes)."""
-        r = np.concatenate([eta_r, v_r, a_r])
-        return self.Psi @ x0 + self.Gamma @ tau_prev + self.Cc - self.Sr @ r
-
-    def qp_vectors(self, x0, tau_prev, eta_r, v_r, a_r) -> tuple[np.ndarray, ...]:
-        """(q, l, u) of the scaled QP, written out (tests check G against this)."""
-        f = self.free_error(x0, tau_prev, eta_r, v_r, a_r)
-        q = 2.0 * self.scale * self.qw * (self.Theta.T @ f) / self.norm
-        tiled = np.tile(tau_prev, self.nc)
-        return q, (-self.limit - tiled) / self.scale, (self.limit - tiled) / self.scale
-
-    def cost(self, dU: np.ndarray, x0, tau_prev, eta_r, v_r, a_r) -> float:
-        e = self.free_error(x0, tau_prev, eta_r, v_r, a_r) + self.Theta @ dU
-        return float(self.qw * e @ e + self.rw * dU @ dU)
-
-    def predict(self, x0, tau_prev, dU) -> np.ndarray:
-        """Predicted positions (Np, 3) by stepping the discrete model (independent of Theta)."""
-        x = np.array(x0, float)
-        tau = np.array(tau_prev, float)
-        moves = np.asarray(dU, float).reshape(self.nc, 3)
-        out = []
-        for j in range(self.np_):
-            if j < self.nc:
-                tau = tau + moves[j]
-            x = self.Ad @ x + self.Bd @ tau + self.cd
-            out.append(x[:3].copy())
-        return np.array(out)
-
-
-def condense(
-    Ad: np.ndarray,
-    Bd: np.ndarray,
-    cd: np.ndarray,
-    ts: float,
-    np_: int,
-    nc: int,
-    qw: float,
-    rw: float,
-    limit: float,
-    preview: str = "taylor",
-) -> CondensedMPC:
-    """Build the condensed QP (done once per run)."""
-    C = np.hstack([np.eye(3), np.zeros((3, 3))])
-    powers = [np.eye(6)]
-    for _ in range(np_):
-        powers.append(Ad @ powers[-1])
-    Psi = np.zeros((3 * np_, 6))
-    Gamma = np.zeros((3 * np_, 3))
-    Theta = np.zeros((3 * np_, 3 * nc))
-    Cc = np.zeros(3 * np_)
-    Sr = np.zeros((3 * np_, 9))
-    eye = np.eye(3)
-    for j in range(1, np_ + 1):
-        rows = slice(3 * (j - 1), 3 * j)
-        Psi[rows] = C @ powers[j]
-        for i in range(j):  # input u_i acts over step i, seen at step j through Ad^(j-1-i)
-            m_ji = C @ powers[j - 1 - i] @ Bd
-            Gamma[rows] += m_ji
-            Cc[rows] += C @ powers[j - 1 - i] @ cd
-            for move in range(min(i, nc - 1) + 1):
-                Theta[rows, 3 * move : 3 * move + 3] += m_ji
-        tj = j * ts
-        Sr[rows, 0:3] = eye
-        if preview == "taylor":
-            Sr[rows, 3:6] = tj * eye
-            Sr[rows, 6:9] = 0.5 * tj * tj * eye
-    scale = limit
-    H = 2.0 * scale * scale * (qw * Theta.T @ Theta + rw * np.eye(3 * nc))
-    norm = float(np.mean(np.diag(H)))
-    P = H / norm
-    P = 0.5 * (P + P.T)
-    A = np.kron(np.tril(np.ones((nc, nc))), eye)
-    n = 3 * nc
-    G = np.zeros((3 * n, 19))
-    lin = 2.0 * scale * qw * Theta.T / norm  # q = lin @ f
-    G[:n, 0:6] = lin @ Psi
-    G[:n, 6:9] = lin @ Gamma
-    G[:n, 9:18] = -lin @ Sr
-    G[:n, 18] = lin @ Cc
-    tile = np.tile(eye, (nc, 1))
-    G[n : 2 * n, 6:9] = -tile / scale
-    G[n : 2 * n, 18] = -limit / scale
-    G[2 * n :, 6:9] = -tile / scale
-    G[2 * n :, 18] = limit / scale
-    return CondensedMPC(
-        Ad, Bd, cd, Psi, Gamma, Theta, Cc, Sr, qw, rw, limit, scale, norm, P, A, G, nc, np_
-    )
-
-
-def build_condensed(opts: Options, model: AxisModel, J: np.ndarray, limit: float) -> CondensedMPC:
-    """The condensed QP an options object asks for."""
-    Ad, Bd, cd = discretise(model, J, opts.ts)
-    unit = input_unit(opts.weight_scaling, opts.tau_limit)
-    return condense(
-        Ad,
-        Bd,
-        cd,
-        opts.ts,
-        opts.horizon,
-        opts.control_horizon,
-        opts.qc,
-        opts.rc / unit**2,
-        limit,
-        opts.reference_preview,
-    )
-
-
 # --- the controller ------------------------------------------------------------------------------
 
 
@@ -383,9 +186,8 @@ class MPCController:
     Two implementations of the per-step bookkeeping (option `implementation`), tested equal:
     "reference" uses the shared estimator objects and `DeadReckoning` on numpy arrays;
     "fast" (default) keeps the 3-vectors as Python floats, because numpy's ~0.5 us per call on
-    a (3,) array would otherwise cost more than the QP solve. The fast path computes the `raw`
-    and `kf` estimators inline (the same arithmetic as `controllers.estimators`, bit for bit);
-    `enkf` always runs the shared object.
+    a (3,) array would otherwise cost more than the QP solve. The fast path feeds the estimator
+    through its plain-float `update_floats`, the reference path through its numpy `update`.
     """
 
     name = "mpc"
@@ -395,25 +197,15 @@ class MPCController:
     def __init__(self, **options: Any) -> None:
         self.options: Options = make_options(Options, options, f"controller {self.name}")
         self.solver = resolve_solver(self.options.backend, self.options.solver)
-        self.estimator = self._make_estimator()
+        self.estimator = estimator_for(self.options, ESTIMATOR_OPTIONS, f"controller {self.name}")
+        self.needs_nominal_model = True  # the prediction model (and any model-based estimator)
+        self._update_floats = float_update(self.estimator)
         self.needs_oracle = bool(getattr(self.estimator, "needs_oracle", False))
         self.dead_reckoning = DeadReckoning()
         self.decision_period = 1  # set from ctx.T in reset
         self.tau_limit = self.options.tau_limit
         self.backend: QPBackend | None = None
         self.mpc: CondensedMPC | None = None
-
-    def _make_estimator(self) -> Any:
-        o = self.options
-        owner = f"controller {self.name}"
-        try:
-            if o.estimator == "raw":
-                return make_estimator("raw")
-            if o.estimator == "kf":
-                return make_estimator("kf", forecast=o.forecast)
-            return make_estimator("enkf", n_ensemble=o.n_ensemble, forecast=o.forecast)
-        except (ValueError, ControllerError) as exc:
-            raise ControllerError(f"{owner}: {exc}") from None
 
     def reset(self, ctx: ControlContext) -> None:
         o = self.options
@@ -447,6 +239,7 @@ class MPCController:
         self._g_T = e1 / model.mass
         self._c_T = -e1 * model.restoring / model.mass
         self.estimator.reset(ctx)
+        self._observe_command = getattr(self.estimator, "observe_command", None)
         self.dead_reckoning.reset(ctx)
         self._lim = limit
         self._neg_lim = -limit
@@ -466,11 +259,6 @@ class MPCController:
         self._failures = 0
         # fast path: the same state as Python floats
         self._fast = o.implementation == "fast"
-        self._inline = self._fast and o.estimator in ("raw", "kf") and o.forecast == "tde"
-        self._raw = o.estimator == "raw"
-        if self._inline and not self._raw:
-            self._gain = tuple(float(g) for g in self.estimator.gain)
-        self._first = True
         self._T = float(ctx.T)
         self._c, self._s = float(J[0, 0]), float(J[1, 0])
         self._pf = tuple(float(v) for v in phi)
@@ -514,24 +302,12 @@ class MPCController:
         self.dead_reckoning.advance(v_hat)
         tau = self._tau
         self._v_pred = self._phi_T * v_hat + self._g_T * tau + self._c_T
+        if self._observe_command is not None:
+            self._observe_command(tau)
         return tau
 
     def _step_fast(self, obs: Observation) -> np.ndarray:
-        z0, z1, z2 = obs.z.tolist()
-        if self._inline:
-            if self._raw:
-                v0, v1, v2 = z0, z1, z2
-            elif self._first:  # v_hat(0) = 0 is given; the filter starts at k = 1
-                v0 = v1 = v2 = 0.0
-            else:
-                p0, p1, p2 = self._p
-                k0, k1, k2 = self._gain
-                v0 = p0 + k0 * (z0 - p0)
-                v1 = p1 + k1 * (z1 - p1)
-                v2 = p2 + k2 * (z2 - p2)
-            self._first = False
-        else:
-            v0, v1, v2 = self.estimator.update(obs.z, np.array(self._p), obs.oracle_v_prev).tolist()
+        v0, v1, v2 = self._update_floats(obs.z.tolist(), self._p, obs.oracle_v_prev)
         e = self._e
         self._v = (v0, v1, v2)
         u0, u1, u2 = self._u
@@ -586,6 +362,8 @@ class MPCController:
             pf[1] * v1 + gf[1] * u1 + cf[1],
             pf[2] * v2 + gf[2] * u2 + cf[2],
         )
+        if self._observe_command is not None:
+            self._observe_command(self._tau)
         return self._tau
 
     def _accept(self, w: np.ndarray, ok: bool, tau_prev: np.ndarray) -> np.ndarray:
@@ -624,100 +402,3 @@ class MPCController:
             if count:
                 out["solver_time_ns_mean"] = total / count
         return out
-
-
-# --- benchmark -----------------------------------------------------------------------------------
-
-
-class _Recorder:
-    """Wraps a controller and keeps every observation (to replay one closed loop to all)."""
-
-    def __init__(self, inner: MPCController) -> None:
-        self.inner = inner
-        self.name = inner.name
-        self.needs_nominal_model = True
-        self.observations: list[Observation] = []
-
-    def reset(self, ctx: ControlContext) -> None:
-        self.ctx = ctx
-        self.inner.reset(ctx)
-        self.decision_period = self.inner.decision_period
-
-    def step(self, obs: Observation) -> np.ndarray:
-        self.observations.append(obs)
-        return self.inner.step(obs)
-
-
-def _replay(
-    ctrl: MPCController, sc: Any, observations: list[Observation], clock: Any
-) -> np.ndarray:
-    """Reset `ctrl` and time each of its steps on the recorded observations with `clock`."""
-    from workbench.runner import control_context, streams
-
-    ctrl.reset(control_context(sc, ctrl, streams(sc.seed)["controller"]))
-    times = np.zeros(len(observations), dtype=np.int64)
-    for k, obs in enumerate(observations):
-        t0 = clock()
-        ctrl.step(obs)
-        times[k] = clock() - t0
-    return times
-
-
-def bench_backends(
-    n: int = 400,
-    pairs: list[tuple[str, str]] | None = None,
-    scenario: str = "paper-case1-mpc",
-    options: dict[str, Any] | None = None,
-    repeats: int = 1,
-) -> list[dict[str, Any]]:
-    """Time each backend's whole `step` on one recorded closed-loop sequence (n decisions).
-
-    The sequence is a run of the default MPC on `scenario`; every backend replays the same
-    observations from a fresh reset, `repeats` times (pooled). Reported per backend, at decision
-    steps (what the runner's compute-time metric uses): median, p95 and min of the wall time
-    (perf_counter_ns), and the median CPU time of the thread (thread_time_ns, one more replay),
-    which leaves out time the process spent descheduled on a busy machine; plus the median of
-    the hold steps in between, the backend's own mean solve time where it reports one, and the
-    failure count. By default every backend but `numpy` (it fails whenever a limit binds).
-    """
-    from dataclasses import replace
-
-    from workbench.runner import run
-    from workbench.scenario import builtin_scenario
-
-    base = dict(options or {})
-    sc = builtin_scenario(scenario)
-    probe = MPCController(**base)
-    duration = n * probe.options.ts
-    duration = round(duration / sc.T) * sc.T
-    sc = replace(sc, duration=duration, steady_start=min(sc.steady_start, duration / 2))
-    recorder = _Recorder(probe)
-    run(sc, recorder, seed=sc.seed)
-    observations = recorder.observations
-    if pairs is None:
-        pairs = [(b, s) for b, solvers in BACKENDS.items() for s in solvers if b != "numpy"]
-    results = []
-    for backend, solver in pairs:
-        ctrl = MPCController(**{**base, "backend": backend, "solver": solver})
-        walls = [_replay(ctrl, sc, observations, time.perf_counter_ns) for _ in range(repeats)]
-        info = ctrl.info()
-        cpu = _replay(ctrl, sc, observations, time.thread_time_ns)
-        period = ctrl.decision_period
-        decide = np.concatenate([w[::period] for w in walls]) / 1e3
-        hold = np.concatenate([np.delete(w, np.s_[::period]) for w in walls]) / 1e3
-        results.append(
-            {
-                "backend": backend,
-                "solver": solver,
-                "name": f"{backend}-{solver}",
-                "decisions": int(len(decide)),
-                "step_median_us": float(np.median(decide)),
-                "step_p95_us": float(np.percentile(decide, 95)),
-                "step_min_us": float(np.min(decide)),
-                "step_cpu_median_us": float(np.median(cpu[::period])) / 1e3,
-                "hold_step_median_us": float(np.median(hold)) if len(hold) else math.nan,
-                "solver_time_us_mean": info.get("solver_time_ns_mean", math.nan) / 1e3,
-                "solver_failures": int(info["solver_failures"]),
-            }
-        )
-    return results

@@ -21,45 +21,26 @@ from typing import Any, Literal
 
 import numpy as np
 
-from controllers.base import (
-    ControlContext,
-    ControllerError,
-    DeadReckoning,
-    Observation,
-    make_options,
-)
-from controllers.estimators import make_estimator
+from controllers.base import ControlContext, DeadReckoning, Observation, make_options
+from controllers.estimator_registry import check_estimator, estimator_for, float_update
+
+# the law's options an estimator receives when its own options class declares them
+ESTIMATOR_OPTIONS = ("n_ensemble", "forecast", "implementation")
 
 
 @dataclass(frozen=True)
 class TDCOptions:
-    estimator: Literal["raw", "enkf", "kf", "enkf_classic"] = "raw"
+    estimator: str = "raw"  # any registered estimator (controllers.estimator_registry)
     reading: Literal["acceleration", "literal"] = "acceleration"
-    n_ensemble: int = 100  # EnKF only
-    forecast: Literal["tde", "oracle", "printed"] = "tde"  # EnKF / KF only
+    n_ensemble: int = 100  # given to the estimator if it declares it (enkf, enkf_classic)
+    forecast: Literal["tde", "oracle", "printed"] = "tde"  # ... (enkf, kf)
     # "reference": numpy law + full-ensemble EnKF, literally as written; "fast": plain-float law
     # + the EnKF that exploits gain-only-depends-on-draws (tested equal to 1e-12); "sufficient":
     # the fast law + an EnKF that draws only its sufficient statistics (same distribution).
     implementation: Literal["fast", "reference", "sufficient"] = "fast"
 
-
-def estimator_from_options(opts: Any, owner: str):
-    """The estimator an options object asks for (shared by every law that carries one)."""
-    try:
-        if opts.estimator == "raw":
-            return make_estimator("raw")
-        if opts.estimator == "kf":
-            return make_estimator("kf", forecast=opts.forecast)
-        if opts.estimator == "enkf_classic":
-            return make_estimator("enkf_classic", n_ensemble=opts.n_ensemble)
-        return make_estimator(
-            "enkf",
-            n_ensemble=opts.n_ensemble,
-            forecast=opts.forecast,
-            implementation=opts.implementation,
-        )
-    except (ValueError, ControllerError) as exc:
-        raise ControllerError(f"{owner}: {exc}") from None
+    def validate(self, owner: str) -> None:
+        check_estimator(self.estimator, owner)
 
 
 @dataclass
@@ -79,7 +60,8 @@ class TDCController:
     def __init__(self, **options: Any) -> None:
         merged = {**self.default_options, **options}
         self.options = make_options(self.options_class, merged, f"controller {self.name}")
-        self.estimator = estimator_from_options(self.options, f"controller {self.name}")
+        self.estimator = estimator_for(self.options, ESTIMATOR_OPTIONS, f"controller {self.name}")
+        self._update_floats = float_update(self.estimator)
         self.needs_oracle = getattr(self.estimator, "needs_oracle", False)
         self.needs_nominal_model = getattr(self.estimator, "needs_nominal_model", False)
         self.dead_reckoning = DeadReckoning()
@@ -130,7 +112,7 @@ class TDCController:
         """The same law in plain floats: numpy's per-call cost dominates 3-vectors."""
         f = self._fs
         zl = obs.z.tolist()
-        v = self.estimator.update_floats(zl, f.prediction, obs.oracle_v_prev)
+        v = self._update_floats(zl, f.prediction, obs.oracle_v_prev)
         c, s, T = f.c, f.s, f.T
         eta_r, v_r = obs.eta_r.tolist(), obs.v_r.tolist()
         p = f.eta_hat

@@ -16,12 +16,11 @@ for a residual error of order phi / lam. eta_hat is dead-reckoned (position is n
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Literal
 
 import numpy as np
 
 from controllers.base import ControlContext, DeadReckoning, Observation, make_options, require
-from controllers.estimators import make_estimator
+from controllers.estimator_registry import check_estimator, estimator_for
 
 
 @dataclass(frozen=True)
@@ -32,10 +31,11 @@ class SlidingModeOptions:
     k_s: float = 2.0  # 1/s, linear reaching gain
     k_sw: float = 0.2  # m/s^2, switching gain
     phi: float = 0.1  # m/s, boundary-layer width
-    estimator: Literal["raw", "kf", "enkf"] = "raw"  # velocity estimate fed to the law
-    n_ensemble: int = 100  # EnKF members (estimator = "enkf" only)
+    estimator: str = "raw"  # velocity estimate fed to the law: any registered estimator
+    n_ensemble: int = 100  # ensemble members (given to estimators that declare n_ensemble)
 
     def validate(self, owner: str) -> None:
+        check_estimator(self.estimator, owner)
         require(0 < self.lam <= 100, owner, "lam", self.lam, "(0, 100] 1/s")
         require(0 <= self.k_s <= 100, owner, "k_s", self.k_s, "[0, 100] 1/s")
         require(0 <= self.k_sw <= 100, owner, "k_sw", self.k_sw, "[0, 100] m/s^2")
@@ -51,10 +51,9 @@ class SlidingMode:
 
     def __init__(self, **options: object) -> None:
         self.options = make_options(SlidingModeOptions, options, f"controller {self.name}")
-        if self.options.estimator == "enkf":
-            self.estimator = make_estimator("enkf", n_ensemble=self.options.n_ensemble)
-        else:
-            self.estimator = make_estimator(self.options.estimator)
+        # the estimator gets the options its own options class declares (here: n_ensemble)
+        self.estimator = estimator_for(self.options, ("n_ensemble",), f"controller {self.name}")
+        self.needs_nominal_model = getattr(self.estimator, "needs_nominal_model", False)
         self.dead_reckoning = DeadReckoning()
 
     def reset(self, ctx: ControlContext) -> None:

@@ -11,14 +11,8 @@ import pytest
 import scipy.linalg
 
 from controllers.base import ControllerError, Observation
-from controllers.mpc import (
-    AxisModel,
-    MPCController,
-    Options,
-    build_condensed,
-    discretise,
-    zoh_integrals,
-)
+from controllers.mpc import MPCController, Options
+from controllers.mpc_condense import AxisModel, build_condensed, discretise, zoh_integrals
 from controllers.qp_backends import EXACT, all_backend_pairs, make_backend
 from workbench.metrics import run_metrics
 from workbench.reference import StepReference

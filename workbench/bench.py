@@ -231,7 +231,7 @@ def _filterpy_row(q, r, pred, z, n) -> dict[str, Any]:
 
 def bench_mpc(n: int) -> list[dict[str, Any]]:
     try:
-        from controllers.mpc import bench_backends
+        from workbench.bench_mpc import bench_backends
     except Exception as exc:  # noqa: BLE001 - report it, keep the rest of the bench
         return [{"name": "mpc", "error": f"{type(exc).__name__}: {exc}"}]
     try:
