@@ -111,7 +111,8 @@ from controllers.mpc_condense import (
     input_unit,
     zoh_integrals,
 )
-from controllers.qp_backends import QPBackend, QPError, make_backend, resolve_solver
+from controllers.qp_backends import make_backend, resolve_solver
+from controllers.qp_base import QPBackend, QPError
 
 WEIGHT_SCALINGS = ("si", "normalized", "span")
 
