@@ -114,7 +114,8 @@ class Estimator(Protocol):
 
     `prediction` is what the law expects the velocity to be at this step (for the paper's TDE
     law, u(k-1)); an estimator may ignore it. `oracle_v_prev` is only passed to estimators with
-    `needs_oracle = True`.
+    `needs_oracle = True`. The whole protocol (options class, optional plain-float update, ...)
+    and the registry of estimators by name: `controllers.estimator_registry`.
     """
 
     name: str

@@ -138,21 +138,25 @@ def check_estimator(value: str, owner: str, field: str = "estimator") -> None:
 
 def make_estimator(name: str, **options: Any) -> Any:
     """A fresh estimator, its options converted and checked against its options class."""
-    cls = find_estimator(name).load()
-    opts = make_options(cls.options_class, options, f"estimator {name}")
-    return cls(**{f.name: getattr(opts, f.name) for f in fields(opts)})
+    return _build(find_estimator(name).load(), name, options)
 
 
 def estimator_for(options: Any, forwarded: tuple[str, ...], owner: str) -> Any:
-    """The estimator a law's options ask for (`options.estimator`), given the law's options
-    named in `forwarded` that the estimator's options class also declares."""
+    """The estimator a law's options ask for (`options.estimator`, checked by the options'
+    `validate`), given the law's options named in `forwarded` that the estimator's options
+    class also declares."""
     name = options.estimator
-    check_estimator(name, owner)
     try:
-        declared = {f.name for f in fields(find_estimator(name).options_class)}
-        return make_estimator(name, **{k: getattr(options, k) for k in forwarded if k in declared})
+        cls = find_estimator(name).load()
+        declared = {f.name for f in fields(cls.options_class)}
+        return _build(cls, name, {k: getattr(options, k) for k in forwarded if k in declared})
     except ControllerError as exc:
         raise ControllerError(f"{owner}: {exc}") from None
+
+
+def _build(cls: type, name: str, options: dict[str, Any]) -> Any:
+    opts = make_options(cls.options_class, options, f"estimator {name}")
+    return cls(**{f.name: getattr(opts, f.name) for f in fields(opts)})
 
 
 def float_update(estimator: Any) -> Callable[..., list[float]]:
