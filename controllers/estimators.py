@@ -163,8 +163,12 @@ class EnKFEstimator:
         if self.first:
             self.first = False
             return [0.0, 0.0, 0.0]
-        prev = self.v_hat if isinstance(self.v_hat, list) else self.v_hat.tolist()
-        b = _forecast_base_floats(self.options.forecast, prediction, prev, oracle_v_prev)
+        forecast = self.options.forecast
+        if forecast == "tde":  # the common case, without a call
+            b = prediction
+        else:
+            prev = self.v_hat if isinstance(self.v_hat, list) else self.v_hat.tolist()
+            b = _forecast_base_floats(forecast, prediction, prev, oracle_v_prev)
         i = self._next_index()
         # this step's mean draws and gain, row-major (one tolist per step, not a batch's worth)
         q0, q1, q2, r0, r1, r2, k00, k01, k02, k10, k11, k12, k20, k21, k22 = self._rows[i].tolist()
@@ -301,7 +305,10 @@ class KalmanEstimator:
             self.first = False
             self.v_hat = [0.0, 0.0, 0.0]
             return self.v_hat
-        b = _forecast_base_floats(self.forecast, prediction, self.v_hat, oracle_v_prev)
-        g = self.gain_floats
-        self.v_hat = [b[i] + g[i] * (z[i] - b[i]) for i in range(3)]
+        if self.forecast == "tde":  # the common case, without a call (the MPC's hold steps)
+            b0, b1, b2 = prediction
+        else:
+            b0, b1, b2 = _forecast_base_floats(self.forecast, prediction, self.v_hat, oracle_v_prev)
+        g0, g1, g2 = self.gain_floats
+        self.v_hat = [b0 + g0 * (z[0] - b0), b1 + g1 * (z[1] - b1), b2 + g2 * (z[2] - b2)]
         return self.v_hat

@@ -199,7 +199,6 @@ class MPCController:
         self.options: Options = make_options(Options, options, f"controller {self.name}")
         self.solver = resolve_solver(self.options.backend, self.options.solver)
         self.estimator = estimator_for(self.options, ESTIMATOR_OPTIONS, f"controller {self.name}")
-        self.needs_nominal_model = True  # the prediction model (and any model-based estimator)
         self._update_floats = float_update(self.estimator)
         self.needs_oracle = bool(getattr(self.estimator, "needs_oracle", False))
         self.dead_reckoning = DeadReckoning()
