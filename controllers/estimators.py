@@ -17,7 +17,11 @@ same model has P^- = Q and the constant gain K = Q (Q + R)^-1.
 
 Random draws: per step the EnKF draws its N process-noise members (N, 3), then its N
 measurement perturbations (N, 3), from the controller's own stream, in that order. The fast
-path draws many steps at once in exactly that order, so both paths give the same numbers.
+path draws the same numbers in the same order, but ahead of time: each step draws the normals of
+one step `batch` steps later, and every `batch` steps the moments and gains of the next `batch`
+steps are computed at once. Drawing one step per step keeps every step equally long (a whole
+block of 128 steps' draws at once made one step in 128 last over 1 ms); computing the gains in
+a batch keeps numpy's per-call cost off the other steps.
 """
 
 from __future__ import annotations
@@ -32,10 +36,17 @@ from controllers.base import ControlContext, make_options, require
 ForecastKind = Literal["tde", "oracle", "printed"]
 
 
+@dataclass(frozen=True)
+class RawOptions:
+    """The raw measurement takes no options."""
+
+
 class RawEstimator:
     """v_hat(k) = z(k): the measurement as it comes (what the paper's TDC is fed)."""
 
     name = "raw"
+    options_class = RawOptions
+    description = "the measurement as it comes, v_hat = z (the paper's TDC)"
     needs_oracle = False
 
     def reset(self, ctx: ControlContext) -> None:
@@ -80,10 +91,14 @@ class EnKFOptions:
     n_ensemble: int = 100
     forecast: ForecastKind = "tde"
     implementation: Literal["fast", "reference", "sufficient"] = "fast"
-    block: int = 128  # steps of random draws made at once by the fast path
+    # fast: steps whose moments and gains are computed in one batch (the numbers do not depend
+    # on it; 64 keeps that step under ~0.2 ms while numpy's per-call cost stays amortized)
+    batch: int = 64
+    block: int = 128  # sufficient: steps of statistics drawn at once (its numbers depend on it)
 
     def validate(self, owner: str) -> None:
         require(2 <= self.n_ensemble <= 100_000, owner, "n_ensemble", self.n_ensemble, "2..100000")
+        require(1 <= self.batch <= 100_000, owner, "batch", self.batch, "1..100000")
         require(1 <= self.block <= 100_000, owner, "block", self.block, "1..100000")
 
 
@@ -97,6 +112,8 @@ class EnKFEstimator:
     """
 
     name = "enkf"
+    options_class = EnKFOptions
+    description = "the paper's modified EnKF (section 3.3): members from one prediction"
 
     def __init__(self, **options) -> None:
         self.options: EnKFOptions = make_options(EnKFOptions, options, "estimator enkf")
@@ -115,8 +132,13 @@ class EnKFEstimator:
         self.first = True
         self.gains = []
         self._block: tuple[np.ndarray, ...] | None = None
-        self._block_lists: tuple[list, list, list] = ([], [], [])
+        self._rows = np.zeros((0, 15))  # per step: mean_q, mean_r, gain (row-major)
         self._pos = 0
+        self._ahead: np.ndarray | None = None  # normals of the next batch, (batch, 2, N, 3)
+        self._spare: np.ndarray | None = None  # the buffer the current batch was computed from
+        self._filled = 0  # steps of `_ahead` drawn so far
+        if self.options.implementation == "fast":
+            self._next_block()  # the first batch's draws now: no step pays for a whole batch
 
     def update(self, z, prediction, oracle_v_prev=None) -> np.ndarray:
         if self.first:  # v_hat(0) = 0 is given; the filter starts at k = 1
@@ -141,20 +163,21 @@ class EnKFEstimator:
         if self.first:
             self.first = False
             return [0.0, 0.0, 0.0]
-        prev = self.v_hat if isinstance(self.v_hat, list) else self.v_hat.tolist()
-        b = _forecast_base_floats(self.options.forecast, prediction, prev, oracle_v_prev)
-        if self._block is None or self._pos == len(self._block[0]):
-            self._draw_block()
-        i = self._pos
-        self._pos += 1
-        mq, mr, g = (lst[i] for lst in self._block_lists)
-        f0, f1, f2 = b[0] + mq[0], b[1] + mq[1], b[2] + mq[2]
-        i0, i1, i2 = z[0] + mr[0] - f0, z[1] + mr[1] - f1, z[2] + mr[2] - f2
-        g0, g1, g2 = g
+        forecast = self.options.forecast
+        if forecast == "tde":  # the common case, without a call
+            b = prediction
+        else:
+            prev = self.v_hat if isinstance(self.v_hat, list) else self.v_hat.tolist()
+            b = _forecast_base_floats(forecast, prediction, prev, oracle_v_prev)
+        i = self._next_index()
+        # this step's mean draws and gain, row-major (one tolist per step, not a batch's worth)
+        q0, q1, q2, r0, r1, r2, k00, k01, k02, k10, k11, k12, k20, k21, k22 = self._rows[i].tolist()
+        f0, f1, f2 = b[0] + q0, b[1] + q1, b[2] + q2
+        i0, i1, i2 = z[0] + r0 - f0, z[1] + r1 - f1, z[2] + r2 - f2
         v = [
-            f0 + (g0[0] * i0 + g0[1] * i1 + g0[2] * i2),
-            f1 + (g1[0] * i0 + g1[1] * i1 + g1[2] * i2),
-            f2 + (g2[0] * i0 + g2[1] * i1 + g2[2] * i2),
+            f0 + (k00 * i0 + k01 * i1 + k02 * i2),
+            f1 + (k10 * i0 + k11 * i1 + k12 * i2),
+            f2 + (k20 * i0 + k21 * i1 + k22 * i2),
         ]
         if self.record_gains:
             self.gains.append(self._block[2][i])
@@ -182,21 +205,35 @@ class EnKFEstimator:
         return p @ np.linalg.inv(s)
 
     def _update_fast(self, z: np.ndarray, base: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        if self._block is None or self._pos == len(self._block[0]):
-            self._draw_block()
-        i = self._pos
-        self._pos += 1
+        i = self._next_index()
         mean_q, mean_r, gain = self._block[0][i], self._block[1][i], self._block[2][i]
         forecast_mean = base + mean_q
         return forecast_mean + gain @ (z + mean_r - forecast_mean), gain
 
-    def _draw_block(self) -> None:
-        """Draw `block` steps at once, in the per-step order (noise members, then perturbations)."""
-        n, b = self.options.n_ensemble, self.options.block
+    def _next_index(self) -> int:
+        """This step's row in the current batch; draws one step of the next batch's normals."""
+        if self._block is None or self._pos == len(self._block[0]):
+            self._next_block()
+        i = self._pos
+        self._pos += 1
+        if self._ahead is not None:  # in stream order: this fills the next batch's row i
+            self.rng.standard_normal(out=self._ahead[self._filled])
+            self._filled += 1
+        return i
+
+    def _next_block(self) -> None:
+        """Moments and gains of the next steps (their normals were drawn ahead, one per step)."""
+        n = self.options.n_ensemble
         if self.options.implementation == "sufficient":
-            means, cov = self._sufficient_statistics(b, n)
+            means, cov = self._sufficient_statistics(self.options.block, n)
         else:
-            draws = self.rng.standard_normal((b, 2, n, 3))
+            b = self.options.batch
+            if self._ahead is None:  # the first batch: drawn now, all at once (same order)
+                draws = self.rng.standard_normal((b, 2, n, 3))
+                self._spare = np.empty_like(draws)
+            else:
+                draws = self._ahead
+            self._ahead, self._spare, self._filled = self._spare, draws, 0
             # moments of the standard normals by matmul (numpy's axis reductions are slow here),
             # then scaled: P^- = S C S with S = diag(sqrt(Q))
             means = (np.ones((1, n)) @ draws)[:, :, 0, :] / n  # (b, 2, 3)
@@ -208,7 +245,7 @@ class EnKFEstimator:
         p_minus = cov * np.outer(self.sq, self.sq)
         gain = self._gain(p_minus)
         self._block = (mean_q, mean_r, gain)
-        self._block_lists = (mean_q.tolist(), mean_r.tolist(), gain.tolist())
+        self._rows = np.concatenate([mean_q, mean_r, gain.reshape(-1, 9)], axis=1)
         self._pos = 0
 
     def _sufficient_statistics(self, b: int, n: int) -> tuple[np.ndarray, np.ndarray]:
@@ -227,6 +264,11 @@ class EnKFEstimator:
         return means, a @ a.transpose(0, 2, 1) / (n - 1)
 
 
+@dataclass(frozen=True)
+class KalmanOptions:
+    forecast: ForecastKind = "tde"
+
+
 class KalmanEstimator:
     """The exact Kalman filter of the same forecast model: P^- = Q, K = Q (Q + R)^-1, constant.
 
@@ -234,12 +276,13 @@ class KalmanEstimator:
     """
 
     name = "kf"
+    options_class = KalmanOptions
+    description = "the exact Kalman filter of the EnKF's model (constant gain Q / (Q + R))"
 
-    def __init__(self, forecast: str = "tde") -> None:
-        if forecast not in ("tde", "oracle", "printed"):
-            raise ValueError(f"estimator kf: forecast={forecast!r}; allowed tde, oracle, printed")
-        self.forecast = forecast
-        self.needs_oracle = forecast == "oracle"
+    def __init__(self, **options) -> None:
+        self.options: KalmanOptions = make_options(KalmanOptions, options, "estimator kf")
+        self.forecast = self.options.forecast
+        self.needs_oracle = self.forecast == "oracle"
 
     def reset(self, ctx: ControlContext) -> None:
         q, r = np.asarray(ctx.q, float), np.asarray(ctx.r, float)
@@ -262,34 +305,10 @@ class KalmanEstimator:
             self.first = False
             self.v_hat = [0.0, 0.0, 0.0]
             return self.v_hat
-        b = _forecast_base_floats(self.forecast, prediction, self.v_hat, oracle_v_prev)
-        g = self.gain_floats
-        self.v_hat = [b[i] + g[i] * (z[i] - b[i]) for i in range(3)]
+        if self.forecast == "tde":  # the common case, without a call (the MPC's hold steps)
+            b0, b1, b2 = prediction
+        else:
+            b0, b1, b2 = _forecast_base_floats(self.forecast, prediction, self.v_hat, oracle_v_prev)
+        g0, g1, g2 = self.gain_floats
+        self.v_hat = [b0 + g0 * (z[0] - b0), b1 + g1 * (z[1] - b1), b2 + g2 * (z[2] - b2)]
         return self.v_hat
-
-
-ESTIMATORS = ("raw", "enkf", "kf", "enkf_classic")
-
-
-def make_estimator(name: str, **options):
-    """Build an estimator by name; options go to the EnKF (n_ensemble, forecast, ...).
-
-    Every estimator may also define `observe_command(tau)` (called by the law after each step
-    with the command it issued) and `needs_nominal_model` (a model-based forecast).
-    """
-    if name == "raw":
-        if options:
-            raise ValueError(f"estimator raw takes no options (got {', '.join(options)})")
-        return RawEstimator()
-    if name == "enkf":
-        return EnKFEstimator(**options)
-    if name == "kf":
-        extra = set(options) - {"forecast"}
-        if extra:
-            raise ValueError(f"estimator kf: unknown option {sorted(extra)[0]!r}; allowed forecast")
-        return KalmanEstimator(**options)
-    if name == "enkf_classic":  # model-based EnKF baseline (no TDE), in its own module
-        from controllers.classic_enkf import ClassicEnKFEstimator
-
-        return ClassicEnKFEstimator(**options)
-    raise ValueError(f"estimator={name!r}: allowed one of {', '.join(ESTIMATORS)}")

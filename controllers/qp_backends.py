@@ -10,7 +10,7 @@ The vectors live in one contiguous buffer `data` = [q; l; u] (views `q`, `l`, `u
 wants no per-call copies writes straight into it and calls `solve()` with no arguments. `x` is a
 view into the backend's own output (valid until the next solve): copy what you keep.
 
-Backends (`make_backend(name, solver)`):
+Backends (`REGISTRY`: name -> class; `make_backend(name, solver)`):
   - `casadi`  : a `conic` Function built once and evaluated through `Function.buffer()` on bound
                 numpy buffers (no per-call conversion). Plugins daqp (default), qpoases, qrqp, osqp.
                 With `error_on_fail` set, a failed solve raises, so success costs nothing to
@@ -38,140 +38,12 @@ from __future__ import annotations
 
 import contextlib
 import os
-import sys
 import time
-from collections.abc import Iterator
 from typing import Any
 
 import numpy as np
 
-# Tolerance for declaring a constraint satisfied (scaled units: the MPC's variables are O(1)).
-FEASIBILITY_TOL = 1e-9
-
-BACKENDS: dict[str, tuple[str, ...]] = {
-    "casadi": ("daqp", "qpoases", "qrqp", "osqp"),
-    "osqp": ("osqp",),
-    "qpsolvers": ("daqp", "quadprog", "proxqp", "piqp", "clarabel"),
-    "cvxpy": ("CLARABEL", "OSQP", "PIQP", "DAQP"),
-    "numpy": ("unconstrained",),
-}
-# (backend, solver) pairs that are active-set methods: exact to round-off on this small QP.
-EXACT = {
-    ("casadi", "daqp"),
-    ("casadi", "qpoases"),
-    ("casadi", "qrqp"),
-    ("qpsolvers", "daqp"),
-    ("qpsolvers", "quadprog"),
-    ("cvxpy", "DAQP"),
-}
-REFUSED = {
-    ("casadi", "highs"): "casadi's HiGHS conic plugin returned wrong answers labelled optimal "
-    "on this problem",
-}
-
-
-class QPError(ValueError):
-    """An unknown or refused backend/solver (a configuration error)."""
-
-
-@contextlib.contextmanager
-def quiet_fds() -> Iterator[None]:
-    """Point the process's stdout/stderr at /dev/null (C libraries print past Python)."""
-    for stream in (sys.stdout, sys.stderr):
-        with contextlib.suppress(Exception):
-            stream.flush()
-    saved: list[tuple[int, int]] = []
-    devnull = os.open(os.devnull, os.O_WRONLY)
-    try:
-        for fd in (1, 2):
-            try:
-                saved.append((fd, os.dup(fd)))
-                os.dup2(devnull, fd)
-            except OSError:
-                continue
-        yield
-    finally:
-        for fd, copy in saved:
-            os.dup2(copy, fd)
-            os.close(copy)
-        os.close(devnull)
-
-
-class QPBackend:
-    """Common part: the [q; l; u] buffer, argument copying, and cumulative solve-time counters."""
-
-    backend = ""
-    exact = False
-
-    def __init__(self, solver: str) -> None:
-        self.solver = solver
-        self.name = f"{self.backend}-{solver}"
-        self.exact = self.exact or (self.backend, solver) in EXACT
-        self.n = self.m = 0
-        self.data = np.zeros(0)
-        self._time_ns = 0
-        self._timed = 0
-
-    def setup(self, P: np.ndarray, A: np.ndarray, l: np.ndarray, u: np.ndarray) -> None:
-        """Keep P and A (fixed from now on) and allocate the vector buffer; subclasses build."""
-        P = np.array(P, dtype=float)
-        A = np.array(A, dtype=float)
-        self.n, self.m = P.shape[0], A.shape[0]
-        if P.shape != (self.n, self.n) or A.shape != (self.m, self.n):
-            raise QPError(f"{self.name}: P must be n x n and A m x n; got {P.shape}, {A.shape}")
-        self.P = 0.5 * (P + P.T)
-        self.A = A
-        self.data = np.zeros(self.n + 2 * self.m)
-        self.q = self.data[: self.n]
-        self.l = self.data[self.n : self.n + self.m]
-        self.u = self.data[self.n + self.m :]
-        self.l[:] = l
-        self.u[:] = u
-        self._time_ns = 0
-        self._timed = 0
-        self._build()
-
-    def _build(self) -> None:
-        raise NotImplementedError
-
-    def _solve(self) -> tuple[np.ndarray, bool, int | None]:
-        raise NotImplementedError
-
-    def solve(
-        self,
-        q: np.ndarray | None = None,
-        l: np.ndarray | None = None,
-        u: np.ndarray | None = None,
-    ) -> tuple[np.ndarray, bool, int | None]:
-        """Solve with the given vectors (or with what is already in `data`)."""
-        if q is not None:
-            self.q[:] = q
-        if l is not None:
-            self.l[:] = l
-        if u is not None:
-            self.u[:] = u
-        x, ok, t_ns = self._solve()
-        if t_ns is not None:
-            self._time_ns += t_ns
-            self._timed += 1
-        return x, ok, t_ns
-
-    def solve_buffered(self) -> tuple[np.ndarray, bool, int | None]:
-        """`solve()` on what is already in `data` (the hot path: no argument checks)."""
-        x, ok, t_ns = self._solve()
-        if t_ns is not None:
-            self._time_ns += t_ns
-            self._timed += 1
-        return x, ok, t_ns
-
-    def timing(self) -> tuple[int, int]:
-        """(total ns of the solver's own reported solve time, number of solves it covers)."""
-        return self._time_ns, self._timed
-
-    def feasible(self, x: np.ndarray, tol: float = FEASIBILITY_TOL) -> bool:
-        ax = self.A @ x
-        return bool(np.all(ax >= self.l - tol) and np.all(ax <= self.u + tol))
-
+from controllers.qp_base import QPBackend, QPError, quiet_fds
 
 # --- casadi -----------------------------------------------------------------------------------
 
@@ -180,6 +52,13 @@ class CasadiBackend(QPBackend):
     """casadi `conic` built once, evaluated through `Function.buffer()` on bound numpy arrays."""
 
     backend = "casadi"
+    solvers = ("daqp", "qpoases", "qrqp", "osqp")
+    exact_solvers = frozenset({"daqp", "qpoases", "qrqp"})
+    refused = {
+        "highs": "casadi's HiGHS conic plugin returned wrong answers labelled optimal "
+        "on this problem"
+    }
+    description = "casadi conic through Function.buffer() (default; daqp)"
 
     def _options(self) -> dict[str, Any]:
         opts: dict[str, Any] = {"error_on_fail": True, "record_time": True, "print_time": False}
@@ -280,6 +159,8 @@ class OSQPBackend(QPBackend):
     """
 
     backend = "osqp"
+    solvers = ("osqp",)
+    description = "the osqp API directly: update q, l, u; warm start; polishing"
     EPS = 1e-6
 
     def _build(self) -> None:
@@ -375,6 +256,9 @@ class QpsolversBackend(QPBackend):
     """qpsolvers' `solve_problem` with l <= A x <= u as G = [A; -A], h = [u; -l]."""
 
     backend = "qpsolvers"
+    solvers = ("daqp", "quadprog", "proxqp", "piqp", "clarabel")
+    exact_solvers = frozenset({"daqp", "quadprog"})
+    description = "qpsolvers' solve_problem, converted on every call (the careless baseline)"
 
     def _build(self) -> None:
         from qpsolvers import Problem
@@ -420,6 +304,9 @@ class CvxpyBackend(QPBackend):
     """The readable reference: the same QP written in cvxpy with Parameters (DPP, compiled once)."""
 
     backend = "cvxpy"
+    solvers = ("CLARABEL", "OSQP", "PIQP", "DAQP")
+    exact_solvers = frozenset({"DAQP"})
+    description = "cvxpy Parameters (DPP, compiled once): the readable reference formulation"
 
     def _build(self) -> None:
         import cvxpy as cp
@@ -469,6 +356,9 @@ class NumpyBackend(QPBackend):
     """x = -P^-1 q (precomputed); success only if l <= A x <= u holds (then it is optimal)."""
 
     backend = "numpy"
+    solvers = ("unconstrained",)
+    for_control = False
+    description = "the unconstrained minimiser; fails whenever a limit binds (a test helper)"
     exact = True
 
     def _build(self) -> None:
@@ -482,44 +372,57 @@ class NumpyBackend(QPBackend):
         return self._x, ok, time.perf_counter_ns() - t0
 
 
-_CLASSES: dict[str, type[QPBackend]] = {
-    "casadi": CasadiBackend,
-    "osqp": OSQPBackend,
-    "qpsolvers": QpsolversBackend,
-    "cvxpy": CvxpyBackend,
-    "numpy": NumpyBackend,
+# --- the registry: adding a backend = one class above + one line here ---------------------------
+
+REGISTRY: dict[str, type[QPBackend]] = {
+    cls.backend: cls
+    for cls in (CasadiBackend, OSQPBackend, QpsolversBackend, CvxpyBackend, NumpyBackend)
 }
+# derived views, for callers that want plain data
+BACKENDS: dict[str, tuple[str, ...]] = {name: cls.solvers for name, cls in REGISTRY.items()}
+EXACT = {(name, s) for name, cls in REGISTRY.items() for s in cls.exact_solvers}
+REFUSED = {(name, s): why for name, cls in REGISTRY.items() for s, why in cls.refused.items()}
+
+
+def backend_names(for_control: bool = False) -> tuple[str, ...]:
+    """Registered backends; with `for_control`, only those an MPC should run (not `numpy`)."""
+    return tuple(n for n, cls in REGISTRY.items() if cls.for_control or not for_control)
+
+
+def _backend_class(backend: str) -> type[QPBackend]:
+    cls = REGISTRY.get(backend)
+    if cls is None:
+        raise QPError(f"backend={backend!r} not allowed; choose one of {', '.join(REGISTRY)}")
+    return cls
 
 
 def default_solver(backend: str) -> str:
     """The first (recommended) solver of a backend."""
-    if backend not in BACKENDS:
-        raise QPError(f"backend={backend!r}: allowed one of {', '.join(BACKENDS)}")
-    return BACKENDS[backend][0]
+    return _backend_class(backend).solvers[0]
 
 
 def resolve_solver(backend: str, solver: str) -> str:
     """Check a (backend, solver) pair; '' means the backend's default. Case-insensitive."""
-    if backend not in BACKENDS:
-        raise QPError(f"backend={backend!r}: allowed one of {', '.join(BACKENDS)}")
+    cls = _backend_class(backend)
     if not solver:
-        return default_solver(backend)
-    allowed = BACKENDS[backend]
-    match = {s.lower(): s for s in allowed}.get(solver.lower())
-    reason = REFUSED.get((backend, solver.lower()))
+        return cls.solvers[0]
+    match = {s.lower(): s for s in cls.solvers}.get(solver.lower())
+    reason = cls.refused.get(solver.lower())
     if reason:
         raise QPError(f"solver={solver!r} refused for backend {backend}: {reason}")
     if match is None:
-        raise QPError(f"solver={solver!r} not available for backend {backend}: allowed {allowed}")
+        raise QPError(
+            f"solver={solver!r} not available for backend {backend}: allowed {cls.solvers}"
+        )
     return match
 
 
 def make_backend(backend: str, solver: str = "") -> QPBackend:
     """A backend object (not yet set up) for a checked (backend, solver) pair."""
     solver = resolve_solver(backend, solver)
-    return _CLASSES[backend](solver)
+    return REGISTRY[backend](solver)
 
 
-def all_backend_pairs() -> list[tuple[str, str]]:
+def all_backend_pairs(for_control: bool = False) -> list[tuple[str, str]]:
     """Every (backend, solver) pair this module offers, for cross-checks and benchmarks."""
-    return [(b, s) for b, solvers in BACKENDS.items() for s in solvers]
+    return [(b, s) for b in backend_names(for_control) for s in REGISTRY[b].solvers]

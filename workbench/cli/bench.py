@@ -230,10 +230,8 @@ def _filterpy_row(q, r, pred, z, n) -> dict[str, Any]:
 
 
 def bench_mpc(n: int) -> list[dict[str, Any]]:
-    try:
-        from controllers.mpc import bench_backends
-    except Exception as exc:  # noqa: BLE001 - report it, keep the rest of the bench
-        return [{"name": "mpc", "error": f"{type(exc).__name__}: {exc}"}]
+    from workbench.cli.bench_mpc import bench_backends
+
     try:
         return bench_backends(n=n)
     except Exception as exc:  # noqa: BLE001

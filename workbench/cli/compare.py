@@ -257,7 +257,7 @@ def assumptions(plan: Plan, in_force: dict[str, dict[str, Any]]) -> list[dict[st
     mpc_text = ", ".join(f"{k}={mpc[k]}" for k in sorted(mpc)) if mpc else "not available"
     evidence = ""
     if not plan.mpc_unavailable:
-        evidence = str(getattr(importlib.import_module("controllers.mpc"), "WEIGHT_EVIDENCE", ""))
+        evidence = str(importlib.import_module("controllers.mpc").WEIGHT_EVIDENCE)
     return [
         {
             "topic": "Yaw",
