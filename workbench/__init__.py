@@ -1,0 +1,42 @@
+"""auv-workbench: reproduce and extend Liu & Li (2021), AUV position control under noise.
+
+The Python API (see docs/python-api.md). Names are resolved on first use, so `import workbench`
+stays light (no pandas, matplotlib or solvers until a function needs them):
+
+    load_scenario(name_or_path, **overrides) -> Scenario
+    make_controller(name_or_path, **options) -> a controller instance
+    run(scenario, controller, seed=...) -> Trace, with .metrics() and .to_dataframe()
+    run_study(path, *, seeds=None, quick=False, jobs=1, out=None) -> pandas.DataFrame
+
+Everything else is internal and may change.
+"""
+
+from __future__ import annotations
+
+import importlib
+from typing import Any
+
+__all__ = ["Scenario", "Trace", "load_scenario", "make_controller", "run", "run_study"]
+
+# public name -> module that defines it
+_WHERE = {
+    "load_scenario": "workbench.cli.api",
+    "make_controller": "workbench.cli.api",
+    "run": "workbench.cli.api",
+    "run_study": "workbench.study.api",
+    "Scenario": "workbench.sim.scenario",
+    "Trace": "workbench.sim.trace",
+}
+
+
+def __getattr__(name: str) -> Any:
+    module = _WHERE.get(name)
+    if module is None:
+        raise AttributeError(f"module 'workbench' has no attribute {name!r}")
+    value = getattr(importlib.import_module(module), name)
+    globals()[name] = value  # resolved once
+    return value
+
+
+def __dir__() -> list[str]:
+    return sorted([*globals(), *__all__])

@@ -7,6 +7,8 @@ range, with exit status 2 and no traceback (`--debug` shows it). `ControllerErro
 
 from __future__ import annotations
 
+from collections.abc import Iterable
+
 from controllers.base import ControllerError
 
 
@@ -19,3 +21,14 @@ class ScenarioError(UserError, ValueError):
 
 
 USER_ERRORS: tuple[type[Exception], ...] = (UserError, ControllerError)
+
+
+def did_you_mean(word: object, choices: Iterable[object]) -> str:
+    """'; did you mean 'lam'?' when a close match exists (difflib), else ''.
+
+    Appended to the one-line "unknown ...; allowed: ..." messages so a typo names its fix."""
+    import difflib
+
+    names = [str(c) for c in choices]
+    close = difflib.get_close_matches(str(word), names, n=1, cutoff=0.6)
+    return f"; did you mean {close[0]!r}?" if close else ""

@@ -31,8 +31,8 @@ from pathlib import Path
 from typing import Any
 
 from controllers.base import ControllerError
-from workbench.cli.main import add_controller_arguments, controller_options, entry_name
-from workbench.errors import UserError
+from workbench.cli.main import add_controller_arguments, entry_name, option_texts
+from workbench.errors import UserError, did_you_mean
 from workbench.sim.registry import (
     ControllerSpec,
     controller_entries,
@@ -138,19 +138,22 @@ def build_plan(args: argparse.Namespace, config: CompareConfig, settings: dict[s
     for name, opts in cfg_opts.items():  # checked even if no selected experiment uses them
         if name != "mpc" or not mpc_reason:
             _check_options(ControllerSpec(name, opts), entries, f"config controllers.{name}")
-    cli_opts = controller_options(args)
     if args.mpc_backend:
-        cli_opts.pop("backend", None)
         cfg_opts.setdefault("mpc", {})["backend"] = args.mpc_backend
-    extra = []
+    names = []
     for text in sources:
         name = entry_name(text, entries)
         if name not in entries:
             raise UserError(
                 f"--controller={text!r}: unknown controller; available: "
                 f"{', '.join(sorted(entries))} (or give path/to/file.py:ClassName)"
+                + did_you_mean(text, entries)
             )
-        typed = options_from_text(entries[name], cli_opts)
+        names.append(name)
+    cli_opts = option_texts(args.controller_opt, list(dict.fromkeys(names)))
+    extra = []
+    for name in names:
+        typed = options_from_text(entries[name], cli_opts[name])
         spec = ControllerSpec(name, {**cfg_opts.get(name, {}), **typed}, name)
         if spec.key() not in {s.key() for s in extra}:
             extra.append(spec)
@@ -344,10 +347,44 @@ def assumptions(plan: Plan, in_force: dict[str, dict[str, Any]]) -> list[dict[st
 # --- execute --------------------------------------------------------------------------------------
 
 
+class LineProgress:
+    """Progress for a log (stderr not a terminal: CI, nohup): one line every 10 % of the runs
+    or every `interval_s` seconds, whichever comes first; nothing for an empty plan."""
+
+    def __init__(self, total: int, stream: Any, interval_s: float = 30.0, clock=time.monotonic):
+        self.total, self.stream, self.interval_s, self.clock = total, stream, interval_s, clock
+        self.done = 0
+        self.start = self.last = clock()
+        self.next_tenth = 1
+
+    def update(self, n: int = 1) -> None:
+        self.done += n
+        now = self.clock()
+        tenth = self.done * 10 // max(1, self.total)
+        if tenth >= self.next_tenth or now - self.last >= self.interval_s:
+            self.next_tenth = tenth + 1
+            self.last = now
+            self._line(now)
+
+    def _line(self, now: float) -> None:
+        elapsed = now - self.start
+        pct = 100.0 * self.done / max(1, self.total)
+        left = elapsed / self.done * (self.total - self.done) if self.done else math.nan
+        eta = f", ~{left:.0f} s left" if math.isfinite(left) else ""
+        print(
+            f"compare: {self.done}/{self.total} runs ({pct:.0f}%), {elapsed:.0f} s{eta}",
+            file=self.stream,
+            flush=True,
+        )
+
+    def close(self) -> None:
+        pass
+
+
 def _progress(total: int):
-    """tqdm on stderr when it is a terminal; a no-op otherwise (or without tqdm)."""
+    """tqdm on stderr when it is a terminal; otherwise one plain line every 10 % or 30 s."""
     if not sys.stderr.isatty():
-        return None
+        return LineProgress(total, sys.stderr) if total else None
     from tqdm import tqdm
 
     return tqdm(total=total, file=sys.stderr, unit="run", dynamic_ncols=True)
@@ -367,7 +404,10 @@ def execute(args: argparse.Namespace) -> int:
         names = [e.name for e in experiments]
         for w in wanted:
             if w not in names:
-                raise UserError(f"--only={w!r}: unknown experiment; available: {', '.join(names)}")
+                raise UserError(
+                    f"--only={w!r}: unknown experiment; available: {', '.join(names)}"
+                    + did_you_mean(w, names)
+                )
         experiments = [e for e in experiments if e.name in wanted]
     experiments, in_force = check_specs(experiments, entries, plan)
 

@@ -10,6 +10,8 @@ from __future__ import annotations
 
 import argparse
 import importlib
+import json
+import math
 import sys
 import traceback
 from collections.abc import Sequence
@@ -17,7 +19,7 @@ from pathlib import Path
 from typing import Any
 
 from controllers.base import AXES
-from workbench.errors import USER_ERRORS, UserError
+from workbench.errors import USER_ERRORS, UserError, did_you_mean
 from workbench.sim.scenario import (
     Scenario,
     builtin_scenario,
@@ -27,12 +29,18 @@ from workbench.sim.scenario import (
 
 # subcommand -> module providing configure(parser) and execute(args)
 COMMAND_MODULES = {
+    "plot": "workbench.cli.plot",
+    "check-controller": "workbench.cli.check_controller",
+    "docs": "workbench.cli.docs",
     "compare": "workbench.cli.compare",
     "report": "workbench.cli.report",
     "bench": "workbench.cli.bench",
     "new-controller": "workbench.cli.new_controller",
 }
 COMMAND_HELP = {
+    "plot": "plot one saved trace (.npz): 3D path, tracking, error and command vs time",
+    "check-controller": "check a controller against the interface contract before long runs",
+    "docs": "write docs/reference.md from the code (scenario fields, references, options)",
     "compare": "run the paper's experiments and write the HTML report",
     "report": "re-render the report from reports/data without simulating",
     "bench": "per-step compute-time benchmark -> reports/bench.json",
@@ -40,12 +48,40 @@ COMMAND_HELP = {
 }
 
 
-def parse_option(text: str) -> tuple[str, str]:
-    """'key=value' -> (key, value); values stay strings until the controller converts them."""
+def parse_option(text: str) -> tuple[str, str, str]:
+    """'[NAME.]key=value' -> (NAME or '', key, value); values stay strings until the controller
+    converts them. Option names never contain a dot, so the first dot separates NAME."""
     key, sep, value = text.partition("=")
-    if not sep or not key.strip():
-        raise UserError(f"--controller-opt {text!r}: expected key=value")
-    return key.strip(), value.strip()
+    target, dot, key = key.strip().rpartition(".") if "." in key else ("", "", key.strip())
+    if not sep or not key.strip() or (dot and not target.strip()):
+        raise UserError(f"--controller-opt {text!r}: expected key=value or NAME.key=value")
+    return target.strip(), key.strip(), value.strip()
+
+
+def option_texts(texts: list[str], names: list[str]) -> dict[str, dict[str, str]]:
+    """`--controller-opt` strings per controller name.
+
+    `NAME.key=value` addresses controller NAME (one of `names`); the bare `key=value` is allowed
+    only when a single controller is given (it used to apply to all, silently)."""
+    out: dict[str, dict[str, str]] = {name: {} for name in names}
+    for text in texts:
+        target, key, value = parse_option(text)
+        if not names:
+            raise UserError(f"--controller-opt {text!r}: no --controller given to apply it to")
+        if not target:
+            if len(set(names)) > 1:
+                raise UserError(
+                    f"--controller-opt {text!r}: {len(set(names))} controllers given "
+                    f"({', '.join(names)}); write NAME.{key}={value} to pick one"
+                )
+            target = names[0]
+        if target not in out:
+            raise UserError(
+                f"--controller-opt {text!r}: controller {target!r} is not among the "
+                f"--controller given ({', '.join(names)})" + did_you_mean(target, names)
+            )
+        out[target][key] = value
+    return out
 
 
 def resolve_scenario(text: str) -> Scenario:
@@ -65,8 +101,9 @@ def add_controller_arguments(parser: argparse.ArgumentParser, multiple: bool) ->
         "--controller-opt",
         action="append",
         default=[],
-        metavar="KEY=VALUE",
-        help="controller option (repeatable), e.g. n_ensemble=50",
+        metavar="[NAME.]KEY=VALUE",
+        help="controller option (repeatable), e.g. n_ensemble=50, or enkf_tde.n_ensemble=50 "
+        "to address one of several controllers",
     )
     parser.add_argument("--mpc-backend", default=None, help="QP backend of the MPC controller")
 
@@ -76,7 +113,12 @@ def build_parser() -> argparse.ArgumentParser:
         prog="python -m workbench",
         description="auv-workbench: reproduce Liu & Li (2021), AUV position control under noise.",
     )
-    parser.add_argument("--debug", action="store_true", help="show tracebacks for errors")
+    parser.add_argument(
+        "--debug",
+        action="store_true",
+        help="show tracebacks: of user errors and of a controller that raised (anywhere on the "
+        "line, before or after the command)",
+    )
     sub = parser.add_subparsers(dest="command", metavar="COMMAND")
     sub.required = True
 
@@ -90,7 +132,14 @@ def build_parser() -> argparse.ArgumentParser:
     p_run.add_argument("--scenario", default="paper-case1", help="built-in name or a TOML file")
     add_controller_arguments(p_run, multiple=False)
     p_run.add_argument("--seed", type=int, default=None, help="seed (default: the scenario's)")
-    p_run.add_argument("--out", default=None, help="save the trace (.npz)")
+    p_run.add_argument(
+        "--out", default=None, help="save the trace: .npz (lossless, for `plot`) or .csv (a table)"
+    )
+    p_run.add_argument(
+        "--json",
+        action="store_true",
+        help="print one JSON object on stdout (the metrics row and the options in force)",
+    )
     p_run.add_argument("--step-budget-ms", type=float, default=None, help="per-step time limit")
 
     for name, module in COMMAND_MODULES.items():
@@ -101,8 +150,9 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
-def controller_options(args: argparse.Namespace) -> dict[str, Any]:
-    opts = dict(parse_option(o) for o in args.controller_opt)
+def controller_options(args: argparse.Namespace, name: str) -> dict[str, str]:
+    """The `--controller-opt` texts of the single controller of `run` (plus --mpc-backend)."""
+    opts = option_texts(args.controller_opt, [name])[name]
     if getattr(args, "mpc_backend", None):
         opts["backend"] = args.mpc_backend
     return opts
@@ -125,6 +175,9 @@ def cmd_list(args: argparse.Namespace) -> int:
     return 0
 
 
+TRACE_SUFFIXES = (".npz", ".csv")
+
+
 def cmd_run(args: argparse.Namespace) -> int:
     from workbench.sim.metrics import run_metrics
     from workbench.sim.registry import (
@@ -135,25 +188,92 @@ def cmd_run(args: argparse.Namespace) -> int:
     )
     from workbench.sim.runner import run
 
+    if args.out and Path(args.out).suffix.lower() not in TRACE_SUFFIXES:
+        raise UserError(f"--out={args.out!r}: allowed suffixes {', '.join(TRACE_SUFFIXES)}")
     scenario = resolve_scenario(args.scenario)
     entries = controller_entries([args.controller])
     name = entry_name(args.controller, entries)
     if name not in entries:
         make_controller(ControllerSpec(name), entries)  # the one-line "unknown; available" error
-    options = options_from_text(entries[name], controller_options(args))
+    options = options_from_text(entries[name], controller_options(args, name))
     controller = make_controller(ControllerSpec(name, options), entries)
     if args.seed is not None and args.seed < 0:
         raise UserError(f"--seed={args.seed}: allowed integers >= 0")
     budget = None if args.step_budget_ms is None else args.step_budget_ms / 1e3
     trace = run(scenario, controller, seed=args.seed, step_budget_s=budget)
     m = run_metrics(trace)
+    if trace.status != "ok":
+        where = f" at t = {trace.fail_time:g} s" if trace.fail_time is not None else ""
+        print(f"  {trace.status}{where}; controller from {entries[name].source}", file=sys.stderr)
+        if args.debug and trace.status == "failed":
+            print_controller_traceback(trace)
+    if args.out:
+        save_trace(trace, args.out)
+    if args.json:
+        print(json.dumps(run_json(trace, m, scenario), sort_keys=True, default=_json_value))
+        return 0 if trace.status == "ok" else 1
+    print_run(trace, m, scenario)
+    if args.out:
+        print(f"  trace saved to {args.out}")
+    return 0 if trace.status == "ok" else 1
+
+
+def print_controller_traceback(trace: Any) -> None:
+    """The traceback the runner kept for a controller that raised (if it kept one)."""
+    text = getattr(trace, "traceback", None)
+    if text:
+        print(str(text).rstrip("\n"), file=sys.stderr)
+    else:
+        print("  (no traceback was recorded for this failure)", file=sys.stderr)
+
+
+def save_trace(trace: Any, out: str) -> None:
+    """.npz: lossless (reloadable, `plot`); .csv: one row per control instant."""
+    if Path(out).suffix.lower() == ".csv":
+        trace.to_csv(out)
+    else:
+        trace.save(out)
+
+
+def run_json(trace: Any, metrics: dict[str, Any], scenario: Scenario) -> dict[str, Any]:
+    """What `run --json` prints: the metrics row, the options in force and what was run."""
+    return {
+        "scenario": scenario.name,
+        "scenario_digest": scenario.digest(),
+        "controller": trace.controller,
+        "seed": trace.seed,
+        "status": trace.status,
+        "reason": trace.reason,
+        "options": trace.controller_options,
+        "metrics": {k: _finite_or_none(v) for k, v in metrics.items()},
+        "info": dict(trace.info),
+    }
+
+
+def _finite_or_none(value: Any) -> Any:
+    """JSON has no NaN or infinity: such a value is null (e.g. an empty steady window)."""
+    if isinstance(value, float) and not math.isfinite(value):
+        return None
+    return value
+
+
+def _json_value(obj: Any) -> Any:
+    item = getattr(obj, "item", None)  # numpy scalars
+    if item is not None:
+        return _finite_or_none(item())
+    tolist = getattr(obj, "tolist", None)
+    if tolist is not None:
+        return tolist()
+    if isinstance(obj, (tuple, set, frozenset)):
+        return list(obj)
+    return str(obj)
+
+
+def print_run(trace: Any, m: dict[str, Any], scenario: Scenario) -> None:
     print(
         f"scenario {scenario.name} (digest {scenario.digest()}), controller {trace.controller}, "
         f"seed {trace.seed}: {trace.status}" + (f" ({trace.reason})" if trace.reason else "")
     )
-    if trace.status != "ok":
-        where = f" at t = {trace.fail_time:g} s" if trace.fail_time is not None else ""
-        print(f"  {trace.status}{where}; controller from {entries[name].source}", file=sys.stderr)
     if trace.used_oracle:
         print("NOTE: this controller used the simulator's true velocity (oracle channel).")
     print(f"  {'':<22}" + "".join(f"{a:>10}" for a in AXES))
@@ -168,10 +288,6 @@ def cmd_run(args: argparse.Namespace) -> int:
     )
     for key, value in trace.info.items():
         print(f"  {key}: {value:g}")
-    if args.out:
-        trace.save(args.out)
-        print(f"  trace saved to {args.out}")
-    return 0 if trace.status == "ok" else 1
 
 
 def entry_name(text: str, entries: dict) -> str:
@@ -184,12 +300,21 @@ def entry_name(text: str, entries: dict) -> str:
     return text
 
 
+def split_debug(argv: Sequence[str]) -> tuple[list[str], bool]:
+    """`--debug` is accepted anywhere on the line (before or after the command), so it is
+    taken out before parsing; a `--debug` after a bare `--` is left alone."""
+    argv = list(argv)
+    end = argv.index("--") if "--" in argv else len(argv)
+    debug = "--debug" in argv[:end]
+    return [a for i, a in enumerate(argv) if not (i < end and a == "--debug")], debug
+
+
 def main(argv: Sequence[str] | None = None) -> int:
-    argv = list(sys.argv[1:] if argv is None else argv)
-    debug = "--debug" in argv
+    argv, debug = split_debug(sys.argv[1:] if argv is None else argv)
     try:
         parser = build_parser()
         args = parser.parse_args(argv)
+        args.debug = debug
         if args.command == "list":
             return cmd_list(args)
         if args.command == "run":

@@ -9,11 +9,12 @@ steady-state window t >= steady_start. Compute time uses only the controller's d
 from __future__ import annotations
 
 import math
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from workbench.sim.trace import Trace
+if TYPE_CHECKING:  # only a type: `Trace.metrics()` imports this module
+    from workbench.sim.trace import Trace
 
 AXES = ("x", "y", "z")
 

@@ -34,6 +34,7 @@ from pathlib import Path
 from typing import Any
 
 from controllers.base import ControllerError, convert_text, make_options
+from workbench.errors import did_you_mean
 
 ENTRY_POINT_GROUP = "auv_workbench.controllers"
 
@@ -213,6 +214,7 @@ def validate_options(target: Any, options: dict[str, Any], owner: str) -> dict[s
     if unknown:
         raise ControllerError(
             f"{owner}: unknown option {unknown[0]!r}; allowed: {', '.join(names) or 'none'}"
+            + did_you_mean(unknown[0], names)
         )
     missing = [
         f.name
@@ -242,7 +244,9 @@ def options_from_text(entry: ControllerEntry, texts: dict[str, str]) -> dict[str
     for key, text in texts.items():
         if key not in hints:
             allowed = ", ".join(sorted(hints)) or "none"
-            raise ControllerError(f"{owner}: unknown option {key!r}; allowed: {allowed}")
+            raise ControllerError(
+                f"{owner}: unknown option {key!r}; allowed: {allowed}" + did_you_mean(key, hints)
+            )
         hint = hints[key]
         args = [a for a in typing.get_args(hint) if a is not type(None)]
         if len(args) == 1 and len(typing.get_args(hint)) == 2:  # Optional[X]
@@ -459,7 +463,7 @@ def make_controller(spec: ControllerSpec, entries: dict[str, ControllerEntry] | 
     if spec.name not in entries:
         raise ControllerError(
             f"controller={spec.name!r}: unknown; available: {', '.join(sorted(entries))} "
-            f"(or path/to/file.py:ClassName)"
+            f"(or path/to/file.py:ClassName)" + did_you_mean(spec.name, entries)
         )
     try:
         return entries[spec.name].factory(**spec.options)

@@ -19,7 +19,7 @@ from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any
 
-from workbench.errors import ScenarioError
+from workbench.errors import ScenarioError, did_you_mean
 from workbench.sim.model import INTEGRATION_STEP, VehicleParams
 from workbench.sim.noise import NOISE_FREE, PAPER_CASES, PROCESS_NOISE_MODES, NoiseCase
 from workbench.sim.reference import REFERENCE_KINDS, PaperReference, Reference
@@ -173,7 +173,10 @@ def builtin_scenarios() -> dict[str, Scenario]:
 def builtin_scenario(name: str) -> Scenario:
     table = builtin_scenarios()
     if name not in table:
-        raise ScenarioError(f"scenario={name!r}: unknown; built-ins are {', '.join(table)}")
+        raise ScenarioError(
+            f"scenario={name!r}: unknown; built-ins are {', '.join(table)}"
+            + did_you_mean(name, table)
+        )
     return table[name]
 
 
@@ -206,23 +209,51 @@ def scenario_from_dict(data: dict[str, Any], default_name: str = "custom") -> Sc
         raise ScenarioError("scenario: expected a table of fields")
     unknown = sorted(set(data) - _TOP_KEYS)
     if unknown:
-        raise ScenarioError(f"{unknown[0]}: unknown key; allowed: {', '.join(sorted(_TOP_KEYS))}")
+        raise ScenarioError(
+            f"{unknown[0]}: unknown key; allowed: {', '.join(sorted(_TOP_KEYS))}"
+            + did_you_mean(unknown[0], _TOP_KEYS)
+        )
     base_name = data.get("base")
     if base_name is not None and not isinstance(base_name, str):
         raise ScenarioError(f"base={base_name!r}: must be a built-in scenario name")
     base = builtin_scenario(base_name) if base_name else Scenario(name=default_name)
-    changes: dict[str, Any] = {"name": data.get("name", base.name if base_name else default_name)}
+    data = {k: v for k, v in data.items() if k != "base"}
+    data.setdefault("name", base.name if base_name else default_name)
+    return with_overrides(base, data)
+
+
+def with_overrides(base: Scenario, data: dict[str, Any]) -> Scenario:
+    """`base` with fields changed as a TOML file would change them (same checks, same errors):
+    top-level fields of their type, and [vehicle], [noise], [reference] as tables."""
+    unknown = sorted(set(data) - _TOP_KEYS - {"name"} | ({"base"} & set(data)))
+    if unknown:
+        allowed = sorted(_TOP_KEYS - {"base"})
+        raise ScenarioError(
+            f"{unknown[0]}: unknown key; allowed: {', '.join(allowed)}"
+            + did_you_mean(unknown[0], allowed)
+        )
+    changes: dict[str, Any] = {}
+    if "name" in data:
+        if not isinstance(data["name"], str):
+            raise ScenarioError(f"name={data['name']!r}: must be a non-empty string")
+        changes["name"] = data["name"]
     for key, value in data.items():
-        if key in ("base", "name", "vehicle", "noise", "reference"):
+        if key in ("name", "vehicle", "noise", "reference"):
             continue
+        value = list(value) if isinstance(value, tuple) else value  # Python callers
         changes[key] = _coerce_top(key, value, getattr(base, key))
-    if "vehicle" in data:
-        changes["vehicle"] = _vehicle(data["vehicle"], base.vehicle)
+    vehicle, ref = data.get("vehicle"), data.get("reference")
+    if isinstance(vehicle, VehicleParams):
+        changes["vehicle"] = vehicle
+    elif "vehicle" in data:
+        changes["vehicle"] = _vehicle(vehicle, base.vehicle)
     if "noise" in data:
         noise, case, mode = _noise(data["noise"], base)
         changes.update(noise=noise, noise_case=case, process_noise=mode)
-    if "reference" in data:
-        changes["reference"] = _reference(data["reference"])
+    if isinstance(ref, Reference):
+        changes["reference"] = ref
+    elif "reference" in data:
+        changes["reference"] = _reference(ref)
     try:
         return replace(base, **changes)
     except TypeError as exc:  # a wrong type slipped into a comparison inside validate
@@ -268,6 +299,7 @@ def _vehicle(value: Any, base: VehicleParams) -> VehicleParams:
         if key not in allowed:
             raise ScenarioError(
                 f"vehicle.{key}: unknown key; allowed: {', '.join(sorted(allowed))}"
+                + did_you_mean(key, allowed)
             )
         _number(f"vehicle.{key}", v)
     return replace(base, **{k: float(v) for k, v in table.items()})
@@ -278,7 +310,10 @@ def _noise(value: Any, base: Scenario) -> tuple[NoiseCase, int | None, str]:
     allowed = {"case", "q", "r", "mode"}
     for key in table:
         if key not in allowed:
-            raise ScenarioError(f"noise.{key}: unknown key; allowed: {', '.join(sorted(allowed))}")
+            raise ScenarioError(
+                f"noise.{key}: unknown key; allowed: {', '.join(sorted(allowed))}"
+                + did_you_mean(key, allowed)
+            )
     mode = table.get("mode", base.process_noise)
     if mode not in PROCESS_NOISE_MODES:
         raise ScenarioError(f"noise.mode={mode!r}: allowed one of {', '.join(PROCESS_NOISE_MODES)}")
@@ -310,7 +345,10 @@ def _reference(value: Any) -> Reference:
     table = dict(_table("reference", value))
     kind = table.pop("kind", "paper")
     if kind not in REFERENCE_KINDS:
-        raise ScenarioError(f"reference.kind={kind!r}: allowed one of {', '.join(REFERENCE_KINDS)}")
+        raise ScenarioError(
+            f"reference.kind={kind!r}: allowed one of {', '.join(REFERENCE_KINDS)}"
+            + did_you_mean(kind, REFERENCE_KINDS)
+        )
     cls = REFERENCE_KINDS[kind]
     allowed = {f.name for f in dataclasses.fields(cls) if f.init}
     args: dict[str, Any] = {}
@@ -318,7 +356,7 @@ def _reference(value: Any) -> Reference:
         if key not in allowed:
             raise ScenarioError(
                 f"reference.{key}: unknown key for kind {kind!r}; allowed: "
-                f"{', '.join(sorted(allowed)) or 'none'}"
+                f"{', '.join(sorted(allowed)) or 'none'}" + did_you_mean(key, allowed)
             )
         args[key] = _ref_value(f"reference.{key}", v)
     try:

@@ -82,6 +82,64 @@ class Trace:
         meta["tau_limit"] = float(meta["tau_limit"])
         return cls(**arrays, **meta)
 
+    def metrics(self) -> dict[str, Any]:
+        """The run's metrics row (RMS per axis, effort, compute time...): `sim.metrics`."""
+        from workbench.sim.metrics import run_metrics
+
+        return run_metrics(self)
+
+    def to_dataframe(self) -> Any:
+        """One row per control instant t_k, k = 0..n (pandas, imported only here).
+
+        Columns: t; true position x, y, z; reference x_ref..; error e_x.. (= ref - true);
+        body velocity u, v, w; measurement meas_u..; command tau_x.. held over [t_k, t_k+1);
+        estimates x_hat.., u_hat..; step_ns. Per-step columns are NaN on the last row (the
+        run ends at t_n with no command after it)."""
+        import pandas as pd
+
+        n = len(self.t)
+        columns: dict[str, np.ndarray] = {"t": self.t}
+        for prefix, arr, names in _COLUMNS:
+            data = getattr(self, arr)
+            for i, axis in enumerate(names):
+                columns[prefix.format(axis)] = _pad(data[:, i], n)
+        columns["e_x"], columns["e_y"], columns["e_z"] = (self.eta_r - self.eta).T
+        columns["step_ns"] = _pad(self.compute_ns.astype(float), n)
+        return pd.DataFrame(columns)
+
+    def to_csv(self, path: str | Path) -> None:
+        """`to_dataframe` as CSV, written atomically (numbers only: use .npz to reload)."""
+        path = Path(path)
+        path.parent.mkdir(parents=True, exist_ok=True)
+        fd, tmp = tempfile.mkstemp(dir=path.parent, suffix=".tmp.csv")
+        os.close(fd)
+        try:
+            self.to_dataframe().to_csv(tmp, index=False)
+            os.replace(tmp, path)
+        finally:
+            if os.path.exists(tmp):
+                os.unlink(tmp)
+
+
+# (column pattern, array, axis names) in the order of `to_dataframe`
+_COLUMNS = (
+    ("{}", "eta", "xyz"),
+    ("{}_ref", "eta_r", "xyz"),
+    ("{}", "nu", "uvw"),
+    ("v{}_ref", "v_r", "xyz"),
+    ("meas_{}", "z", "uvw"),
+    ("tau_{}", "tau", "xyz"),
+    ("{}_hat", "eta_hat", "xyz"),
+    ("{}_hat", "v_hat", "uvw"),
+)
+
+
+def _pad(values: np.ndarray, n: int) -> np.ndarray:
+    """A per-step column (n - 1 values) padded with NaN to the n instants."""
+    out = np.full(n, np.nan)
+    out[: len(values)] = values
+    return out
+
 
 def _json_default(obj: Any) -> Any:
     if isinstance(obj, np.generic):

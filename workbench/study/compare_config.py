@@ -28,7 +28,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from workbench.errors import UserError
+from workbench.errors import UserError, did_you_mean
 
 TOP_KEYS = ("seeds", "jobs", "quick", "step_budget_ms", "extra_controllers", "controllers")
 SEEDS_MAX = 1000
@@ -72,6 +72,7 @@ def config_from_dict(data: dict[str, Any], where: str = "compare config") -> Com
     if unknown:
         raise CompareConfigError(
             f"{where}: {unknown[0]}: unknown key; allowed: {', '.join(TOP_KEYS)}"
+            + did_you_mean(unknown[0], TOP_KEYS)
         )
     return CompareConfig(
         seeds=_int_in(data, "seeds", SEEDS_MAX, where),
@@ -153,5 +154,5 @@ def check_controller_names(config: CompareConfig, entries: dict[str, Any], where
         if name not in entries:
             raise CompareConfigError(
                 f"{where}: controllers.{name}: unknown controller; available: "
-                f"{', '.join(sorted(entries))}"
+                f"{', '.join(sorted(entries))}" + did_you_mean(name, entries)
             )

@@ -1,0 +1,276 @@
+"""The controller contract, checked on short runs before a controller goes into a long study.
+
+`check_controller(factory)` runs each check and returns one `Check` per line of
+`python -m workbench check-controller SPEC`. `factory()` must return a fresh instance.
+
+  shape          every noise case (paper 1-3 and noise-free): the run ends `ok` (a (3,) array of
+                 finite forces each step, no exception)
+  determinism    two fresh instances, same seed: identical commands, bit for bit
+  reset          one instance run twice (seeds a, b) equals two fresh runs: reset clears history
+  class-state    two instances stepped in turn (one closed loop on seed a, one replaying the
+                 observations of seed b) equal two separate runs: nothing is kept on the class
+  oracle         its commands depend on obs.oracle_v_prev exactly when it declares needs_oracle
+  nominal-model  its commands depend on ctx.nominal exactly when it declares needs_nominal_model
+  step-time      per-step compute-time percentiles below the sampling period (T x decision period)
+
+Nothing here prints; the CLI does. The comparisons are on the commands tau, which is what a
+controller contributes to a run.
+"""
+
+from __future__ import annotations
+
+import copy
+import dataclasses
+from collections.abc import Callable
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from workbench.sim.metrics import decision_compute_ns
+from workbench.sim.runner import run
+from workbench.sim.scenario import Scenario, builtin_scenario
+from workbench.sim.trace import Trace
+
+CHECKS = ("shape", "determinism", "reset", "class-state", "oracle", "nominal-model", "step-time")
+SEED_A, SEED_B = 1, 2
+DURATION = 2.0  # s per check run: enough steps for history to matter, short for a quick check
+
+
+@dataclass(frozen=True)
+class Check:
+    name: str
+    ok: bool
+    reason: str = ""
+    detail: str = ""  # printed after PASS (e.g. the measured step times)
+
+    def line(self) -> str:
+        if self.ok:
+            return f"PASS {self.name}" + (f" ({self.detail})" if self.detail else "")
+        return f"FAIL {self.name}: {self.reason}"
+
+
+def short_scenario(case: int | None = 1, duration: float = DURATION) -> Scenario:
+    """A built-in paper case (or noise-free) cut to `duration` seconds."""
+    base = builtin_scenario("noise-free" if case is None else f"paper-case{case}")
+    return base.with_(duration=duration, steady_start=duration / 2)
+
+
+def check_controller(factory: Callable[[], Any], scenario: Scenario | None = None) -> list[Check]:
+    """Every check of the contract on `factory`'s controller (module doc)."""
+    scenario = short_scenario() if scenario is None else scenario
+    ref_a = run(scenario, factory(), seed=SEED_A)
+    ref_b = run(scenario, factory(), seed=SEED_B)
+    return [
+        check_shape(factory, scenario.duration),
+        _guard("determinism", lambda: check_determinism(factory, scenario, ref_a)),
+        _guard("reset", lambda: check_reset(factory, scenario, ref_a, ref_b)),
+        _guard("class-state", lambda: check_class_state(factory, scenario, ref_a, ref_b)),
+        _guard("oracle", lambda: check_declared(factory, scenario, "oracle")),
+        _guard("nominal-model", lambda: check_declared(factory, scenario, "nominal")),
+        check_step_time(ref_a, scenario),
+    ]
+
+
+def _guard(name: str, fn: Callable[[], Check]) -> Check:
+    """A check whose own machinery hits the controller's exception fails, with the reason."""
+    try:
+        return fn()
+    except Exception as exc:  # noqa: BLE001 - the controller's problem, reported in one line
+        return Check(name, False, f"{type(exc).__name__}: {exc}")
+
+
+# --- the checks -----------------------------------------------------------------------------------
+
+
+def check_shape(factory: Callable[[], Any], duration: float = DURATION) -> Check:
+    for case in (1, 2, 3, None):
+        trace = run(short_scenario(case, duration), factory(), seed=SEED_A)
+        if trace.status != "ok":
+            where = "noise-free" if case is None else f"noise case {case}"
+            at = f" at t = {trace.fail_time:g} s" if trace.fail_time is not None else ""
+            return Check("shape", False, f"{where}: {trace.status}{at}: {trace.reason}")
+    return Check("shape", True, detail="noise cases 1, 2, 3 and noise-free")
+
+
+def check_determinism(factory: Callable[[], Any], scenario: Scenario, ref_a: Trace) -> Check:
+    again = run(scenario, factory(), seed=SEED_A)
+    diff = difference(ref_a, again)
+    if diff:
+        return Check("determinism", False, f"two fresh instances, seed {SEED_A}: {diff}")
+    return Check("determinism", True)
+
+
+def check_reset(
+    factory: Callable[[], Any], scenario: Scenario, ref_a: Trace, ref_b: Trace
+) -> Check:
+    ctrl = factory()
+    first = run(scenario, ctrl, seed=SEED_A)
+    second = run(scenario, ctrl, seed=SEED_B)
+    for label, got, want in (("first", first, ref_a), ("second", second, ref_b)):
+        diff = difference(want, got)
+        if diff:
+            why = "reset does not clear history" if label == "second" else "not reproducible"
+            return Check(
+                "reset", False, f"{why}: {label} run on one instance vs a fresh one: {diff}"
+            )
+    return Check("reset", True)
+
+
+def check_class_state(
+    factory: Callable[[], Any], scenario: Scenario, ref_a: Trace, ref_b: Trace
+) -> Check:
+    recorder = _Recorder(factory())
+    recorded = run(scenario, recorder, seed=SEED_B)
+    diff = difference(ref_b, recorded)
+    if diff:
+        return Check("class-state", False, f"a recorded run differs from a plain one: {diff}")
+    pair = _Interleaved(factory(), factory(), recorder)
+    interleaved = run(scenario, pair, seed=SEED_A)
+    diff_a = difference(ref_a, interleaved)
+    taus_b = np.array(pair.taus_b, float).reshape(-1, 3)
+    diff_b = _tau_difference(ref_b.tau, taus_b, scenario.T)
+    if diff_a or diff_b:
+        which = f"instance 1 (seed {SEED_A}): {diff_a}" if diff_a else ""
+        which = which or f"instance 2 (seed {SEED_B}): {diff_b}"
+        return Check(
+            "class-state",
+            False,
+            "two instances stepped in turn differ from separate runs, so state is shared "
+            f"(kept on the class or module?): {which}",
+        )
+    return Check("class-state", True)
+
+
+def check_declared(factory: Callable[[], Any], scenario: Scenario, what: str) -> Check:
+    """Run twice with the information given and withheld; compare with the declaration."""
+    name, flag, where = {
+        "oracle": ("oracle", "needs_oracle", "obs.oracle_v_prev"),
+        "nominal": ("nominal-model", "needs_nominal_model", "ctx.nominal"),
+    }[what]
+    declared = bool(getattr(factory(), flag, False))
+    given = run(scenario, _Withholding(factory(), what, withhold=False), seed=SEED_A)
+    withheld = run(scenario, _Withholding(factory(), what, withhold=True), seed=SEED_A)
+    uses = bool(difference(given, withheld))
+    if uses and not declared:
+        return Check(
+            name,
+            False,
+            f"its commands change when {where} is given, but it does not declare "
+            f"{flag} = True (results would not be labelled)",
+        )
+    if declared and not uses:
+        return Check(
+            name,
+            False,
+            f"declares {flag} = True, but its commands do not depend on {where} "
+            "(results would be labelled for nothing)",
+        )
+    return Check(name, True, detail=f"{flag} = {declared}")
+
+
+def check_step_time(ref: Trace, scenario: Scenario) -> Check:
+    ns = decision_compute_ns(ref)
+    period = scenario.T * max(1, ref.decision_period)
+    if ref.status != "ok" or len(ns) == 0:
+        return Check("step-time", False, f"no complete run to time ({ref.status}: {ref.reason})")
+    p50, p95, p99 = (float(np.percentile(ns, q)) / 1e3 for q in (50, 95, 99))
+    worst = float(ns.max()) / 1e3
+    text = (
+        f"p50 {p50:.1f} us, p95 {p95:.1f} us, p99 {p99:.1f} us, max {worst:.1f} us "
+        f"against the sampling period {period * 1e6:.0f} us"
+    )
+    if p99 > period * 1e6:
+        return Check("step-time", False, f"p99 over the sampling period: {text}")
+    return Check("step-time", True, detail=text)
+
+
+# --- comparing runs -------------------------------------------------------------------------------
+
+
+def difference(want: Trace, got: Trace) -> str:
+    """'' if the two runs gave the same status and commands bit for bit, else the first change."""
+    if want.status != got.status:
+        return f"status {want.status} vs {got.status} ({got.reason or want.reason})"
+    return _tau_difference(want.tau, got.tau, want.T)
+
+
+def _tau_difference(want: np.ndarray, got: np.ndarray, T: float) -> str:
+    if want.shape != got.shape:
+        return f"{len(want)} vs {len(got)} commands"
+    same = (want == got) | (np.isnan(want) & np.isnan(got))
+    if same.all():
+        return ""
+    k = int(np.argmax(~same.all(axis=1)))
+    return f"commands differ first at step {k} (t = {k * T:g} s): {want[k]} vs {got[k]}"
+
+
+# --- wrappers the checks drive the controller through ---------------------------------------------
+
+
+class _Wrapper:
+    """Forwards the declarations the runner reads before `reset`."""
+
+    name = "contract-check"
+
+    def __init__(self, inner: Any) -> None:
+        self.inner = inner
+        self.needs_oracle = bool(getattr(inner, "needs_oracle", False))
+        self.needs_nominal_model = bool(getattr(inner, "needs_nominal_model", False))
+
+
+class _Recorder(_Wrapper):
+    """Keeps the context (with an untouched copy of its random stream) and every observation."""
+
+    def reset(self, ctx: Any) -> None:
+        self.ctx = dataclasses.replace(ctx, rng=copy.deepcopy(ctx.rng))
+        self.observations: list[Any] = []
+        self.inner.reset(ctx)
+
+    def step(self, obs: Any) -> Any:
+        self.observations.append(obs)
+        return self.inner.step(obs)
+
+
+class _Interleaved(_Wrapper):
+    """Instance a in the closed loop; after each of its steps, instance b takes one step of the
+    recorded run (its own observations), so any state the two share changes their commands."""
+
+    def __init__(self, a: Any, b: Any, recorded: _Recorder) -> None:
+        super().__init__(a)
+        self.b, self.recorded = b, recorded
+        self.taus_b: list[np.ndarray] = []
+
+    def reset(self, ctx: Any) -> None:
+        self.inner.reset(ctx)
+        rec = self.recorded.ctx
+        self.b.reset(dataclasses.replace(rec, rng=copy.deepcopy(rec.rng)))
+
+    def step(self, obs: Any) -> Any:
+        tau = self.inner.step(obs)
+        k = obs.k
+        if k < len(self.recorded.observations):
+            self.taus_b.append(np.array(self.b.step(self.recorded.observations[k]), float))
+        return tau
+
+
+class _Withholding(_Wrapper):
+    """Asks the runner for the oracle / nominal model, then gives or withholds it."""
+
+    def __init__(self, inner: Any, what: str, withhold: bool) -> None:
+        super().__init__(inner)
+        self.what, self.withhold = what, withhold
+        if what == "oracle":
+            self.needs_oracle = True
+        else:
+            self.needs_nominal_model = True
+
+    def reset(self, ctx: Any) -> None:
+        if self.what == "nominal" and self.withhold:
+            ctx = dataclasses.replace(ctx, nominal=None)
+        self.inner.reset(ctx)
+
+    def step(self, obs: Any) -> Any:
+        if self.what == "oracle" and self.withhold:
+            obs = obs._replace(oracle_v_prev=None)
+        return self.inner.step(obs)
