@@ -16,6 +16,7 @@ SKELETON = string.Template('''\
 """$cls: a new controller for auv-workbench (written by `python -m workbench new-controller`).
 
 Run it:   python -m workbench run --scenario noise-free --controller $path:$cls
+Check it: python -m workbench check-controller $path:$cls   (the contract, before long studies)
 Options:  --controller-opt gain_scale=0.5   (checked against ${cls}Options)
 Contract: docs/adding-a-controller.md. Loading this file executes it.
 
@@ -129,4 +130,5 @@ def execute(args: argparse.Namespace) -> int:
         f"  python -m workbench run --scenario noise-free --controller {out.as_posix()}:"
         f"{class_name(name)}"
     )
+    print(f"  python -m workbench check-controller {out.as_posix()}:{class_name(name)}")
     return 0

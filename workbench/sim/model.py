@@ -19,32 +19,38 @@ controllers must reject.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, fields, replace
+from dataclasses import dataclass, field, fields, replace
+from typing import Any
 
 import numpy as np
 
 INTEGRATION_STEP = 0.01  # s, the paper's fixed RK4 step
 
 
+def _param(default: float | None, unit: str, doc: str) -> Any:
+    """A Table 2 parameter with its unit and meaning (printed by `python -m workbench docs`)."""
+    return field(default=default, metadata={"unit": unit, "doc": doc})
+
+
 @dataclass(frozen=True)
 class VehicleParams:
     """Table 2 of the paper. Masses include added mass; `m` is the rigid-body mass M_RB = m I."""
 
-    m: float = 219.8  # weight in air (rigid-body mass), kg
-    m_u: float = 391.5  # mass in surge, kg
-    m_v: float = 639.6  # mass in sway, kg
-    m_w: float = 639.6  # mass in heave, kg
-    k_u: float = 16.0  # linear drag, surge, N s/m
-    k_uu: float = 229.4  # quadratic drag, surge, N s^2/m^2
-    k_v: float = 131.8
-    k_vv: float = 328.3
-    k_w: float = 65.6
-    k_ww: float = 296.8
-    W: float = -5.0  # buoyancy force in heave, N
+    m: float = _param(219.8, "kg", "weight in air: rigid-body mass, M_RB = m I")
+    m_u: float = _param(391.5, "kg", "mass in surge (added mass included)")
+    m_v: float = _param(639.6, "kg", "mass in sway (added mass included)")
+    m_w: float = _param(639.6, "kg", "mass in heave (added mass included)")
+    k_u: float = _param(16.0, "N s/m", "linear drag, surge")
+    k_uu: float = _param(229.4, "N s^2/m^2", "quadratic drag, surge")
+    k_v: float = _param(131.8, "N s/m", "linear drag, sway")
+    k_vv: float = _param(328.3, "N s^2/m^2", "quadratic drag, sway")
+    k_w: float = _param(65.6, "N s/m", "linear drag, heave")
+    k_ww: float = _param(296.8, "N s^2/m^2", "quadratic drag, heave")
+    W: float = _param(-5.0, "N", "buoyancy force in heave: g = [0, 0, -W]")
     # yaw row: not in Table 2; None means heading is held (r = 0) as in the paper's scenarios
-    I_r: float | None = None
-    k_r: float | None = None
-    k_rr: float | None = None
+    I_r: float | None = _param(None, "kg m^2", "yaw inertia (not in Table 2; none: heading held)")
+    k_r: float | None = _param(None, "N m s", "linear yaw drag (not in Table 2)")
+    k_rr: float | None = _param(None, "N m s^2", "quadratic yaw drag (not in Table 2)")
 
     @property
     def has_yaw(self) -> bool:

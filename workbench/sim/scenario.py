@@ -29,31 +29,119 @@ PAPER_KD = (37.0, 15.0, 4.0)
 
 
 @dataclass(frozen=True)
+class Range:
+    """The allowed values of a number field, declared next to it: `validate` checks it and
+    `python -m workbench docs` prints it, so the two cannot disagree. A bound given as text is
+    another field's value ("T") or a difference of fields ("duration - T")."""
+
+    lo: float | str
+    hi: float | str
+    lo_open: bool = False
+    hi_open: bool = False
+    finite: bool = True  # False: +inf is allowed as the upper bound (tau_max)
+
+    def bounds(self, s: Any) -> tuple[float, float]:
+        return _bound(s, self.lo), _bound(s, self.hi)
+
+    def text(self) -> str:
+        def show(b: float | str) -> str:
+            return b if isinstance(b, str) else ("inf" if math.isinf(b) else f"{b:g}")
+
+        return (
+            f"{'(' if self.lo_open else '['}{show(self.lo)}, {show(self.hi)}"
+            f"{')' if self.hi_open else ']'}"
+        )
+
+
+def _bound(s: Any, b: float | str) -> float:
+    if not isinstance(b, str):
+        return float(b)
+    first, *rest = (name.strip() for name in b.split(" - "))
+    return getattr(s, first) - sum(getattr(s, name) for name in rest)
+
+
+def spec(default: Any = dataclasses.MISSING, *, unit: str = "", doc: str = "", **kw: Any) -> Any:
+    """A field with its unit, meaning and (`range=Range(...)`) allowed values as metadata."""
+    meta = {"unit": unit, "doc": doc, "range": kw.pop("range", None)}
+    return field(default=default, metadata=meta, **kw)
+
+
+HALF_PI = math.pi / 2
+
+
+@dataclass(frozen=True)
 class Scenario:
     """One experiment setting. Times in s, forces in N; per-axis tuples are (x, y, z)."""
 
-    name: str = "custom"
-    vehicle: VehicleParams = field(default_factory=VehicleParams)
-    noise: NoiseCase = field(default_factory=lambda: PAPER_CASES[1])
-    noise_case: int | None = 1  # the paper's case number, or None for a custom noise
-    process_noise: str = "none"  # how Q enters the plant: none | velocity | force
-    reference: Reference = field(default_factory=PaperReference)
-    T: float = 0.01  # control sampling time
-    duration: float = 100.0
-    dt: float = INTEGRATION_STEP  # RK4 step of the plant
-    steady_start: float = 20.0  # steady-state RMS window is t >= steady_start
-    seed: int = 0
-    kp: tuple[float, float, float] = PAPER_KP
-    kd: tuple[float, float, float] = PAPER_KD
-    psi_c: float = 0.0  # held heading, |psi_c| < pi/2
-    tau_max: float = math.inf  # thruster saturation on every axis (inf: none, as in the paper)
-    added_mass_scale: float = 1.0  # plant added mass = scale x nominal (unknown to controllers)
-    drag_scale: float = 1.0
-    buoyancy_scale: float = 1.0
-    current: tuple[float, float, float] = (0.0, 0.0, 0.0)  # constant ocean current, earth, m/s
-    current_tau: float = 0.0  # Gauss-Markov time constant of a varying current (0: constant)
-    current_sigma: float = 0.0  # stationary std of the varying part, m/s per axis
-    divergence_bound: float = 1000.0  # |position error| beyond this (m) stops the run
+    name: str = spec("custom", doc="label in tables and traces")
+    vehicle: VehicleParams = spec(
+        doc="nominal vehicle (Table 2), table [vehicle]", default_factory=VehicleParams
+    )
+    noise: NoiseCase = spec(
+        doc="noise variances, table [noise]", default_factory=lambda: PAPER_CASES[1]
+    )
+    noise_case: int | None = spec(1, doc="the paper's case number 1-3, or none for custom noise")
+    process_noise: str = spec("none", doc="how Q enters the plant: none, velocity or force")
+    reference: Reference = spec(doc="table [reference], see below", default_factory=PaperReference)
+    dt: float = spec(
+        INTEGRATION_STEP,
+        unit="s",
+        doc="RK4 step of the plant; T must be a multiple of it",
+        range=Range(0, 1, lo_open=True),
+    )
+    T: float = spec(0.01, unit="s", doc="control sampling time", range=Range(0, 10, lo_open=True))
+    duration: float = spec(100.0, unit="s", doc="length of the run", range=Range("T", 1e5))
+    steady_start: float = spec(
+        20.0,
+        unit="s",
+        doc="steady-state RMS window is t >= steady_start",
+        range=Range(0, "duration - T"),
+    )
+    seed: int = spec(0, doc="default seed of a run (integers in [0, 2^63))")
+    kp: tuple[float, float, float] = spec(
+        PAPER_KP, unit="1/s^2", doc="proportional gains (x, y, z)", range=Range(0, 1e6)
+    )
+    kd: tuple[float, float, float] = spec(
+        PAPER_KD, unit="1/s", doc="derivative gains (x, y, z)", range=Range(0, 1e6)
+    )
+    psi_c: float = spec(
+        0.0,
+        unit="rad",
+        doc="held heading",
+        range=Range(-HALF_PI, HALF_PI, lo_open=True, hi_open=True),
+    )
+    tau_max: float = spec(
+        math.inf,
+        unit="N",
+        doc='thruster saturation on every axis ("inf" or "none": none, as in the paper)',
+        range=Range(0, math.inf, lo_open=True, finite=False),
+    )
+    added_mass_scale: float = spec(
+        1.0, doc="plant added mass = scale x nominal (unknown to controllers)", range=Range(0, 100)
+    )
+    drag_scale: float = spec(1.0, doc="plant drag = scale x nominal", range=Range(0, 100))
+    buoyancy_scale: float = spec(1.0, doc="plant W = scale x nominal", range=Range(0, 100))
+    current: tuple[float, float, float] = spec(
+        (0.0, 0.0, 0.0), unit="m/s", doc="constant ocean current, earth frame", range=Range(-10, 10)
+    )
+    current_tau: float = spec(
+        0.0,
+        unit="s",
+        doc="Gauss-Markov time constant of a varying current (0: constant)",
+        range=Range(0, 1e6),
+    )
+    current_sigma: float = spec(
+        0.0,
+        unit="m/s",
+        doc="stationary std of the varying current per axis (needs current_tau > 0)",
+        range=Range(0, 10),
+    )
+    divergence_bound: float = spec(
+        1000.0,
+        unit="m",
+        doc="|position error| beyond this stops the run as diverged",
+        range=Range(0, 1e9, lo_open=True),
+    )
 
     def __post_init__(self) -> None:
         validate(self)
@@ -87,17 +175,29 @@ class Scenario:
         return hashlib.sha256(blob).hexdigest()[:12]
 
 
-def _finite(name: str, value: Any, lo: float, hi: float, lo_open: bool = False) -> None:
-    ok = isinstance(value, (int, float)) and not isinstance(value, bool) and math.isfinite(value)
+def _check_range(s: Scenario, name: str, value: Any, r: Range) -> None:
+    lo, hi = r.bounds(s)
+    ok = isinstance(value, (int, float)) and not isinstance(value, bool) and not math.isnan(value)
+    ok = ok and (math.isfinite(value) or (not r.finite and value == math.inf))
     if ok:
-        ok = (value > lo if lo_open else value >= lo) and value <= hi
+        ok = (value > lo if r.lo_open else value >= lo) and (
+            value < hi if r.hi_open else value <= hi
+        )
     if not ok:
-        bracket = "(" if lo_open else "["
-        raise ScenarioError(f"{name}={value!r}: allowed range {bracket}{lo:g}, {hi:g}]")
+        unit = FIELD_UNITS.get(name, "")
+        here = ""
+        if isinstance(r.lo, str) or isinstance(r.hi, str):
+            here = f" (here [{lo:g}, {hi:g}])"
+        raise ScenarioError(
+            f"{name}={value!r}: allowed range {r.text()}" + (f" {unit}" if unit else "") + here
+        )
 
 
 def validate(s: Scenario) -> None:
-    """Check every field; raise ScenarioError naming the first bad one."""
+    """Check every field; raise ScenarioError naming the first bad one.
+
+    Number fields are checked against the `Range` declared next to them (in field order, so a
+    bound that names another field is checked after that field)."""
     if not isinstance(s.name, str) or not s.name:
         raise ScenarioError(f"name={s.name!r}: must be a non-empty string")
     try:
@@ -114,38 +214,33 @@ def validate(s: Scenario) -> None:
         )
     if s.noise_case is not None and s.noise_case not in PAPER_CASES:
         raise ScenarioError(f"noise_case={s.noise_case!r}: allowed 1, 2, 3 or none")
-    _finite("dt", s.dt, 0.0, 1.0, lo_open=True)
-    _finite("T", s.T, 0.0, 10.0, lo_open=True)
-    ratio = s.T / s.dt
-    if abs(ratio - round(ratio)) > 1e-9 * max(1.0, ratio) or round(ratio) < 1:
-        raise ScenarioError(f"T={s.T!r}: must be a positive multiple of dt={s.dt!r}")
-    _finite("duration", s.duration, s.T, 1e5)
-    steps = s.duration / s.T
-    if abs(steps - round(steps)) > 1e-9 * max(1.0, steps):
-        raise ScenarioError(f"duration={s.duration!r}: must be a multiple of T={s.T!r}")
-    _finite("steady_start", s.steady_start, 0.0, s.duration - s.T)
     if not isinstance(s.seed, int) or isinstance(s.seed, bool) or s.seed < 0 or s.seed >= 2**63:
         raise ScenarioError(f"seed={s.seed!r}: allowed integers in [0, 2^63)")
-    for name in ("kp", "kd"):
-        gains = getattr(s, name)
-        if len(gains) != 3:
-            raise ScenarioError(f"{name}={list(gains)!r}: need 3 gains (x, y, z)")
-        for g in gains:
-            _finite(name, g, 0.0, 1e6)
-    _finite("psi_c", s.psi_c, -math.pi / 2 + 1e-9, math.pi / 2 - 1e-9)
-    if not (isinstance(s.tau_max, (int, float)) and s.tau_max > 0) or math.isnan(s.tau_max):
-        raise ScenarioError(f"tau_max={s.tau_max!r}: allowed range (0, inf] N")
-    for name in ("added_mass_scale", "drag_scale", "buoyancy_scale"):
-        _finite(name, getattr(s, name), 0.0, 100.0)
-    if len(s.current) != 3:
-        raise ScenarioError(f"current={list(s.current)!r}: need 3 components (x, y, z)")
-    for c in s.current:
-        _finite("current", c, -10.0, 10.0)
-    _finite("current_tau", s.current_tau, 0.0, 1e6)
-    _finite("current_sigma", s.current_sigma, 0.0, 10.0)
+    for f in dataclasses.fields(s):
+        r = f.metadata.get("range")
+        if r is None:
+            continue
+        value = getattr(s, f.name)
+        if isinstance(f.default, tuple):
+            if not isinstance(value, tuple | list) or len(value) != 3:
+                raise ScenarioError(f"{f.name}={list(value)!r}: need 3 values (x, y, z)")
+            for v in value:
+                _check_range(s, f.name, v, r)
+        else:
+            _check_range(s, f.name, value, r)
+        if f.name == "T":
+            ratio = s.T / s.dt
+            if abs(ratio - round(ratio)) > 1e-9 * max(1.0, ratio) or round(ratio) < 1:
+                raise ScenarioError(f"T={s.T!r}: must be a positive multiple of dt={s.dt!r}")
+        if f.name == "duration":
+            steps = s.duration / s.T
+            if abs(steps - round(steps)) > 1e-9 * max(1.0, steps):
+                raise ScenarioError(f"duration={s.duration!r}: must be a multiple of T={s.T!r}")
     if s.current_sigma > 0 and s.current_tau <= 0:
         raise ScenarioError("current_sigma>0 needs current_tau>0 (the Gauss-Markov time constant)")
-    _finite("divergence_bound", s.divergence_bound, 0.0, 1e9, lo_open=True)
+
+
+FIELD_UNITS = {f.name: f.metadata.get("unit", "") for f in dataclasses.fields(Scenario)}
 
 
 # --- built-ins ------------------------------------------------------------------------------------

@@ -1,0 +1,234 @@
+"""docs/reference.md, generated from the code (`python -m workbench docs`), never hand-copied.
+
+Every value comes from a dataclass field, its declared metadata (unit, meaning, `Range`), a
+docstring or the controller registry, so the reference cannot drift from what the code
+accepts; tests/test_docs.py fails when the committed file is out of date.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import inspect
+import math
+import typing
+from typing import Any
+
+from controllers import base as controller_base
+from controllers import estimators
+from workbench.sim.model import VehicleParams
+from workbench.sim.noise import PAPER_CASES, PROCESS_NOISE_MODES
+from workbench.sim.reference import REFERENCE_KINDS
+from workbench.sim.registry import builtin_entries, describe, options_schema
+from workbench.sim.scenario import Scenario, builtin_scenarios
+
+
+def reference_markdown() -> str:
+    parts = [
+        "# Reference (generated)\n",
+        "Written by `python -m workbench docs` from the code; do not edit by hand (a test "
+        "fails when this file is out of date). Units are SI; per-axis values are (x, y, z) "
+        "= (surge, sway, heave).\n",
+        scenario_section(),
+        noise_section(),
+        reference_section(),
+        vehicle_section(),
+        interface_section(),
+        estimator_section(),
+        controller_section(),
+        builtin_scenario_section(),
+    ]
+    return "\n".join(parts)
+
+
+def table(columns: list[str], rows: list[list[str]]) -> str:
+    def cell(text: str) -> str:
+        return str(text).replace("|", "\\|").replace("\n", " ")
+
+    lines = ["| " + " | ".join(columns) + " |", "|" + "|".join("---" for _ in columns) + "|"]
+    lines += ["| " + " | ".join(cell(c) for c in row) + " |" for row in rows]
+    return "\n".join(lines) + "\n"
+
+
+def type_name(hint: Any) -> str:
+    origin, args = typing.get_origin(hint), typing.get_args(hint)
+    if origin is typing.Literal:
+        return " or ".join(repr(c) for c in args)
+    if origin is tuple:
+        return "(" + ", ".join("..." if a is Ellipsis else type_name(a) for a in args) + ")"
+    if args and all(isinstance(a, type) and dataclasses.is_dataclass(a) for a in args):
+        return "table"  # a union of dataclasses (the reference kinds)
+    if args:
+        return " or ".join(type_name(a) for a in args)
+    if hint is type(None):
+        return "None"
+    return str(getattr(hint, "__name__", None) or hint).replace("typing.", "")
+
+
+def default_text(f: dataclasses.Field) -> str:
+    if f.default is not dataclasses.MISSING:
+        value = f.default
+    elif f.default_factory is not dataclasses.MISSING:
+        value = f.default_factory()
+    else:
+        return "(required)"
+    if isinstance(value, float) and math.isinf(value):
+        return "inf"
+    if dataclasses.is_dataclass(value):
+        return type(value).__name__
+    return f"`{value!r}`"
+
+
+def first_paragraph(obj: Any) -> str:
+    doc = inspect.getdoc(obj) or ""
+    return " ".join(doc.split("\n\n")[0].split())
+
+
+def scenario_section() -> str:
+    hints = typing.get_type_hints(Scenario)
+    rows = []
+    for f in dataclasses.fields(Scenario):
+        r = f.metadata.get("range")
+        rows.append(
+            [
+                f"`{f.name}`",
+                type_name(hints[f.name]),
+                default_text(f),
+                r.text() if r is not None else "",
+                f.metadata.get("unit", ""),
+                f.metadata.get("doc", ""),
+            ]
+        )
+    return (
+        "## Scenario fields\n\n"
+        + first_paragraph(Scenario)
+        + ' Top-level keys of a scenario TOML file (plus `base = "paper-case1"` to start from '
+        "a built-in); `load_scenario(name, **overrides)` takes the same names. A bound named "
+        "after a field is that field's value.\n\n"
+        + table(["field", "type", "default", "allowed", "unit", "meaning"], rows)
+    )
+
+
+def noise_section() -> str:
+    rows = [[str(case), str(list(n.q)), str(list(n.r))] for case, n in PAPER_CASES.items()]
+    return (
+        "## Noise: table `[noise]`\n\n"
+        "Keys: `case` (1, 2 or 3), or `q` and `r` (3 variances each, finite and >= 0), and "
+        f"`mode` (one of {', '.join(f'`{m}`' for m in PROCESS_NOISE_MODES)}: how Q enters the "
+        "plant). The paper's cases:\n\n" + table(["case", "Q (process)", "R (measurement)"], rows)
+    )
+
+
+def reference_section() -> str:
+    out = [
+        "## Reference kinds: table `[reference]`\n",
+        '`kind = "..."` and that kind\'s parameters (all optional, defaults below).\n',
+    ]
+    for kind, cls in REFERENCE_KINDS.items():
+        hints = typing.get_type_hints(cls)
+        rows = [
+            [f"`{f.name}`", type_name(hints[f.name]), default_text(f)]
+            for f in dataclasses.fields(cls)
+            if f.init
+        ]
+        out.append(f"### `{kind}`\n\n{first_paragraph(cls)}\n")
+        out.append(table(["parameter", "type", "default"], rows) if rows else "No parameters.\n")
+    return "\n".join(out)
+
+
+def vehicle_section() -> str:
+    rows = [
+        [f"`{f.name}`", default_text(f), f.metadata.get("unit", ""), f.metadata.get("doc", "")]
+        for f in dataclasses.fields(VehicleParams)
+    ]
+    return (
+        "## Vehicle parameters (Table 2): table `[vehicle]`\n\n"
+        + first_paragraph(VehicleParams)
+        + " The plant integrates these scaled by `added_mass_scale`, `drag_scale` and "
+        "`buoyancy_scale`; controllers are told the nominal values only.\n\n"
+        + table(["parameter", "value", "unit", "meaning"], rows)
+    )
+
+
+def _dataclass_rows(cls: type) -> list[list[str]]:
+    hints = typing.get_type_hints(cls)
+    return [[f"`{f.name}`", type_name(hints[f.name])] for f in dataclasses.fields(cls)]
+
+
+def interface_section() -> str:
+    ctx_doc = first_paragraph(controller_base.ControlContext)
+    obs_doc = first_paragraph(controller_base.Observation)
+    obs_rows = [
+        [f"`{name}`", type_name(hint)]
+        for name, hint in typing.get_type_hints(controller_base.Observation).items()
+    ]
+    est = controller_base.Estimator
+    update_sig = str(inspect.signature(est.update)).replace("'", "")
+    return (
+        "## The controller interface\n\n"
+        + (inspect.getdoc(controller_base.Controller) or "").replace("\n", "  \n")
+        + "\n\n### ControlContext (handed to `reset`)\n\n"
+        + ctx_doc
+        + "\n\n"
+        + table(["field", "type"], _dataclass_rows(controller_base.ControlContext))
+        + "\n### Observation (handed to `step`)\n\n"
+        + obs_doc
+        + "\n\n"
+        + table(["field", "type"], obs_rows)
+        + "\n### Estimator\n\n"
+        + (inspect.getdoc(est) or "")
+        + f"\n\n`update{update_sig}`\n\n"
+        + first_paragraph(estimators.make_estimator)
+        + " "
+        + (inspect.getdoc(estimators.make_estimator) or "").split("\n\n", 1)[-1].replace("\n", " ")
+        + "\n\nCheck a new controller with `python -m workbench check-controller "
+        "path/to/file.py:ClassName` before a long study.\n"
+    )
+
+
+def estimator_section() -> str:
+    out = [
+        "## Estimators\n",
+        "Built by name (`make_estimator(name, **options)`, the `estimator` option of the laws); "
+        "options read from each estimator's declared options.\n",
+    ]
+    for name in estimators.ESTIMATORS:
+        obj = estimators.make_estimator(name)
+        opts = getattr(obj, "options", None)
+        if opts is not None and dataclasses.is_dataclass(opts):
+            schema: type | None = type(opts)
+        else:
+            schema, _ = options_schema(type(obj))
+        rows = []
+        if schema is not None:
+            hints = typing.get_type_hints(schema)
+            rows = [
+                [f"`{f.name}`", type_name(hints.get(f.name, Any)), default_text(f)]
+                for f in dataclasses.fields(schema)
+            ]
+        out.append(f"### `{name}`\n\n{first_paragraph(type(obj))}\n")
+        out.append(table(["option", "type", "default"], rows) if rows else "No options.\n")
+    return "\n".join(out)
+
+
+def controller_section() -> str:
+    out = [
+        "## Controllers (built-in)\n",
+        "Options as `--controller-opt key=value` (or `NAME.key=value` with several "
+        "controllers), `[controllers.NAME]` in a compare config, or keywords of "
+        "`workbench.make_controller`. `python -m workbench list --verbose` prints the same.\n",
+    ]
+    for name, entry in builtin_entries().items():
+        rows = [[f"`{o}`", kind.replace("|", "or"), d] for o, kind, d in describe(entry)]
+        out.append(f"### `{name}`\n\n{first_paragraph(entry.target())}\n")
+        out.append(table(["option", "type", "default"], rows))
+    return "\n".join(out)
+
+
+def builtin_scenario_section() -> str:
+    rows = []
+    for name, sc in builtin_scenarios().items():
+        case = str(sc.noise_case) if sc.noise_case else "custom"
+        rows.append([f"`{name}`", f"{sc.T:g}", f"{sc.duration:g}", case, sc.digest()])
+    return "## Built-in scenarios\n\n" + table(
+        ["name", "T (s)", "duration (s)", "noise case", "digest"], rows
+    )
