@@ -58,15 +58,15 @@ def rows_of(results: Any, experiment: str) -> pd.DataFrame:
 
 
 def summarize(rows: pd.DataFrame, by: list[str], metric: str = "rms_steady_3d") -> pd.DataFrame:
-    """Mean, 95% t-interval and run counts of `metric` per group; failed or diverged runs are
-    counted, never averaged."""
-    from workbench.report.tables import t_interval
+    """Mean, 95% interval (`log_t_interval`: an RMS cannot go below zero) and run counts of
+    `metric` per group; failed or diverged runs are counted, never averaged."""
+    from workbench.report.intervals import log_t_interval
 
     out = []
     for key, g in rows.groupby(by, sort=False):
         key = key if isinstance(key, tuple) else (key,)
         ok = g[g["status"] == "ok"]
-        mean, lo, hi = t_interval(ok[metric]) if len(ok) else (math.nan,) * 3
+        mean, lo, hi = log_t_interval(ok[metric]) if len(ok) else (math.nan,) * 3
         out.append(
             {
                 **dict(zip(by, key, strict=True)),

@@ -27,11 +27,15 @@ from jinja2 import Environment, FileSystemLoader, StrictUndefined
 
 from workbench.report import beyond as beyond_section
 from workbench.report import figures as F
+from workbench.report import glance
 from workbench.report import tables as T
+from workbench.report.intervals import METHOD as INTERVAL_METHOD
+from workbench.report.markdown_blocks import markdown_blocks
 from workbench.study.results import atomic_write_text
 
 TEMPLATES = Path(__file__).resolve().parent / "templates"
 CHECK = " ✓"  # marks a value that reproduces the paper's (see tables.agrees)
+FOLD_ROWS = 8  # tables longer than this fold under <details> (summary first)
 
 
 # --- formatting -----------------------------------------------------------------------------------
@@ -78,6 +82,14 @@ def label_columns(exp: dict[str, Any]) -> list[str]:
     return list(exp["cells"][0]["labels"]) if exp["cells"] else []
 
 
+def uses_text(r: Any) -> str:
+    """The flags of a cell that knew more than the paper's laws do (oracle, nominal model)."""
+    text = "; uses true velocity (oracle)" if r.get("oracle", False) else ""
+    if r.get("nominal_model", False):
+        text += "; uses the nominal model (told the vehicle's parameters)"
+    return text
+
+
 def display_rms(df: pd.DataFrame, labels: list[str]) -> tuple[list[str], list[list[str]]]:
     steady = df["steady_from_s"].iloc[0] if len(df) else math.nan
     cols = [*labels, "axis", "whole-run RMS (m) [95% CI]", f"steady t>={fmt(steady)} s RMS (m)"]
@@ -94,7 +106,7 @@ def display_rms(df: pd.DataFrame, labels: list[str]) -> tuple[list[str], list[li
         row.append(fmt(r["paper"]))
         row.append(ratio(r["ratio_whole"], r["agree_whole"]))
         row.append(ratio(r["ratio_steady"], r["agree_steady"]))
-        row.append(r["status"] + ("; uses true velocity (oracle)" if r["oracle"] else ""))
+        row.append(r["status"] + uses_text(r))
         if show_fail:
             row.append(fmt(r["solver_failures"]))
         rows.append(row)
@@ -163,7 +175,16 @@ class Writer:
         self.figures: list[str] = []
         self.tables: list[str] = []
 
-    def table(self, name: str, title: str, cols, rows, numeric: pd.DataFrame | None, note=""):
+    def table(
+        self,
+        name: str,
+        title: str,
+        cols,
+        rows,
+        numeric: pd.DataFrame | None,
+        note="",
+        fold: bool | None = None,
+    ):
         md = markdown(cols, rows)
         atomic_write_text(self.out / "tables" / f"{name}.md", f"# {title}\n\n{md}")
         frame = numeric if numeric is not None else pd.DataFrame(rows, columns=cols)
@@ -175,6 +196,7 @@ class Writer:
             "columns": cols,
             "rows": rows,
             "note": note,
+            "fold": len(rows) > FOLD_ROWS if fold is None else fold,
             "csv": f"tables/{name}.csv",
             "md": f"tables/{name}.md",
         }
@@ -200,9 +222,10 @@ def experiment_blocks(res: T.Results, exp: dict[str, Any], w: Writer) -> list[di
         head += exp["note"]
     blocks.append(para(head))
     numeric = T.build_table(res, exp)
-    if numeric is not None and exp["cells"]:
+    table = None
+    if numeric is not None and exp["cells"]:  # summary first: figures, then the long table
         cols, rows = DISPLAY[exp["kind"]](numeric, labels)
-        blocks.append(w.table(exp["name"], exp["title"], cols, rows, numeric))
+        table = w.table(exp["name"], exp["title"], cols, rows, numeric)
         if exp["kind"] == "rms" and exp.get("section") != "beyond":  # beyond draws its own
             fig = F.fig_rms_bars(numeric, labels, exp["title"])
             blocks.append(w.figure(f"{exp['name']}_rms", fig, f"{exp['title']}: mean, 95% CI"))
@@ -210,6 +233,8 @@ def experiment_blocks(res: T.Results, exp: dict[str, Any], w: Writer) -> list[di
             fig = F.fig_run_time(numeric, labels, exp["title"])
             blocks.append(w.figure(f"{exp['name']}_time", fig, exp["title"]))
     blocks += special_figures(res, exp, w)
+    if table is not None:
+        blocks.append(table)
     return blocks
 
 
@@ -257,7 +282,7 @@ def special_figures(res: T.Results, exp: dict[str, Any], w: Writer) -> list[dict
                 "measured:"
             )
         )
-        blocks.append({"kind": "pre", "text": (w.out / "bench.md").read_text()})
+        blocks += markdown_blocks((w.out / "bench.md").read_text())
     if name == "table8" and cases:
         lines = [
             (lbl, (tr or {}).get("step_us_percentiles", []))
@@ -438,13 +463,31 @@ def T_paper(table: str, controller: str, case: int, n: int | None = None) -> dic
     return {"table": table, "controller": controller, "noise_case": case, "ensemble_N": n}
 
 
+def glance_blocks(res: T.Results, w: Writer) -> list[dict[str, Any]]:
+    """The at-a-glance figure and its sentences: the first thing the page shows."""
+    points = glance.glance_points(res)
+    if points.empty:
+        return [para(s) for s in glance.glance_sentences(points)]
+    atomic_write_text(w.out / "tables" / "glance.csv", points.to_csv(index=False))
+    w.tables.append("glance")
+    caption = (
+        "Every paper table cell: ours (mean over seeds; RMS over the whole run) against the "
+        "paper's, log-log; circles RMS, squares compute time (data: tables/glance.csv)"
+    )
+    block = w.figure("glance", glance.glance_figure(points), caption)
+    block.update(kind="glance", items=glance.glance_sentences(points))
+    return [block]
+
+
 def summary_blocks(res: T.Results, w: Writer) -> list[dict[str, Any]]:
-    blocks: list[dict[str, Any]] = [
+    blocks: list[dict[str, Any]] = glance_blocks(res, w)
+    blocks += [
         para(
             f"A paper value counts as reproduced when ours/paper is within {T.AGREE_LOW:g}-"
             f"{T.AGREE_HIGH:g} (marked {CHECK.strip()} in the tables); the 95% CIs show whether "
             "a difference could be seed luck. "
-            "Counts are over the (noise case, axis) values the paper gives."
+            "Counts are over the (noise case, axis) values the paper gives. "
+            f"RMS intervals: {INTERVAL_METHOD}."
         )
     ]
     rows_all = []
@@ -459,7 +502,7 @@ def summary_blocks(res: T.Results, w: Writer) -> list[dict[str, Any]]:
     if rows_all:
         cols = ["experiment", "rows", "paper values", "whole reproduces", "whole ours/paper"]
         cols += ["steady reproduces", "steady ours/paper", "no value (failed/diverged)"]
-        blocks.append(w.table("verdicts", "What reproduces", cols, rows_all, None))
+        blocks.append(w.table("verdicts", "What reproduces", cols, rows_all, None, fold=False))
     blocks.append({"kind": "list", "items": findings(res)})
     return blocks
 

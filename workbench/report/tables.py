@@ -17,6 +17,7 @@ import numpy as np
 import pandas as pd
 from scipy import stats
 
+from workbench.report.intervals import log_t_interval
 from workbench.study.results import ResultStore
 
 AXES = ("x", "y", "z")
@@ -173,13 +174,14 @@ def rms_table(res: Results, exp: dict[str, Any]) -> pd.DataFrame:
         runs = res.cell_runs(cell)
         st = cell_status(cell, runs)
         ok = _ok(runs)
-        oracle = bool(len(ok) and ok["used_oracle"].astype(str).isin(["True", "true"]).any())
+        oracle = _flag(ok, "used_oracle")
+        nominal = _flag(ok, "used_nominal_model")
         for axis in AXES:
             row: dict[str, Any] = {"cell": ci, **cell["labels"], "axis": axis}
             paper = paper_value(res.paper, cell["paper"], axis)
             for kind in ("whole", "steady"):
                 col = f"rms_{kind}_{axis}"
-                mean, lo, hi = t_interval(ok[col]) if len(ok) else (math.nan,) * 3
+                mean, lo, hi = log_t_interval(ok[col]) if len(ok) else (math.nan,) * 3
                 row.update({f"{kind}_mean": mean, f"{kind}_lo": lo, f"{kind}_hi": hi})
                 row[f"ratio_{kind}"] = mean / paper if np.isfinite(paper) and paper else math.nan
                 row[f"agree_{kind}"] = agrees(paper, mean)
@@ -187,8 +189,16 @@ def rms_table(res: Results, exp: dict[str, Any]) -> pd.DataFrame:
             row.update(_status_cols(st, cell))
             row["solver_failures"] = _info_sum(runs, "info_solver_failures")
             row["oracle"] = oracle
+            row["nominal_model"] = nominal
             rows.append(row)
     return pd.DataFrame(rows)
+
+
+def _flag(ok: pd.DataFrame, column: str) -> bool:
+    """Did any successful run of the cell use it (oracle, nominal model)? False if unrecorded."""
+    if not len(ok) or column not in ok:
+        return False
+    return bool(ok[column].astype(str).isin(["True", "true"]).any())
 
 
 def _status_cols(st: dict[str, Any], cell: dict[str, Any]) -> dict[str, Any]:

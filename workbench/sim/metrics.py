@@ -62,6 +62,7 @@ def run_metrics(trace: Trace, saturation_limit: float | None = None) -> dict[str
         "reason": trace.reason,
         "fail_time": trace.fail_time,
         "used_oracle": trace.used_oracle,
+        "used_nominal_model": trace.used_nominal_model,
         "n_steps": trace.n_done,
         "duration": float(trace.t[-1]) if len(trace.t) else 0.0,
     }

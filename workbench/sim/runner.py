@@ -140,6 +140,7 @@ def run(
 
     name = str(getattr(controller, "name", type(controller).__name__))
     wants_oracle = bool(getattr(controller, "needs_oracle", False))
+    wants_model = bool(getattr(controller, "needs_nominal_model", False))  # as control_context
     status, reason, fail_step = "ok", "", None
     start = time.perf_counter()
     try:
@@ -278,6 +279,7 @@ def run(
         fail_time=None if fail_step is None else fail_step * T,
         decision_period=int(getattr(controller, "decision_period", 1) or 1),
         used_oracle=wants_oracle,
+        used_nominal_model=wants_model,
         tau_limit=float(min(scenario.tau_max, float(getattr(controller, "tau_limit", math.inf)))),
         info=info,
         wall_s=wall,

@@ -48,6 +48,7 @@ class Trace:
     fail_time: float | None = None
     decision_period: int = 1
     used_oracle: bool = False
+    used_nominal_model: bool = False  # it was told the nominal vehicle model (ctx.nominal)
     tau_limit: float = float("inf")
     info: dict[str, float] = field(default_factory=dict)
     wall_s: float = 0.0
