@@ -6,7 +6,7 @@ STAMP := $(VENV)/.installed
 SEEDS ?= 20
 JOBS ?=
 
-.PHONY: test test-slow test-explore compare quick report bench lint format clean
+.PHONY: test test-slow test-explore test-browser compare quick report bench lint format clean
 
 $(STAMP): pyproject.toml
 	test -x $(PY) || $(PYTHON) -m venv $(VENV)
@@ -20,6 +20,12 @@ test: $(STAMP)
 
 test-slow: $(STAMP)
 	$(PY) -m pytest -q -m slow --hypothesis-profile=ci
+
+# the report in headless Chromium (Debian's package, installed with apt-get when missing);
+# screenshots of the first screens go to reports/screenshots/
+test-browser: $(STAMP)
+	command -v chromium || (apt-get update && apt-get install -y chromium)
+	$(PY) -m pytest -q -m browser --hypothesis-profile=ci tests/test_browser.py
 
 # random exploration of the property tests: new examples on every run (not for CI)
 test-explore: $(STAMP)
