@@ -12,8 +12,8 @@ import os
 from pathlib import Path
 
 import pytest
-
 from headless import HEIGHT, Browser, chromium
+
 from workbench.cli.main import main
 
 pytestmark = pytest.mark.browser
@@ -60,7 +60,7 @@ def check_page(browser: Browser, index: Path, shot: str) -> None:
     browser.screenshot(SHOTS / shot)
     assert screen["fig"] is not None, "no at-a-glance figure (id glance-figure)"
     top, bottom, width = screen["fig"]
-    assert screen["scroll"] == 0 and 0 <= top and bottom <= HEIGHT and width >= 400, screen
+    assert screen["scroll"] == 0 and top >= 0 and bottom <= HEIGHT and width >= 400, screen
     v_top, _ = screen["verdicts"]
     assert v_top < HEIGHT - 100, screen  # the verdict sentences start on the first screen
     details = browser.evaluate("document.querySelectorAll('details').length")
