@@ -162,7 +162,8 @@ def test_controller_names_are_escaped(serial: Path) -> None:
 
 
 def test_one_cell_recomputed_from_raw_runs(quick: Path) -> None:
-    """TDC, case 2, axis y of Table 5, from runs.csv with scipy's own t-interval."""
+    """TDC, case 2, axis y of Table 5, from runs.csv with scipy's own t-interval, taken on the
+    log of the mean (delta-method scale s / (mean sqrt(n))): an RMS interval stays above 0."""
     runs = pd.read_csv(quick / "data" / "runs.csv")
     manifest = json.loads((quick / "data" / "manifest.json").read_text())
     exp = next(e for e in manifest["experiments"] if e["name"] == "table5")
@@ -174,7 +175,9 @@ def test_one_cell_recomputed_from_raw_runs(quick: Path) -> None:
     assert sorted(mine["seed"]) == [0, 1] and set(mine["status"]) == {"ok"}
     for kind in ("whole", "steady"):
         x = mine[f"rms_{kind}_y"].to_numpy()
-        lo, hi = stats.t.interval(0.95, len(x) - 1, loc=x.mean(), scale=stats.sem(x))
+        log_scale = stats.sem(x) / x.mean()
+        lo, hi = np.exp(stats.t.interval(0.95, len(x) - 1, loc=np.log(x.mean()), scale=log_scale))
+        assert 0 < lo < x.mean() < hi
         table = pd.read_csv(quick / "tables" / "table5.csv")
         row = table[(table["controller"] == "TDC") & (table["case"] == 2) & (table["axis"] == "y")]
         assert row[f"{kind}_mean"].item() == pytest.approx(x.mean(), rel=1e-12)
