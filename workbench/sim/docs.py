@@ -14,11 +14,12 @@ import typing
 from typing import Any
 
 from controllers import base as controller_base
-from controllers import estimators
+from controllers import estimator_registry
+from controllers.estimator_registry import estimator_entries
 from workbench.sim.model import VehicleParams
 from workbench.sim.noise import PAPER_CASES, PROCESS_NOISE_MODES
 from workbench.sim.reference import REFERENCE_KINDS
-from workbench.sim.registry import builtin_entries, describe, options_schema
+from workbench.sim.registry import builtin_entries, describe
 from workbench.sim.scenario import Scenario, builtin_scenarios
 
 
@@ -163,6 +164,8 @@ def interface_section() -> str:
     ]
     est = controller_base.Estimator
     update_sig = str(inspect.signature(est.update)).replace("'", "")
+    paragraphs = (inspect.getdoc(estimator_registry) or "").split("\n\n")
+    protocol = next((p for p in paragraphs if p.startswith("Protocol")), "")
     return (
         "## The controller interface\n\n"
         + (inspect.getdoc(controller_base.Controller) or "").replace("\n", "  \n")
@@ -175,11 +178,9 @@ def interface_section() -> str:
         + "\n\n"
         + table(["field", "type"], obs_rows)
         + "\n### Estimator\n\n"
-        + (inspect.getdoc(est) or "")
+        + first_paragraph(est)
         + f"\n\n`update{update_sig}`\n\n"
-        + first_paragraph(estimators.make_estimator)
-        + " "
-        + (inspect.getdoc(estimators.make_estimator) or "").split("\n\n", 1)[-1].replace("\n", " ")
+        + protocol.replace("\n", "  \n")
         + "\n\nCheck a new controller with `python -m workbench check-controller "
         "path/to/file.py:ClassName` before a long study.\n"
     )
@@ -188,24 +189,22 @@ def interface_section() -> str:
 def estimator_section() -> str:
     out = [
         "## Estimators\n",
-        "Built by name (`make_estimator(name, **options)`, the `estimator` option of the laws); "
-        "options read from each estimator's declared options.\n",
+        "The built-ins of the estimator registry (`controllers.estimator_registry`, which also "
+        "finds installed plug-ins), by name: the `estimator` option of the laws, or "
+        "`make_estimator(name, **options)`. Options are each estimator's `options_class`.\n",
     ]
-    for name in estimators.ESTIMATORS:
-        obj = estimators.make_estimator(name)
-        opts = getattr(obj, "options", None)
-        if opts is not None and dataclasses.is_dataclass(opts):
-            schema: type | None = type(opts)
-        else:
-            schema, _ = options_schema(type(obj))
-        rows = []
-        if schema is not None:
-            hints = typing.get_type_hints(schema)
-            rows = [
-                [f"`{f.name}`", type_name(hints.get(f.name, Any)), default_text(f)]
-                for f in dataclasses.fields(schema)
-            ]
-        out.append(f"### `{name}`\n\n{first_paragraph(type(obj))}\n")
+    for name, entry in estimator_entries().items():
+        if entry.source != "built-in":  # the reference describes this code, not plug-ins
+            continue
+        cls = entry.load()
+        schema = cls.options_class
+        hints = typing.get_type_hints(schema)
+        rows = [
+            [f"`{f.name}`", type_name(hints.get(f.name, Any)), default_text(f)]
+            for f in dataclasses.fields(schema)
+        ]
+        text = entry.description or first_paragraph(cls)
+        out.append(f"### `{name}`\n\n{text}\n")
         out.append(table(["option", "type", "default"], rows) if rows else "No options.\n")
     return "\n".join(out)
 
