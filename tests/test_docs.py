@@ -21,7 +21,8 @@ def test_ranges_in_the_docs_are_the_ones_validation_uses() -> None:
     assert "| `steady_start` | float | `20.0` | [0, duration - T] | s |" in text
     for kind in ("paper", "step", "ramp", "sine", "helix", "waypoints"):
         assert f"### `{kind}`" in text
-    assert "| `m_u` | `391.5` | kg |" in text
+    assert "| `m_u` | `391.5` | (0, inf) | kg |" in text
+    assert "| `radius` | float | `3.0` | [0, inf) | m |" in text
     assert "| `n_ensemble` | int | `100` |" in text  # EnKF estimator options
     # the declared range is what validation enforces, at both ends
     import pytest
@@ -31,3 +32,18 @@ def test_ranges_in_the_docs_are_the_ones_validation_uses() -> None:
     with pytest.raises(ScenarioError, match=r"psi_c=1.5707963267948966: allowed range \(-1.5708"):
         Scenario(psi_c=1.5707963267948966)
     assert Scenario(T=10.0, duration=10.0, steady_start=0.0).T == 10.0
+
+
+def test_vehicle_and_reference_validation_use_the_declared_ranges() -> None:
+    import pytest
+
+    from workbench.sim.model import VehicleParams
+    from workbench.sim.reference import HelixReference
+
+    with pytest.raises(ValueError, match=r"vehicle.m_u=0.0: allowed range \(0, inf\) kg"):
+        VehicleParams(m_u=0.0).validate()
+    with pytest.raises(ValueError, match=r"vehicle.k_ww=-1.0: allowed range \[0, inf\)"):
+        VehicleParams(k_ww=-1.0).validate()
+    with pytest.raises(ValueError, match=r"reference.period=0.0: allowed range \(0, inf\) s"):
+        HelixReference(period=0.0).validate()
+    VehicleParams(k_ww=0.0).validate()  # the closed end is allowed

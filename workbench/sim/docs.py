@@ -84,21 +84,18 @@ def first_paragraph(obj: Any) -> str:
     return " ".join(doc.split("\n\n")[0].split())
 
 
+def _allowed(f: dataclasses.Field) -> list[str]:
+    """[allowed range, unit] from the field's declared metadata ('' where none is declared)."""
+    r = f.metadata.get("range")
+    return [r.text() if r is not None else "", f.metadata.get("unit", "")]
+
+
 def scenario_section() -> str:
     hints = typing.get_type_hints(Scenario)
     rows = []
     for f in dataclasses.fields(Scenario):
-        r = f.metadata.get("range")
-        rows.append(
-            [
-                f"`{f.name}`",
-                type_name(hints[f.name]),
-                default_text(f),
-                r.text() if r is not None else "",
-                f.metadata.get("unit", ""),
-                f.metadata.get("doc", ""),
-            ]
-        )
+        row = [f"`{f.name}`", type_name(hints[f.name]), default_text(f), *_allowed(f)]
+        rows.append([*row, f.metadata.get("doc", "")])
     return (
         "## Scenario fields\n\n"
         + first_paragraph(Scenario)
@@ -127,18 +124,19 @@ def reference_section() -> str:
     for kind, cls in REFERENCE_KINDS.items():
         hints = typing.get_type_hints(cls)
         rows = [
-            [f"`{f.name}`", type_name(hints[f.name]), default_text(f)]
+            [f"`{f.name}`", type_name(hints[f.name]), default_text(f), *_allowed(f)]
             for f in dataclasses.fields(cls)
             if f.init
         ]
         out.append(f"### `{kind}`\n\n{first_paragraph(cls)}\n")
-        out.append(table(["parameter", "type", "default"], rows) if rows else "No parameters.\n")
+        columns = ["parameter", "type", "default", "allowed", "unit"]
+        out.append(table(columns, rows) if rows else "No parameters.\n")
     return "\n".join(out)
 
 
 def vehicle_section() -> str:
     rows = [
-        [f"`{f.name}`", default_text(f), f.metadata.get("unit", ""), f.metadata.get("doc", "")]
+        [f"`{f.name}`", default_text(f), *_allowed(f), f.metadata.get("doc", "")]
         for f in dataclasses.fields(VehicleParams)
     ]
     return (
@@ -146,7 +144,7 @@ def vehicle_section() -> str:
         + first_paragraph(VehicleParams)
         + " The plant integrates these scaled by `added_mass_scale`, `drag_scale` and "
         "`buoyancy_scale`; controllers are told the nominal values only.\n\n"
-        + table(["parameter", "value", "unit", "meaning"], rows)
+        + table(["parameter", "value", "allowed", "unit", "meaning"], rows)
     )
 
 

@@ -19,38 +19,48 @@ controllers must reject.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field, fields, replace
+from dataclasses import dataclass, replace
 from typing import Any
 
 import numpy as np
 
+from workbench.sim.fields import INF, Range, check_ranges, spec
+
 INTEGRATION_STEP = 0.01  # s, the paper's fixed RK4 step
 
 
-def _param(default: float | None, unit: str, doc: str) -> Any:
-    """A Table 2 parameter with its unit and meaning (printed by `python -m workbench docs`)."""
-    return field(default=default, metadata={"unit": unit, "doc": doc})
+MASS = Range(0, INF, lo_open=True, hi_open=True)  # > 0, finite
+DRAG = Range(0, INF, hi_open=True)  # >= 0, finite
+FINITE = Range(-INF, INF, lo_open=True, hi_open=True)
+
+
+def _param(default: float | None, unit: str, doc: str, allowed: Range = FINITE) -> Any:
+    """A Table 2 parameter with its unit, meaning and allowed range (checked by `validate`,
+    printed by `python -m workbench docs`)."""
+    return spec(default, unit=unit, doc=doc, range=allowed)
 
 
 @dataclass(frozen=True)
 class VehicleParams:
     """Table 2 of the paper. Masses include added mass; `m` is the rigid-body mass M_RB = m I."""
 
-    m: float = _param(219.8, "kg", "weight in air: rigid-body mass, M_RB = m I")
-    m_u: float = _param(391.5, "kg", "mass in surge (added mass included)")
-    m_v: float = _param(639.6, "kg", "mass in sway (added mass included)")
-    m_w: float = _param(639.6, "kg", "mass in heave (added mass included)")
-    k_u: float = _param(16.0, "N s/m", "linear drag, surge")
-    k_uu: float = _param(229.4, "N s^2/m^2", "quadratic drag, surge")
-    k_v: float = _param(131.8, "N s/m", "linear drag, sway")
-    k_vv: float = _param(328.3, "N s^2/m^2", "quadratic drag, sway")
-    k_w: float = _param(65.6, "N s/m", "linear drag, heave")
-    k_ww: float = _param(296.8, "N s^2/m^2", "quadratic drag, heave")
+    m: float = _param(219.8, "kg", "weight in air: rigid-body mass, M_RB = m I", MASS)
+    m_u: float = _param(391.5, "kg", "mass in surge (added mass included)", MASS)
+    m_v: float = _param(639.6, "kg", "mass in sway (added mass included)", MASS)
+    m_w: float = _param(639.6, "kg", "mass in heave (added mass included)", MASS)
+    k_u: float = _param(16.0, "N s/m", "linear drag, surge", DRAG)
+    k_uu: float = _param(229.4, "N s^2/m^2", "quadratic drag, surge", DRAG)
+    k_v: float = _param(131.8, "N s/m", "linear drag, sway", DRAG)
+    k_vv: float = _param(328.3, "N s^2/m^2", "quadratic drag, sway", DRAG)
+    k_w: float = _param(65.6, "N s/m", "linear drag, heave", DRAG)
+    k_ww: float = _param(296.8, "N s^2/m^2", "quadratic drag, heave", DRAG)
     W: float = _param(-5.0, "N", "buoyancy force in heave: g = [0, 0, -W]")
     # yaw row: not in Table 2; None means heading is held (r = 0) as in the paper's scenarios
-    I_r: float | None = _param(None, "kg m^2", "yaw inertia (not in Table 2; none: heading held)")
-    k_r: float | None = _param(None, "N m s", "linear yaw drag (not in Table 2)")
-    k_rr: float | None = _param(None, "N m s^2", "quadratic yaw drag (not in Table 2)")
+    I_r: float | None = _param(
+        None, "kg m^2", "yaw inertia (not in Table 2; none: heading held)", MASS
+    )
+    k_r: float | None = _param(None, "N m s", "linear yaw drag (not in Table 2)", DRAG)
+    k_rr: float | None = _param(None, "N m s^2", "quadratic yaw drag (not in Table 2)", DRAG)
 
     @property
     def has_yaw(self) -> bool:
@@ -97,18 +107,7 @@ class VehicleParams:
 
     def validate(self) -> None:
         """Masses positive, drag non-negative, all finite; the rigid-body mass may not exceed M."""
-        for f in fields(self):
-            value = getattr(self, f.name)
-            if value is None:
-                continue
-            if not isinstance(value, (int, float)) or not math.isfinite(value):
-                raise ValueError(f"vehicle.{f.name}={value!r}: must be a finite number")
-        for name in ("m", "m_u", "m_v", "m_w"):
-            if getattr(self, name) <= 0:
-                raise ValueError(f"vehicle.{name}={getattr(self, name)!r}: allowed range > 0 kg")
-        for name in ("k_u", "k_uu", "k_v", "k_vv", "k_w", "k_ww"):
-            if getattr(self, name) < 0:
-                raise ValueError(f"vehicle.{name}={getattr(self, name)!r}: allowed range >= 0")
+        check_ranges(self, "vehicle.")  # the Range declared with each field
         yaw = (self.I_r, self.k_r, self.k_rr)
         if any(v is None for v in yaw) and not all(v is None for v in yaw):
             raise ValueError("vehicle.I_r, k_r, k_rr: give all three yaw parameters or none")

@@ -12,6 +12,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from workbench.sim.fields import INF, Range, check_ranges, spec
+
 Triple = tuple[float, float, float]
 
 
@@ -117,9 +119,9 @@ class SineReference:
 class HelixReference:
     """A circle of `radius` in the x-y plane at angular rate 2 pi/period, descending at `climb`."""
 
-    radius: float = 3.0
-    period: float = 60.0
-    climb: float = 0.05
+    radius: float = spec(3.0, unit="m", range=Range(0, INF, hi_open=True))
+    period: float = spec(60.0, unit="s", range=Range(0, INF, lo_open=True, hi_open=True))
+    climb: float = spec(0.05, unit="m/s", range=Range(-INF, INF, lo_open=True, hi_open=True))
     center: Triple = (0.0, 0.0, 0.0)
     kind: str = field(default="helix", init=False)
 
@@ -135,12 +137,7 @@ class HelixReference:
         return pos, vel, acc
 
     def validate(self) -> None:
-        if not (math.isfinite(self.radius) and self.radius >= 0):
-            raise ValueError(f"reference.radius={self.radius!r}: allowed range >= 0 m")
-        if not (math.isfinite(self.period) and self.period > 0):
-            raise ValueError(f"reference.period={self.period!r}: allowed range > 0 s")
-        if not math.isfinite(self.climb):
-            raise ValueError(f"reference.climb={self.climb!r}: must be finite")
+        check_ranges(self, "reference.")
         _check_triple("center", self.center)
 
 

@@ -15,55 +15,18 @@ import hashlib
 import json
 import math
 import tomllib
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Any
 
 from workbench.errors import ScenarioError, did_you_mean
+from workbench.sim.fields import Range, spec
 from workbench.sim.model import INTEGRATION_STEP, VehicleParams
 from workbench.sim.noise import NOISE_FREE, PAPER_CASES, PROCESS_NOISE_MODES, NoiseCase
 from workbench.sim.reference import REFERENCE_KINDS, PaperReference, Reference
 
 PAPER_KP = (19.0, 8.0, 3.0)
 PAPER_KD = (37.0, 15.0, 4.0)
-
-
-@dataclass(frozen=True)
-class Range:
-    """The allowed values of a number field, declared next to it: `validate` checks it and
-    `python -m workbench docs` prints it, so the two cannot disagree. A bound given as text is
-    another field's value ("T") or a difference of fields ("duration - T")."""
-
-    lo: float | str
-    hi: float | str
-    lo_open: bool = False
-    hi_open: bool = False
-    finite: bool = True  # False: +inf is allowed as the upper bound (tau_max)
-
-    def bounds(self, s: Any) -> tuple[float, float]:
-        return _bound(s, self.lo), _bound(s, self.hi)
-
-    def text(self) -> str:
-        def show(b: float | str) -> str:
-            return b if isinstance(b, str) else ("inf" if math.isinf(b) else f"{b:g}")
-
-        return (
-            f"{'(' if self.lo_open else '['}{show(self.lo)}, {show(self.hi)}"
-            f"{')' if self.hi_open else ']'}"
-        )
-
-
-def _bound(s: Any, b: float | str) -> float:
-    if not isinstance(b, str):
-        return float(b)
-    first, *rest = (name.strip() for name in b.split(" - "))
-    return getattr(s, first) - sum(getattr(s, name) for name in rest)
-
-
-def spec(default: Any = dataclasses.MISSING, *, unit: str = "", doc: str = "", **kw: Any) -> Any:
-    """A field with its unit, meaning and (`range=Range(...)`) allowed values as metadata."""
-    meta = {"unit": unit, "doc": doc, "range": kw.pop("range", None)}
-    return field(default=default, metadata=meta, **kw)
 
 
 HALF_PI = math.pi / 2
@@ -176,21 +139,8 @@ class Scenario:
 
 
 def _check_range(s: Scenario, name: str, value: Any, r: Range) -> None:
-    lo, hi = r.bounds(s)
-    ok = isinstance(value, (int, float)) and not isinstance(value, bool) and not math.isnan(value)
-    ok = ok and (math.isfinite(value) or (not r.finite and value == math.inf))
-    if ok:
-        ok = (value > lo if r.lo_open else value >= lo) and (
-            value < hi if r.hi_open else value <= hi
-        )
-    if not ok:
-        unit = FIELD_UNITS.get(name, "")
-        here = ""
-        if isinstance(r.lo, str) or isinstance(r.hi, str):
-            here = f" (here [{lo:g}, {hi:g}])"
-        raise ScenarioError(
-            f"{name}={value!r}: allowed range {r.text()}" + (f" {unit}" if unit else "") + here
-        )
+    if not r.contains(s, value):
+        raise ScenarioError(r.message(s, name, value, FIELD_UNITS.get(name, "")))
 
 
 def validate(s: Scenario) -> None:
