@@ -226,6 +226,9 @@ def experiment_blocks(res: T.Results, exp: dict[str, Any], w: Writer) -> list[di
     if numeric is not None and exp["cells"]:  # summary first: figures, then the long table
         cols, rows = DISPLAY[exp["kind"]](numeric, labels)
         table = w.table(exp["name"], exp["title"], cols, rows, numeric)
+        sentence = reproduce_sentence(numeric)
+        if sentence:
+            blocks.append(para(sentence))
         if exp["kind"] == "rms" and exp.get("section") != "beyond":  # beyond draws its own
             fig = F.fig_rms_bars(numeric, labels, exp["title"])
             blocks.append(w.figure(f"{exp['name']}_rms", fig, f"{exp['title']}: mean, 95% CI"))
@@ -236,6 +239,27 @@ def experiment_blocks(res: T.Results, exp: dict[str, Any], w: Writer) -> list[di
     if table is not None:
         blocks.append(table)
     return blocks
+
+
+def reproduce_sentence(numeric: pd.DataFrame) -> str:
+    """'k of n paper values reproduce ...' for an RMS table with paper values, else ''."""
+    if "agree_whole" not in numeric or "paper" not in numeric:
+        return ""
+    with_paper = numeric[np.isfinite(numeric["paper"].astype(float))]
+    if with_paper.empty:
+        return ""
+    parts = []
+    for kind, what in (("whole", "whole-run"), ("steady", "steady-state")):
+        good = int((with_paper[f"agree_{kind}"] == True).sum())  # noqa: E712 - object column
+        r = with_paper[f"ratio_{kind}"].astype(float)
+        r = r[np.isfinite(r)]
+        span = f" (ours/paper {r.min():.3g}-{r.max():.3g})" if len(r) else ""
+        parts.append(f"{good} of {len(with_paper)} {what} RMS values{span}")
+    return (
+        f"Reproduced within {T.AGREE_LOW:g}-{T.AGREE_HIGH:g} of the paper's: "
+        + "; ".join(parts)
+        + "."
+    )
 
 
 def _traced(res: T.Results, exp: dict[str, Any], **labels: Any) -> list[tuple[str, Any]]:
