@@ -63,8 +63,9 @@ def test_glance_comes_first_and_counts_every_paper_cell(small_report: Path) -> N
     assert (points["table"] == "table5").sum() == np.isfinite(table5["paper"]).sum()
     assert set(points["controller"]) >= {"linear", "tdc", "enkf_tde", "mpc"}
     sentences = glance_sentences(points)
-    n = int((points["reproduces"] == True).sum())  # noqa: E712
-    assert sentences[0].startswith(f"{n} of {int((~points['timing']).sum())} paper RMS")
+    rms = points[~points["timing"].astype(bool)]
+    n = int((rms["reproduces"] == True).sum())  # noqa: E712
+    assert sentences[0].startswith(f"{n} of {len(rms)} paper RMS")
 
 
 def test_nominal_model_cells_are_flagged(small_report: Path) -> None:
