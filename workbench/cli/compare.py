@@ -22,7 +22,6 @@ Loading a controller *file* (`path.py:Class`) executes that file: only load file
 from __future__ import annotations
 
 import argparse
-import dataclasses
 import importlib
 import math
 import sys
@@ -39,20 +38,16 @@ from workbench.sim.registry import (
     make_controller,
     options_from_text,
 )
-from workbench.study.catalog import all_experiments
+from workbench.study.catalog import compare_studies
 from workbench.study.compare_config import (
     CompareConfig,
     check_controller_names,
     load_compare_config,
 )
-from workbench.study.executor import ExecutorError, make_executor
-from workbench.study.experiments import (
-    Experiment,
-    Plan,
-    experiment_to_dict,
-)
+from workbench.study.engine import RunsInterrupted, run_cells, write_results
+from workbench.study.executor import make_executor
+from workbench.study.experiments import Plan
 from workbench.study.results import ResultStore, code_version
-from workbench.study.tasks import plan_tasks, run_task
 
 QUICK_SEEDS = 2
 
@@ -176,66 +171,6 @@ def _check_options(spec: ControllerSpec, entries: dict[str, Any], where: str) ->
         return
 
 
-def _constructs(name: str, entries: dict[str, Any]) -> bool:
-    try:
-        make_controller(ControllerSpec(name, {}), entries)
-    except Exception:  # noqa: BLE001
-        return False
-    return True
-
-
-def check_specs(
-    experiments: list[Experiment], entries: dict[str, Any], plan: Plan
-) -> tuple[list[Experiment], dict[str, dict[str, Any]]]:
-    """Build every spec once: bad options are user errors (exit 2) before any run; an MPC
-    backend that cannot be built marks its cells unavailable; a drop-in whose constructor
-    crashes is left to fail its runs (reported). Returns the options in force per spec key."""
-    in_force: dict[str, dict[str, Any]] = {}
-    broken: dict[str, str] = {}
-    default_mpc = ControllerSpec("mpc", dict(plan.options.get("mpc", {})))
-    for exp in experiments:
-        for cell in exp.cells:
-            key = cell.spec.key()
-            if cell.unavailable or key in in_force or key in broken:
-                continue
-            try:
-                ctrl = make_controller(cell.spec, entries)
-            except ControllerError as exc:
-                alt_backend = cell.spec.name == "mpc" and key != default_mpc.key()
-                if alt_backend and entries["mpc"].source.startswith("built-in"):
-                    broken[key] = str(exc)
-                    continue
-                if cell.spec.options and _constructs(cell.spec.name, entries):
-                    raise  # it builds without these options: they are wrong (exit 2)
-                in_force[key] = {"error": str(exc)}  # a broken constructor: its runs fail
-                continue
-            except Exception as exc:  # noqa: BLE001 - a broken drop-in: its runs will fail
-                in_force[key] = {"error": f"{type(exc).__name__}: {exc}"}
-                continue
-            in_force[key] = _options_of(ctrl)
-    if broken:
-        experiments = [
-            dataclasses.replace(
-                e,
-                cells=tuple(
-                    dataclasses.replace(c, unavailable=broken[c.spec.key()])
-                    if c.spec.key() in broken
-                    else c
-                    for c in e.cells
-                ),
-            )
-            for e in experiments
-        ]
-    return experiments, in_force
-
-
-def _options_of(ctrl: Any) -> dict[str, Any]:
-    opts = getattr(ctrl, "options", None)
-    if opts is not None and dataclasses.is_dataclass(opts):
-        return dataclasses.asdict(opts)
-    return dict(opts) if isinstance(opts, dict) else {}
-
-
 # --- the model and assumptions in force -----------------------------------------------------------
 
 
@@ -355,68 +290,51 @@ def _progress(total: int):
 
 def execute(args: argparse.Namespace) -> int:
     from workbench.report.html import render_report
-    from workbench.study.provenance import provenance
 
     start = time.perf_counter()
     config = load_config(args.config)
     settings = _settings(args, config)
     plan, entries, file_sources = build_plan(args, config, settings)
-    experiments = all_experiments(plan)
+    studies = compare_studies(plan)
     if args.only:
         wanted = [w.strip() for w in args.only.split(",") if w.strip()]
-        names = [e.name for e in experiments]
+        names = [e.name for s in studies for e in s.experiments]
         for w in wanted:
             if w not in names:
                 raise UserError(f"--only={w!r}: unknown experiment; available: {', '.join(names)}")
-        experiments = [e for e in experiments if e.name in wanted]
-    experiments, in_force = check_specs(experiments, entries, plan)
+        studies = [s.only(set(wanted)) for s in studies]
+        studies = [s for s in studies if s.experiments]
 
     version = code_version(p.split(":", 1)[0] for p in file_sources)
     budget_s = None if settings["budget_ms"] is None else settings["budget_ms"] / 1e3
-    tasks = plan_tasks(experiments, version, file_sources, budget_s)
     store = ResultStore(args.out)
-    rows: dict[str, dict[str, Any]] = {}
-    todo = []
-    for task in tasks:
-        cached = store.load_row(task.run_id) if args.resume else None
-        if cached is not None and (not task.traced or store.has_trace(task.run_id)):
-            rows[task.run_id] = cached
-        else:
-            todo.append(task)
-    reused = len(rows)
     try:
         executor = make_executor(args.executor, settings["jobs"], args.scheduler)
     except ValueError as exc:
         raise UserError(str(exc)) from None
-    bar = _progress(len(todo))
     try:
-        for _, result in executor.imap(run_task, todo):
-            row = result["row"]
-            row["code_version"] = version
-            if result["trace"] is not None:
-                store.save_trace(row["run_id"], result["trace"])
-            store.save_row(row)
-            rows[row["run_id"]] = row
-            if bar is not None:
-                bar.update(1)
-    except ExecutorError as exc:
+        studies, outcome = run_cells(
+            studies,
+            plan,
+            entries,
+            store=store,
+            executor=executor,
+            version=version,
+            sources=file_sources,
+            step_budget_s=budget_s,
+            resume=args.resume,
+            progress=_progress,
+        )
+    except RunsInterrupted as exc:
         print(
-            f"error: {exc}; {len(rows)} finished runs are saved in {store.runs_dir}: "
+            f"error: {exc}; {exc.saved} finished runs are saved in {store.runs_dir}: "
             "rerun with --resume to continue",
             file=sys.stderr,
         )
         return 1
-    finally:
-        if bar is not None:
-            bar.close()
-    sim_wall = time.perf_counter() - start
-
-    manifest = {
-        "experiments": [experiment_to_dict(e, version) for e in experiments],
-        "controllers": _controllers_table(experiments, entries, in_force),
-        "scenarios": _scenarios_table(experiments),
-        "assumptions": assumptions(plan, in_force),
-        "provenance": provenance(),
+    rows = outcome.rows
+    extra = {
+        "assumptions": assumptions(plan, outcome.in_force),
         "settings": {
             "seeds": settings["seeds"],
             "beyond_seeds": settings["beyond"],
@@ -425,62 +343,21 @@ def execute(args: argparse.Namespace) -> int:
             "executor": args.executor,
             "step_budget_ms": settings["budget_ms"],
             "code_version": version,
-            "runs": len(tasks),
-            "reused": reused,
-            "wall_s": sim_wall,
+            "runs": len(outcome.tasks),
+            "reused": outcome.reused,
+            "wall_s": time.perf_counter() - start,
             "only": args.only,
             "extra_controllers": [s.display for s in plan.extra],
         },
     }
-    store.write_runs_table([rows[t.run_id] for t in tasks])
-    store.write_manifest(manifest)
+    write_results(store, studies, outcome, entries, extra)
     render_report(args.out)
     store.prune(version)
     n_failed = sum(1 for r in rows.values() if r.get("status") == "failed")
     n_div = sum(1 for r in rows.values() if r.get("status") == "diverged")
     print(
-        f"compare: {len(tasks)} runs ({reused} reused, {n_failed} failed, {n_div} diverged) in "
-        f"{time.perf_counter() - start:.1f} s -> {Path(args.out) / 'index.html'}"
+        f"compare: {len(outcome.tasks)} runs ({outcome.reused} reused, {n_failed} failed, "
+        f"{n_div} diverged) in {time.perf_counter() - start:.1f} s -> "
+        f"{Path(args.out) / 'index.html'}"
     )
     return 0
-
-
-def _controllers_table(experiments, entries, in_force) -> list[dict[str, Any]]:
-    seen: dict[str, dict[str, Any]] = {}
-    for exp in experiments:
-        for cell in exp.cells:
-            key = cell.spec.key()
-            if key in seen:
-                continue
-            entry = entries.get(cell.spec.name)
-            seen[key] = {
-                "label": cell.spec.display,
-                "name": cell.spec.name,
-                "source": entry.source if entry else "?",
-                "spec_key": key,
-                "options_in_force": in_force.get(key, {}),
-                "unavailable": cell.unavailable,
-            }
-    return sorted(seen.values(), key=lambda d: (d["name"], d["spec_key"]))
-
-
-def _scenarios_table(experiments) -> list[dict[str, Any]]:
-    seen: dict[str, dict[str, Any]] = {}
-    for exp in experiments:
-        for cell in exp.cells:
-            sc = cell.scenario
-            seen.setdefault(
-                sc.digest(),
-                {
-                    "name": sc.name,
-                    "digest": sc.digest(),
-                    "T": sc.T,
-                    "duration": sc.duration,
-                    "steady_start": sc.steady_start,
-                    "noise_case": sc.noise_case,
-                    "process_noise": sc.process_noise,
-                    "q": list(sc.noise.q),
-                    "r": list(sc.noise.r),
-                },
-            )
-    return sorted(seen.values(), key=lambda d: (d["name"], d["digest"]))

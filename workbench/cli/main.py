@@ -30,12 +30,14 @@ COMMAND_MODULES = {
     "compare": "workbench.cli.compare",
     "report": "workbench.cli.report",
     "bench": "workbench.cli.bench",
+    "study": "workbench.cli.study",
     "new-controller": "workbench.cli.new_controller",
 }
 COMMAND_HELP = {
     "compare": "run the paper's experiments and write the HTML report",
     "report": "re-render the report from reports/data without simulating",
     "bench": "per-step compute-time benchmark -> reports/bench.json",
+    "study": "run a study file (TOML): your scenarios, controllers, sweeps -> HTML report",
     "new-controller": "write a skeleton controller file that runs as is",
 }
 

@@ -65,6 +65,12 @@ class Experiment:
     verdict: bool = True  # count its paper values in "what reproduces" (False: for scale only)
 
 
+def shortened(sc: Scenario) -> Scenario:
+    """The quick-mode scenario: duration x QUICK_FACTOR, steady window at most the second half."""
+    duration = round(sc.duration * QUICK_FACTOR / sc.T) * sc.T
+    return sc.with_(duration=duration, steady_start=min(sc.steady_start, duration / 2))
+
+
 @dataclass(frozen=True)
 class Plan:
     """What the user asked for: seeds, quick mode, extra controllers and option overrides."""
@@ -81,10 +87,7 @@ class Plan:
         sc = builtin_scenario(name)
         if changes:
             sc = sc.with_(**changes)
-        if self.quick:
-            duration = round(sc.duration * QUICK_FACTOR / sc.T) * sc.T
-            sc = sc.with_(duration=duration, steady_start=min(sc.steady_start, duration / 2))
-        return sc
+        return shortened(sc) if self.quick else sc
 
     def spec(self, name: str, label: str, **explicit: Any) -> ControllerSpec:
         """A controller spec: the config's options for `name`, then the experiment's own."""

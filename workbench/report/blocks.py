@@ -1,0 +1,97 @@
+"""Building blocks of a report page: number formatting, markdown tables and the Writer that
+writes tables/*.csv|md and figures/*.svg (atomically) as it collects the page's blocks.
+
+A block is a dict with a `kind` the template knows: heading, para, pre, list, table, figure.
+"""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pandas as pd
+
+from workbench.report import figures as F
+from workbench.study.results import atomic_write_text
+
+CHECK = " ✓"  # marks a value that reproduces the paper's (see tables.agrees)
+
+# --- formatting -----------------------------------------------------------------------------------
+
+
+def fmt(x: Any, digits: int = 4) -> str:
+    if x is None or (isinstance(x, float) and not math.isfinite(x)):
+        return "-"
+    if isinstance(x, (int, np.integer)) and not isinstance(x, bool):
+        return str(int(x))
+    if isinstance(x, (float, np.floating)):
+        return f"{float(x):.{digits}g}"
+    return str(x)
+
+
+def ci(mean: float, lo: float, hi: float) -> str:
+    if not np.isfinite(mean):
+        return "-"
+    if not (np.isfinite(lo) and np.isfinite(hi)):
+        return fmt(mean)
+    return f"{fmt(mean)} [{fmt(lo)}, {fmt(hi)}]"
+
+
+def ratio(r: float, agree: Any) -> str:
+    if not np.isfinite(r):
+        return "-"
+    return f"{r:.3g}" + (CHECK if agree is True else "")
+
+
+def markdown(columns: list[str], rows: list[list[str]]) -> str:
+    def esc(s: str) -> str:
+        return str(s).replace("|", "\\|").replace("\n", " ")
+
+    out = ["| " + " | ".join(esc(c) for c in columns) + " |"]
+    out.append("|" + "|".join("---" for _ in columns) + "|")
+    out += ["| " + " | ".join(esc(c) for c in row) + " |" for row in rows]
+    return "\n".join(out) + "\n"
+
+
+def frame_display(df: pd.DataFrame) -> tuple[list[str], list[list[str]]]:
+    """Any DataFrame as strings (beyond tables, failures, verdicts)."""
+    return [str(c) for c in df.columns], [[fmt(v) for v in row] for row in df.itertuples(False)]
+
+
+# --- the writer -----------------------------------------------------------------------------------
+
+
+class Writer:
+    """Collects blocks for the HTML and writes tables/figures files as it goes."""
+
+    def __init__(self, out: Path) -> None:
+        self.out = out
+        self.figures: list[str] = []
+        self.tables: list[str] = []
+
+    def table(self, name: str, title: str, cols, rows, numeric: pd.DataFrame | None, note=""):
+        md = markdown(cols, rows)
+        atomic_write_text(self.out / "tables" / f"{name}.md", f"# {title}\n\n{md}")
+        frame = numeric if numeric is not None else pd.DataFrame(rows, columns=cols)
+        atomic_write_text(self.out / "tables" / f"{name}.csv", frame.to_csv(index=False))
+        self.tables.append(name)
+        return {
+            "kind": "table",
+            "title": title,
+            "columns": cols,
+            "rows": rows,
+            "note": note,
+            "csv": f"tables/{name}.csv",
+            "md": f"tables/{name}.md",
+        }
+
+    def figure(self, name: str, fig: Any, caption: str) -> dict[str, Any]:
+        F.save_svg(fig, self.out / "figures" / f"{name}.svg")
+        self.figures.append(name)
+        return {"kind": "figure", "src": f"figures/{name}.svg", "caption": caption}
+
+
+def para(text: str) -> dict[str, Any]:
+    return {"kind": "para", "text": text}

@@ -1,0 +1,38 @@
+"""The beyond-the-paper study's report section (renderer kind "beyond"): the generic tables
+of its experiments, then the analysis of `workbench.report.beyond` (numbers computed, never typed
+in)."""
+
+from __future__ import annotations
+
+from typing import Any
+
+from workbench.report import beyond as beyond_section
+from workbench.report import tables as T
+from workbench.report.blocks import Writer, frame_display, para
+from workbench.report.sections.paper import experiment_blocks
+
+
+def beyond_blocks(res: T.Results, w: Writer) -> tuple[str, list[dict[str, Any]]]:
+    title = "Beyond the paper"
+    blocks: list[dict[str, Any]] = []
+    for exp in res.experiments("beyond"):
+        blocks.append({"kind": "heading", "text": exp["title"], "id": exp["name"]})
+        blocks += experiment_blocks(res, exp, w)
+    sec = beyond_section.section(res)
+    title = str(sec.get("title", title))
+    blocks += [para(str(p)) for p in sec.get("paragraphs", [])]
+    for t in sec.get("tables", []):
+        cols, rows = frame_display(t["frame"])
+        blocks.append(
+            w.table(f"beyond_{t['name']}", t["title"], cols, rows, t["frame"], t.get("note", ""))
+        )
+    for f in sec.get("figures", []):
+        blocks.append(w.figure(f"beyond_{f['name']}", f["figure"], f["title"]))
+    return title, blocks
+
+
+def render(res: T.Results, w: Writer, study: dict[str, Any]) -> list[dict[str, Any]]:
+    if not res.experiments("beyond"):
+        return []
+    title, blocks = beyond_blocks(res, w)
+    return [{"id": "beyond", "title": title, "blocks": blocks}]

@@ -1,0 +1,136 @@
+"""A researcher's study (renderer kind "study"): setup, mean [95% CI] per cell, the paired
+comparison with the baseline, RMS vs each swept value, seed-0 trajectories and errors for
+every scenario, and per-step compute-time distributions."""
+
+from __future__ import annotations
+
+from typing import Any
+
+import pandas as pd
+
+from workbench.report import figures as F
+from workbench.report import study_tables as ST
+from workbench.report.blocks import Writer, ci, fmt, para
+from workbench.report.study_figures import fig_sweep
+from workbench.report.tables import Results
+
+TIMING_NOTE = (
+    "Compute times come from the accuracy runs, which ran with other runs in parallel on the "
+    "same machine (no separate timing pass yet): compare them with each other, not across "
+    "machines."
+)
+
+
+def render(res: Results, w: Writer, study: dict[str, Any]) -> list[dict[str, Any]]:
+    meta = study["meta"]
+    table = ST.summary_table(res, study)
+    paired = ST.paired_table(res, study)
+    labels = ST.label_names(study)
+    cols = [c for m in meta["metrics"] for c in ST.metric_columns(m)]
+    setup = [para(study["description"])] if study.get("description") else []
+    setup.append({"kind": "list", "items": _setup_items(meta)})
+    results: list[dict[str, Any]] = [
+        para(
+            "Mean over the seeds that finished ok, with the 95% t-interval of the mean; failed "
+            "or diverged runs are never averaged (the runs column counts them)."
+        )
+    ]
+    if not table.empty:
+        head = [*labels, *(f"{c} ({ST.unit(c)}) [95% CI]" for c in cols), "runs"]
+        rows = [
+            [fmt(r[c]) for c in labels]
+            + [ci(r[f"{c}_mean"], r[f"{c}_lo"], r[f"{c}_hi"]) for c in cols]
+            + [r["status"]]
+            for _, r in table.iterrows()
+        ]
+        results.append(w.table("study_summary", study["title"], head, rows, table))
+    if "step_time" in meta["metrics"]:
+        results.append(para(TIMING_NOTE))
+    comparison = [
+        para(
+            f"Every controller against the baseline {meta['baseline']} on the same scenario, "
+            "sweep point and seeds (common random numbers: the same noise realisation). "
+            "Difference = controller - baseline and ratio = controller / baseline, per seed; "
+            "mean over the seeds where both runs finished ok, with the 95% t-interval."
+        )
+    ]
+    if not paired.empty:
+        head = [*labels, "metric", "difference [95% CI]", "ratio [95% CI]", "paired seeds"]
+        rows = [
+            [fmt(r[c]) for c in labels]
+            + [
+                r["metric"],
+                ci(r["diff_mean"], r["diff_lo"], r["diff_hi"]),
+                ci(r["ratio_mean"], r["ratio_lo"], r["ratio_hi"]),
+                fmt(r["pairs"]),
+            ]
+            for _, r in paired.iterrows()
+        ]
+        comparison.append(
+            w.table("study_paired", f"Paired with {meta['baseline']}", head, rows, paired)
+        )
+    else:
+        comparison.append(para("Only the baseline ran: nothing to compare."))
+    return [
+        {"id": "study_setup", "title": study["title"], "blocks": setup},
+        {"id": "study_results", "title": "Results", "blocks": results},
+        {"id": "study_comparison", "title": "Comparison with the baseline", "blocks": comparison},
+        {"id": "study_figures", "title": "Figures", "blocks": _figures(res, w, study, table)},
+    ]
+
+
+def _setup_items(meta: dict[str, Any]) -> list[str]:
+    seeds = meta["seeds"]
+    items = [
+        f"study file: {meta['file']}; {len(seeds)} seeds per cell ({_seeds(seeds)})"
+        + ("; QUICK mode: runs shortened to a tenth (smoke test only)" if meta["quick"] else ""),
+        f"scenarios: {', '.join(meta['scenarios'])}",
+        f"controllers: {', '.join(meta['controllers'])}; baseline: {meta['baseline']}",
+        f"metrics: {', '.join(meta['metrics'])}",
+    ]
+    if meta.get("steady_start") is not None:
+        items.append(f"steady-state window: t >= {meta['steady_start']:g} s in every scenario")
+    for s in meta["sweeps"]:
+        items.append(f"sweep {s['field']}: {', '.join(map(str, s['values']))}")
+    if not meta["sweeps"]:
+        items.append("no sweeps")
+    return items
+
+
+def _seeds(seeds: list[int]) -> str:
+    if seeds == list(range(len(seeds))):
+        return f"0..{len(seeds) - 1}"
+    return ", ".join(map(str, seeds))
+
+
+def _figures(res: Results, w: Writer, study: dict[str, Any], table: pd.DataFrame) -> list:
+    meta = study["meta"]
+    blocks: list[dict[str, Any]] = []
+    metric = "rms_steady" if "rms_steady" in meta["metrics"] else meta["metrics"][0]
+    if not table.empty:
+        for i, s in enumerate(meta["sweeps"]):
+            title = f"{metric} vs {s['field']}: mean, 95% CI"
+            fig = fig_sweep(table, s["field"], s["values"], ST.metric_columns(metric), title)
+            blocks.append(w.figure(f"study_sweep_{i + 1}", fig, title))
+    cells = ST.study_cells(res, study)
+    first = [(c, g) for c, g in cells if g["point"] == 0]
+    point = ", ".join(
+        f"{s['field']} = {s['values'][0]}" for s in meta["sweeps"]
+    )  # the first sweep point
+    where = f" at {point}" if point else ""
+    seed0 = f"seed {meta['seeds'][0]}"
+    panels = []
+    for j, label in enumerate(meta["scenarios"]):
+        lines = [(c["label"], res.trace(c)) for c, g in first if g["scenario"] == j]
+        panels.append((label, lines))
+    if panels:
+        title = f"Trajectories, {seed0}{where}"
+        blocks.append(w.figure("study_trajectories", F.fig_3d_panels(panels, title), title))
+        title = f"Tracking error vs time, {seed0}{where}"
+        blocks.append(w.figure("study_errors", F.fig_errors(panels, title), title))
+        lines = [(lbl, (tr or {}).get("step_us_percentiles", [])) for lbl, tr in panels[0][1]]
+        if any(len(p) for _, p in lines):
+            title = f"Per-step compute time, {panels[0][0]}, {seed0}{where}"
+            blocks.append(w.figure("study_step_time", F.fig_step_time(lines, title), title))
+            blocks.append(para(TIMING_NOTE))
+    return blocks

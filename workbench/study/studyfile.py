@@ -1,0 +1,529 @@
+"""A researcher's study file (TOML): parse, validate, and expand its sweeps into cells.
+
+Read with tomllib: nothing in the file is executed except the controller files it names
+(`path.py:Class`, relative to the study file). Every error is one `StudyError` line naming the
+file, the key, the value and what is allowed; the scenario and controller validators are reused
+(each sweep value builds its scenario or controller at load time), never duplicated here.
+
+    title = "Helix under a current"        # required
+    description = "..."                     # optional
+    seeds = 20                              # a count (seeds 0..n-1) or a list of seeds
+    baseline = "TDC"                        # a controller label (default: the first controller)
+    metrics = ["rms_whole", "rms_steady"]   # see METRICS
+    steady_start = 20.0                     # optional: every scenario's steady window, s
+    [[scenario]]
+    label = "helix"
+    base = "paper-case1"                    # or name = "<built-in>" / "path.toml" (alone)
+    current = [0.2, 0.0, 0.0]               # any scenario field ...
+    [scenario.reference]                    # ... and sub-table: vehicle, noise, reference
+    kind = "helix"
+    [[controller]]
+    label = "TDC"
+    name = "tdc"                            # registry name or path/to/file.py:Class
+    options = { estimator = "raw" }
+    [[sweep]]
+    field = "T"                             # scenario field, noise.r, reference.radius, ...
+    values = [0.01, 0.02, 0.05]             # or controller.<label>.<option>
+"""
+
+from __future__ import annotations
+
+import copy
+import dataclasses
+import itertools
+import tomllib
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+from controllers.base import ControllerError
+from workbench.errors import ScenarioError, UserError
+from workbench.sim.registry import ControllerSpec, controller_entries, make_controller
+from workbench.sim.scenario import (
+    Scenario,
+    builtin_scenario,
+    builtin_scenarios,
+    scenario_from_dict,
+)
+from workbench.study.base import Study
+from workbench.study.experiments import Cell, Experiment, shortened
+
+# metric name -> (row columns, per axis?, unit, description)
+METRICS: dict[str, tuple[str, bool, str, str]] = {
+    "rms_whole": ("rms_whole", True, "m", "RMS position error over the whole run"),
+    "rms_steady": ("rms_steady", True, "m", "RMS position error over the steady window"),
+    "max_err": ("max_err", True, "m", "largest absolute position error"),
+    "effort": ("effort", False, "N", "RMS of |tau| over the run"),
+    "saturation": ("saturation", False, "", "share of steps with an axis at the limit"),
+    "step_time": ("step_us_mean", False, "us", "mean per-step controller compute time"),
+}
+DEFAULT_METRICS = ("rms_whole", "rms_steady")
+MAX_SEEDS = 1000
+MAX_CELLS = 20000
+
+TOP_KEYS = {
+    "title": "study title (text, required)",
+    "description": "a paragraph shown under the title (text)",
+    "seeds": f"a count 1..{MAX_SEEDS} (seeds 0..n-1) or a list of distinct seeds >= 0",
+    "baseline": "the controller label every other controller is compared with, per seed",
+    "metrics": f"list of: {', '.join(METRICS)} (default: {', '.join(DEFAULT_METRICS)})",
+    "steady_start": "start of the steady-state RMS window in s, for every scenario",
+    "scenario": "[[scenario]] entries: label, and name or base + scenario fields",
+    "controller": "[[controller]] entries: label, name, options",
+    "sweep": "[[sweep]] entries: field, values (their cartesian product)",
+}
+CONTROLLER_KEYS = {"label", "name", "options"}
+SWEEP_KEYS = {"field", "values"}
+SUB_TABLES = ("vehicle", "noise", "reference")
+
+
+class StudyError(UserError):
+    """A bad study file: one line naming the file, the key, the value and what is allowed."""
+
+
+@dataclass(frozen=True)
+class ScenarioEntry:
+    label: str
+    data: dict[str, Any]  # scenario data as scenario_from_dict reads it
+    default_name: str
+    scenario: Scenario  # as built from `data` (before sweeps)
+
+
+@dataclass(frozen=True)
+class ControllerEntry:
+    label: str
+    spec: ControllerSpec
+
+
+@dataclass(frozen=True)
+class Sweep:
+    field: str
+    values: tuple[Any, ...]
+
+    @property
+    def controller(self) -> tuple[str, str] | None:
+        """(label, option) for a controller-option sweep, else None."""
+        if not self.field.startswith("controller."):
+            return None
+        label, _, option = self.field.removeprefix("controller.").rpartition(".")
+        return label, option
+
+
+@dataclass(frozen=True)
+class StudyFile:
+    """The validated file; `cells()` expands it (quick mode, seeds override)."""
+
+    path: Path
+    title: str
+    description: str
+    seeds: tuple[int, ...]
+    baseline: str
+    metrics: tuple[str, ...]
+    steady_start: float | None
+    scenarios: tuple[ScenarioEntry, ...]
+    controllers: tuple[ControllerEntry, ...]
+    sweeps: tuple[Sweep, ...]
+    sources: tuple[str, ...]  # controller files (absolute path:Class), for the registry
+
+    @property
+    def name(self) -> str:
+        return self.path.stem
+
+
+# --- reading ----------------------------------------------------------------------------------
+
+
+def load_study_file(path: str | Path) -> StudyFile:
+    """Read and validate a study file; every value of every sweep is built once here."""
+    path = Path(path)
+    where = path.name
+    try:
+        data = tomllib.loads(path.read_text())
+    except FileNotFoundError:
+        raise StudyError(f"study file {str(path)!r}: not found") from None
+    except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
+        raise StudyError(f"{where}: not valid TOML ({exc})") from None
+    return parse_study(data, path)
+
+
+def parse_study(data: dict[str, Any], path: Path) -> StudyFile:
+    where = path.name
+
+    def fail(text: str) -> StudyError:
+        return StudyError(f"{where}: {text}")
+
+    unknown = sorted(set(data) - set(TOP_KEYS))
+    if unknown:
+        raise fail(f"{unknown[0]}: unknown key; allowed: {', '.join(TOP_KEYS)}")
+    title = data.get("title")
+    if not isinstance(title, str) or not title.strip():
+        raise fail(f"title = {title!r}: expected a non-empty string")
+    description = data.get("description", "")
+    if not isinstance(description, str):
+        raise fail(f"description = {description!r}: expected a string")
+    seeds = parse_seeds(data.get("seeds", 20), "seeds", fail)
+    metrics = data.get("metrics", list(DEFAULT_METRICS))
+    if not isinstance(metrics, list) or not metrics:
+        raise fail(f"metrics = {metrics!r}: expected a non-empty list of {', '.join(METRICS)}")
+    for m in metrics:
+        if m not in METRICS:
+            raise fail(f"metrics: {m!r}: unknown metric; allowed: {', '.join(METRICS)}")
+    if len(set(metrics)) != len(metrics):
+        raise fail(f"metrics = {metrics!r}: a metric is listed twice")
+    steady = data.get("steady_start")
+    if steady is not None and (isinstance(steady, bool) or not isinstance(steady, int | float)):
+        raise fail(f"steady_start = {steady!r}: expected a number of seconds")
+
+    scenarios = _scenarios(data.get("scenario"), path, steady, fail)
+    entries, sources, controllers = _controllers(data.get("controller"), path, fail)
+    labels = [c.label for c in controllers]
+    baseline = data.get("baseline", labels[0])
+    if baseline not in labels:
+        raise fail(f"baseline = {baseline!r}: not a controller label; labels: {', '.join(labels)}")
+    sweeps = _sweeps(data.get("sweep", []), scenarios, controllers, entries, steady, fail)
+    n_cells = len(scenarios) * len(controllers)
+    for s in sweeps:
+        n_cells *= len(s.values)
+    if n_cells > MAX_CELLS:
+        raise fail(f"sweep: {n_cells} cells: allowed at most {MAX_CELLS}")
+    return StudyFile(
+        path=path,
+        title=title.strip(),
+        description=description.strip(),
+        seeds=seeds,
+        baseline=baseline,
+        metrics=tuple(metrics),
+        steady_start=None if steady is None else float(steady),
+        scenarios=tuple(scenarios),
+        controllers=tuple(controllers),
+        sweeps=tuple(sweeps),
+        sources=tuple(sources),
+    )
+
+
+def parse_seeds(value: Any, key: str, fail: Any) -> tuple[int, ...]:
+    """A count (0..n-1) or an explicit list of distinct non-negative integers."""
+    if isinstance(value, int) and not isinstance(value, bool):
+        if not 1 <= value <= MAX_SEEDS:
+            raise fail(f"{key} = {value!r}: allowed a count 1..{MAX_SEEDS} or a list of seeds")
+        return tuple(range(value))
+    if isinstance(value, list) and value:
+        ok = all(isinstance(s, int) and not isinstance(s, bool) and 0 <= s < 2**63 for s in value)
+        if ok and len(set(value)) == len(value) and len(value) <= MAX_SEEDS:
+            return tuple(value)
+    raise fail(
+        f"{key} = {value!r}: allowed a count 1..{MAX_SEEDS} or a list of distinct integers >= 0"
+    )
+
+
+def _entries(value: Any, key: str, fail: Any) -> list[dict[str, Any]]:
+    if value is None or (isinstance(value, list) and not value):
+        raise fail(f"[[{key}]]: at least one entry is needed")
+    if not isinstance(value, list) or not all(isinstance(v, dict) for v in value):
+        raise fail(f"{key} = {value!r}: expected [[{key}]] tables")
+    return value
+
+
+def _label(entry: dict[str, Any], where: str, seen: set[str], fail: Any) -> str:
+    label = entry.get("label")
+    if not isinstance(label, str) or not label.strip():
+        raise fail(f"{where} label = {label!r}: expected a non-empty string")
+    if label in seen:
+        raise fail(f"{where} label = {label!r}: duplicated label")
+    seen.add(label)
+    return label
+
+
+def _scenarios(value: Any, path: Path, steady: Any, fail: Any) -> list[ScenarioEntry]:
+    out: list[ScenarioEntry] = []
+    seen: set[str] = set()
+    for i, entry in enumerate(_entries(value, "scenario", fail), 1):
+        where = f"[[scenario]] {i}"
+        label = _label(entry, where, seen, fail)
+        where = f"[[scenario]] {i} ({label!r})"
+        rest = {k: v for k, v in entry.items() if k != "label"}
+        if "name" in rest:
+            source = rest.pop("name")
+            if rest:
+                raise fail(
+                    f"{where} {sorted(rest)[0]}: not allowed with name = {source!r} "
+                    "(use base = ... to change fields of a built-in)"
+                )
+            data, default_name = _named_scenario(source, path, where, fail)
+        else:
+            if "base" not in rest:
+                raise fail(
+                    f"{where}: needs name = <built-in or file.toml>, or base = <built-in> plus "
+                    f"fields; built-ins: {', '.join(builtin_scenarios())}"
+                )
+            data, default_name = rest, label
+        sc = _build(data, default_name, steady, lambda e, w=where: fail(f"{w} {e}"))
+        out.append(ScenarioEntry(label, data, default_name, sc))
+    return out
+
+
+def _named_scenario(source: Any, path: Path, where: str, fail: Any) -> tuple[dict, str]:
+    if not isinstance(source, str) or not source:
+        raise fail(f"{where} name = {source!r}: expected a built-in name or a .toml path")
+    if not source.endswith(".toml"):
+        try:
+            builtin_scenario(source)
+        except ScenarioError as exc:
+            raise fail(f"{where} name = {source!r}: {exc}") from None
+        return {"base": source}, source
+    file = (path.parent / source).resolve()
+    try:
+        return tomllib.loads(file.read_text()), file.stem
+    except FileNotFoundError:
+        raise fail(f"{where} name = {source!r}: no such file ({file})") from None
+    except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
+        raise fail(f"{where} name = {source!r}: not valid TOML ({exc})") from None
+
+
+def _build(data: dict[str, Any], default_name: str, steady: Any, fail: Any) -> Scenario:
+    """The scenario validators, reused: any error is one line naming the scenario key."""
+    try:
+        sc = scenario_from_dict(data, default_name=default_name)
+        if steady is not None:
+            sc = sc.with_(steady_start=float(steady))
+    except ScenarioError as exc:
+        raise fail(str(exc)) from None
+    return sc
+
+
+def _controllers(value: Any, path: Path, fail: Any):
+    """(registry entries, controller file sources, entries of the file)."""
+    raw = _entries(value, "controller", fail)
+    sources: list[str] = []
+    for i, entry in enumerate(raw, 1):
+        name = entry.get("name")
+        if not isinstance(name, str) or not name:
+            raise fail(f"[[controller]] {i} name = {name!r}: expected a name or path.py:Class")
+        file, sep, cls = name.rpartition(":")
+        if sep and file.endswith(".py"):
+            sources.append(f"{(path.parent / file).resolve()}:{cls}")
+    try:
+        entries = controller_entries(sources)
+    except ControllerError as exc:
+        raise fail(f"[[controller]]: {exc}") from None
+    out: list[ControllerEntry] = []
+    seen: set[str] = set()
+    for i, entry in enumerate(raw, 1):
+        where = f"[[controller]] {i}"
+        label = _label(entry, where, seen, fail)
+        unknown = sorted(set(entry) - CONTROLLER_KEYS)
+        if unknown:
+            raise fail(f"{where} {unknown[0]}: unknown key; allowed: label, name, options")
+        name = _registry_name(entry["name"], path, entries)
+        if name not in entries:
+            raise fail(
+                f"{where} name = {entry['name']!r}: unknown controller; available: "
+                f"{', '.join(sorted(entries))} (or path/to/file.py:ClassName)"
+            )
+        options = entry.get("options", {})
+        if not isinstance(options, dict):
+            raise fail(f"{where} options = {options!r}: expected a table")
+        spec = ControllerSpec(name, dict(options), label)
+        _check_controller(spec, entries, f"{where} ({label!r}) options", fail)
+        out.append(ControllerEntry(label, spec))
+    return entries, sources, out
+
+
+def _registry_name(text: str, path: Path, entries: dict[str, Any]) -> str:
+    if text in entries:
+        return text
+    file, sep, cls = text.rpartition(":")
+    if sep and file.endswith(".py"):
+        wanted = f"{(path.parent / file).resolve()}:{cls}"
+        for entry in entries.values():
+            if entry.source.endswith(wanted) or getattr(entry, "origin", None) == wanted:
+                return entry.name
+    return text
+
+
+def _check_controller(spec: ControllerSpec, entries: dict[str, Any], where: str, fail: Any):
+    """Build the controller once: a bad option is a one-line error before anything runs."""
+    try:
+        make_controller(spec, entries)
+    except ControllerError as exc:
+        raise fail(f"{where}: {exc}") from None
+    except Exception:  # noqa: BLE001 - a crashing constructor is reported per run instead
+        return
+
+
+# --- sweeps -----------------------------------------------------------------------------------
+
+
+def scenario_fields() -> list[str]:
+    """The scenario fields a sweep can name (sub-table fields as table.key)."""
+    top = [f.name for f in dataclasses.fields(Scenario) if f.name not in SUB_TABLES]
+    top.remove("name")
+    return (
+        top
+        + ["vehicle.<field>", "noise.q", "noise.r", "noise.case", "noise.mode"]
+        + ["reference.<field>"]
+    )
+
+
+def _sweeps(value, scenarios, controllers, entries, steady, fail) -> list[Sweep]:
+    if not isinstance(value, list) or not all(isinstance(v, dict) for v in value):
+        raise fail(f"sweep = {value!r}: expected [[sweep]] tables")
+    out: list[Sweep] = []
+    labels = {c.label: c for c in controllers}
+    for i, entry in enumerate(value, 1):
+        where = f"[[sweep]] {i}"
+        unknown = sorted(set(entry) - SWEEP_KEYS)
+        if unknown:
+            raise fail(f"{where} {unknown[0]}: unknown key; allowed: field, values")
+        name, values = entry.get("field"), entry.get("values")
+        if not isinstance(name, str) or not name:
+            raise fail(f"{where} field = {name!r}: expected a field name")
+        where = f"[[sweep]] {i} field = {name!r}"
+        if not isinstance(values, list) or not values:
+            raise fail(f"{where} values = {values!r}: expected a non-empty list")
+        if len({repr(v) for v in values}) != len(values):
+            raise fail(f"{where} values = {values!r}: a value is listed twice")
+        if name in {s.field for s in out}:
+            raise fail(f"{where}: the field is swept twice")
+        sweep = Sweep(name, tuple(values))
+        if sweep.controller is not None:
+            label, option = sweep.controller
+            if label not in labels or not option:
+                raise fail(
+                    f"{where}: unknown controller label {label!r}; labels: {', '.join(labels)}"
+                )
+            c = labels[label]
+            for v in values:
+                spec = ControllerSpec(c.spec.name, {**c.spec.options, option: v}, label)
+                _check_controller(spec, entries, f"{where} value {v!r}", fail)
+        else:
+            _check_scenario_field(name, where, fail)
+            for sc in scenarios:
+                for v in values:
+                    data = with_field(sc.data, sc.scenario, name, v)
+                    _build(
+                        data,
+                        sc.default_name,
+                        steady,
+                        lambda e, v=v, s=sc, w=where: fail(f"{w} value {v!r} ({s.label!r}) {e}"),
+                    )
+        out.append(sweep)
+    return out
+
+
+def _check_scenario_field(name: str, where: str, fail: Any) -> None:
+    table, dot, key = name.partition(".")
+    top = {f.name for f in dataclasses.fields(Scenario)} - set(SUB_TABLES) - {"name"}
+    ok = (not dot and name in top) or (dot and table in SUB_TABLES and key and "." not in key)
+    if not ok:
+        raise fail(
+            f"{where}: unknown sweep field; allowed: {', '.join(scenario_fields())} or "
+            "controller.<label>.<option>"
+        )
+
+
+def with_field(data: dict[str, Any], built: Scenario, name: str, value: Any) -> dict[str, Any]:
+    """Scenario data with one field set: `T`, `vehicle.m_u`, `noise.r`, `reference.radius`.
+
+    Sub-tables start from the built scenario's values, so `noise.r` keeps the scenario's q and
+    `reference.radius` keeps its reference kind and other fields."""
+    d = copy.deepcopy(data)
+    table, dot, key = name.partition(".")
+    if not dot:
+        d[name] = value
+        return d
+    if table == "reference":
+        ref = built.reference
+        sub = {k: _plain(v) for k, v in dataclasses.asdict(ref).items()}
+        sub["kind"] = ref.kind
+    elif table == "noise" and key in ("q", "r"):
+        sub = {"q": list(built.noise.q), "r": list(built.noise.r), "mode": built.process_noise}
+    elif table == "noise":
+        sub = dict(d.get("noise", {}))
+        sub.pop("q" if key == "case" else "case", None)
+        if key == "case":
+            sub.pop("r", None)
+    else:
+        sub = dict(d.get(table, {}))
+    sub[key] = value
+    d[table] = sub
+    return d
+
+
+def _plain(v: Any) -> Any:
+    return [_plain(x) for x in v] if isinstance(v, tuple | list) else v
+
+
+# --- expansion --------------------------------------------------------------------------------
+
+
+def points(study: StudyFile) -> list[dict[str, Any]]:
+    """The cartesian product of the sweeps, in file order ([{}] without sweeps)."""
+    names = [s.field for s in study.sweeps]
+    return [
+        dict(zip(names, combo, strict=True))
+        for combo in itertools.product(*(s.values for s in study.sweeps))
+    ]
+
+
+def to_study(
+    study: StudyFile, *, quick: bool = False, seeds: tuple[int, ...] | None = None
+) -> Study:
+    """The study's cells: sweep point x scenario x controller, every cell traced (seed 0).
+
+    Labels are for display only; the report pairs cells by their grid position (meta.grid) and
+    finds runs by scenario digest + controller spec key."""
+    if seeds is None:
+        seeds = study.seeds[:2] if quick else study.seeds
+    cells: list[Cell] = []
+    grid: list[dict[str, int]] = []
+    for p, point in enumerate(points(study)):
+        for j, entry in enumerate(study.scenarios):
+            data, built = entry.data, entry.scenario
+            for name, value in point.items():
+                if not name.startswith("controller."):
+                    data = with_field(data, built, name, value)
+            sc = scenario_from_dict(data, default_name=entry.default_name)
+            if study.steady_start is not None:
+                sc = sc.with_(steady_start=study.steady_start)
+            if quick:
+                sc = shortened(sc)
+            for k, ctrl in enumerate(study.controllers):
+                opts = dict(ctrl.spec.options)
+                for name, value in point.items():
+                    if (
+                        name.startswith("controller.")
+                        and _sweep_of(study, name).controller[0] == ctrl.label
+                    ):
+                        opts[_sweep_of(study, name).controller[1]] = value
+                spec = ControllerSpec(ctrl.spec.name, opts, ctrl.label)
+                labels = {"scenario": entry.label, **point, "controller": ctrl.label}
+                grid.append({"cell": len(cells), "point": p, "scenario": j, "controller": k})
+                cells.append(Cell(labels, sc, spec, tuple(seeds), traced=True))
+    exp = Experiment(
+        name=f"study_{study.name}",
+        title=study.title,
+        paper_ref="",
+        kind="study",
+        cells=tuple(cells),
+        section="study",
+        verdict=False,
+    )
+    meta = {
+        "file": study.path.name,
+        "baseline": study.baseline,
+        "baseline_index": [c.label for c in study.controllers].index(study.baseline),
+        "metrics": list(study.metrics),
+        "steady_start": study.steady_start,
+        "seeds": list(seeds),
+        "scenarios": [e.label for e in study.scenarios],
+        "controllers": [c.label for c in study.controllers],
+        "sweeps": [{"field": s.field, "values": list(s.values)} for s in study.sweeps],
+        "grid": grid,
+        "quick": quick,
+    }
+    return Study(study.name, study.title, "study", (exp,), study.description, meta)
+
+
+def _sweep_of(study: StudyFile, name: str) -> Sweep:
+    return next(s for s in study.sweeps if s.field == name)
