@@ -300,3 +300,18 @@ values = [0.5, 2.0]
     assert list(one["drag_scale"].unique()) == [0.5, 2.0]
     pd.testing.assert_frame_equal(one[ACCURACY], two[ACCURACY])
     assert (tmp_path / "two" / "data" / "runs.csv").is_file()
+
+
+def test_resume_reuses_every_run_and_bench_times_a_study(tmp_path, capsys):
+    from workbench.cli.bench import bench_study
+
+    path = write(tmp_path, SMALL.replace("seeds = 3", "seeds = 2"))
+    out = tmp_path / "out"
+    assert main(["study", str(path), "--jobs", "1", "--out", str(out)]) == 0
+    first = pd.read_csv(out / "data" / "runs.csv")
+    capsys.readouterr()
+    assert main(["study", str(path), "--jobs", "1", "--out", str(out), "--resume"]) == 0
+    assert "(4 reused," in capsys.readouterr().out
+    pd.testing.assert_frame_equal(first, pd.read_csv(out / "data" / "runs.csv"))
+    timed = bench_study(str(path), quick=True)
+    assert timed["runs"] == 4 and timed["cells"] == 2 and timed["wall_s"] > 0

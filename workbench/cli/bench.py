@@ -31,6 +31,7 @@ from workbench.sim.scenario import builtin_scenario
 
 TARGETS_US = {"enkf_tde_median": 10.0, "mpc_fastest_median": 15.0, "mpc_osqp_median": 30.0}
 TARGET_RUN_S = 0.3
+TARGET_STUDY_S = 120.0  # examples/studies/benchmark.toml: 3 scenarios x 6 controllers x 20 seeds
 
 RUN_CONTROLLERS = [
     ControllerSpec("linear"),
@@ -48,6 +49,12 @@ def configure(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--out", default="reports/bench.json", help="JSON result file")
     parser.add_argument("--repeats", type=int, default=3, help="runs per controller (best kept)")
     parser.add_argument("--quick", action="store_true", help="short runs (smoke test)")
+    parser.add_argument(
+        "--study",
+        default=None,
+        help="also time a whole study file, e.g. examples/studies/benchmark.toml (target: "
+        f"under {TARGET_STUDY_S:g} s on this machine's cores)",
+    )
 
 
 def execute(args: argparse.Namespace) -> int:
@@ -56,6 +63,11 @@ def execute(args: argparse.Namespace) -> int:
     if args.repeats < 1:
         raise UserError(f"--repeats={args.repeats}: allowed integers >= 1")
     result = benchmark(repeats=args.repeats, quick=args.quick)
+    if args.study:
+        result["study"] = bench_study(args.study, args.quick)
+        if not args.quick:
+            wall = result["study"]["wall_s"]
+            result["targets"].append(_target("study file wall (s)", wall, TARGET_STUDY_S))
     out = Path(args.out)
     write_atomic(out, json.dumps(result, indent=2, default=float))
     write_atomic(out.with_suffix(".md"), markdown(result))
@@ -236,6 +248,24 @@ def bench_mpc(n: int) -> list[dict[str, Any]]:
         return bench_backends(n=n)
     except Exception as exc:  # noqa: BLE001
         return [{"name": "mpc", "error": f"{type(exc).__name__}: {exc}"}]
+
+
+def bench_study(path: str, quick: bool) -> dict[str, Any]:
+    """Wall time of a whole study (all cores, results in a temporary directory)."""
+    from workbench.study.api import execute_study
+
+    with tempfile.TemporaryDirectory(prefix="bench-study-") as tmp:
+        t0 = time.perf_counter()
+        run = execute_study(path, quick=quick, jobs=None, out=tmp)
+        wall = time.perf_counter() - t0
+    return {
+        "file": str(path),
+        "runs": len(run.outcome.tasks),
+        "cells": len(run.study.experiments[0].cells),
+        "seeds": len(run.study.meta["seeds"]),
+        "jobs": os.cpu_count(),
+        "wall_s": wall,
+    }
 
 
 def benchmark(repeats: int = 3, quick: bool = False) -> dict[str, Any]:

@@ -17,7 +17,8 @@ def execute(args: argparse.Namespace) -> int:
     data = Path(args.out) / "data"
     if not (data / "manifest.json").is_file() or not (data / "runs.csv").is_file():
         raise UserError(
-            f"--out={args.out!r}: no {data}/manifest.json and runs.csv; run `compare` first"
+            f"--out={args.out!r}: no {data}/manifest.json and runs.csv; "
+            "run `compare` or `study` first"
         )
     path = render_report(args.out)
     print(f"report: {path}")
