@@ -315,3 +315,33 @@ def test_resume_reuses_every_run_and_bench_times_a_study(tmp_path, capsys):
     pd.testing.assert_frame_equal(first, pd.read_csv(out / "data" / "runs.csv"))
     timed = bench_study(str(path), quick=True)
     assert timed["runs"] == 4 and timed["cells"] == 2 and timed["wall_s"] > 0
+
+
+def test_sweeps_of_one_sub_table_combine(tmp_path):
+    text = SMALL + """
+[[sweep]]
+field = "noise.q"
+values = [[0.0, 0.0, 0.0]]
+[[sweep]]
+field = "noise.r"
+values = [[0.1, 0.2, 0.3], [1.0, 1.0, 1.0]]
+"""
+    cells = to_study(load_study_file(write(tmp_path, text))).experiments[0].cells
+    assert {c.scenario.noise.q for c in cells} == {(0.0, 0.0, 0.0)}
+    assert [c.scenario.noise.r for c in cells[::2]] == [(0.1, 0.2, 0.3), (1.0, 1.0, 1.0)]
+
+
+def test_a_combination_of_valid_sweep_values_can_still_be_invalid(tmp_path, capsys):
+    text = SMALL + """
+[[sweep]]
+field = "T"
+values = [0.01, 0.02]
+[[sweep]]
+field = "duration"
+values = [4.0, 4.01]
+"""
+    out = tmp_path / "out"
+    assert main(["study", str(write(tmp_path, text)), "--out", str(out)]) == 2
+    err = capsys.readouterr().err.strip()
+    assert "sweep point" in err and "duration=4.01" in err and len(err.splitlines()) == 1
+    assert not out.exists()

@@ -61,8 +61,7 @@ def metadata_blocks(res: T.Results, w: Writer) -> list[dict[str, Any]]:
         f"runs finished: {p.get('load_average')}",
         "packages: " + ", ".join(f"{k} {v}" for k, v in p.get("packages", {}).items()),
         f"date: {p.get('date')}",
-        f"seeds: 0..{int(s.get('seeds', 1)) - 1} ({s.get('seeds')} per cell); "
-        f"quick: {s.get('quick')}",
+        f"seeds: {_seed_text(s)} ({s.get('seeds')} per cell); quick: {s.get('quick')}",
         f"runs: {s.get('runs')} unique ({s.get('reused')} reused from the cache); executor "
         f"{s.get('executor')}, jobs {s.get('jobs')} (timings were taken with that many runs in "
         "parallel)",
@@ -93,6 +92,13 @@ def metadata_blocks(res: T.Results, w: Writer) -> list[dict[str, Any]]:
         cols = ["label", "controller", "source", "options in force", "unavailable"]
         blocks.append(w.table("controllers", "Controllers and options in force", cols, rows, None))
     return blocks
+
+
+def _seed_text(settings: dict[str, Any]) -> str:
+    seeds = settings.get("seed_list")
+    if seeds and seeds != list(range(len(seeds))):
+        return ", ".join(map(str, seeds))
+    return f"0..{int(settings.get('seeds', 1)) - 1}"
 
 
 def assumption_blocks(res: T.Results, w: Writer) -> list[dict[str, Any]]:

@@ -28,9 +28,6 @@ file, the key, the value and what is allowed; the scenario and controller valida
 
 from __future__ import annotations
 
-import copy
-import dataclasses
-import itertools
 import tomllib
 from dataclasses import dataclass
 from pathlib import Path
@@ -47,6 +44,12 @@ from workbench.sim.scenario import (
 )
 from workbench.study.base import Study
 from workbench.study.experiments import Cell, Experiment, shortened
+from workbench.study.sweeps import (
+    Sweep,
+    check_scenario_field,
+    sweep_points,
+    with_field,
+)
 
 # metric name -> (row columns, per axis?, unit, description)
 METRICS: dict[str, tuple[str, bool, str, str]] = {
@@ -74,7 +77,6 @@ TOP_KEYS = {
 }
 CONTROLLER_KEYS = {"label", "name", "options"}
 SWEEP_KEYS = {"field", "values"}
-SUB_TABLES = ("vehicle", "noise", "reference")
 
 
 class StudyError(UserError):
@@ -93,20 +95,6 @@ class ScenarioEntry:
 class ControllerEntry:
     label: str
     spec: ControllerSpec
-
-
-@dataclass(frozen=True)
-class Sweep:
-    field: str
-    values: tuple[Any, ...]
-
-    @property
-    def controller(self) -> tuple[str, str] | None:
-        """(label, option) for a controller-option sweep, else None."""
-        if not self.field.startswith("controller."):
-            return None
-        label, _, option = self.field.removeprefix("controller.").rpartition(".")
-        return label, option
 
 
 @dataclass(frozen=True)
@@ -281,12 +269,15 @@ def _named_scenario(source: Any, path: Path, where: str, fail: Any) -> tuple[dic
 
 
 def _build(data: dict[str, Any], default_name: str, steady: Any, fail: Any) -> Scenario:
-    """The scenario validators, reused: any error is one line naming the scenario key."""
+    """The scenario validators, reused: any error is one line naming the scenario key.
+    `fail` makes the error from the message, or is the text to put before it."""
     try:
         sc = scenario_from_dict(data, default_name=default_name)
         if steady is not None:
             sc = sc.with_(steady_start=float(steady))
     except ScenarioError as exc:
+        if isinstance(fail, str):
+            raise StudyError(f"{fail} {exc}") from None
         raise fail(str(exc)) from None
     return sc
 
@@ -354,17 +345,6 @@ def _check_controller(spec: ControllerSpec, entries: dict[str, Any], where: str,
 # --- sweeps -----------------------------------------------------------------------------------
 
 
-def scenario_fields() -> list[str]:
-    """The scenario fields a sweep can name (sub-table fields as table.key)."""
-    top = [f.name for f in dataclasses.fields(Scenario) if f.name not in SUB_TABLES]
-    top.remove("name")
-    return (
-        top
-        + ["vehicle.<field>", "noise.q", "noise.r", "noise.case", "noise.mode"]
-        + ["reference.<field>"]
-    )
-
-
 def _sweeps(value, scenarios, controllers, entries, steady, fail) -> list[Sweep]:
     if not isinstance(value, list) or not all(isinstance(v, dict) for v in value):
         raise fail(f"sweep = {value!r}: expected [[sweep]] tables")
@@ -397,7 +377,7 @@ def _sweeps(value, scenarios, controllers, entries, steady, fail) -> list[Sweep]
                 spec = ControllerSpec(c.spec.name, {**c.spec.options, option: v}, label)
                 _check_controller(spec, entries, f"{where} value {v!r}", fail)
         else:
-            _check_scenario_field(name, where, fail)
+            check_scenario_field(name, where, fail)
             for sc in scenarios:
                 for v in values:
                     data = with_field(sc.data, sc.scenario, name, v)
@@ -411,59 +391,12 @@ def _sweeps(value, scenarios, controllers, entries, steady, fail) -> list[Sweep]
     return out
 
 
-def _check_scenario_field(name: str, where: str, fail: Any) -> None:
-    table, dot, key = name.partition(".")
-    top = {f.name for f in dataclasses.fields(Scenario)} - set(SUB_TABLES) - {"name"}
-    ok = (not dot and name in top) or (dot and table in SUB_TABLES and key and "." not in key)
-    if not ok:
-        raise fail(
-            f"{where}: unknown sweep field; allowed: {', '.join(scenario_fields())} or "
-            "controller.<label>.<option>"
-        )
-
-
-def with_field(data: dict[str, Any], built: Scenario, name: str, value: Any) -> dict[str, Any]:
-    """Scenario data with one field set: `T`, `vehicle.m_u`, `noise.r`, `reference.radius`.
-
-    Sub-tables start from the built scenario's values, so `noise.r` keeps the scenario's q and
-    `reference.radius` keeps its reference kind and other fields."""
-    d = copy.deepcopy(data)
-    table, dot, key = name.partition(".")
-    if not dot:
-        d[name] = value
-        return d
-    if table == "reference":
-        ref = built.reference
-        sub = {k: _plain(v) for k, v in dataclasses.asdict(ref).items()}
-        sub["kind"] = ref.kind
-    elif table == "noise" and key in ("q", "r"):
-        sub = {"q": list(built.noise.q), "r": list(built.noise.r), "mode": built.process_noise}
-    elif table == "noise":
-        sub = dict(d.get("noise", {}))
-        sub.pop("q" if key == "case" else "case", None)
-        if key == "case":
-            sub.pop("r", None)
-    else:
-        sub = dict(d.get(table, {}))
-    sub[key] = value
-    d[table] = sub
-    return d
-
-
-def _plain(v: Any) -> Any:
-    return [_plain(x) for x in v] if isinstance(v, tuple | list) else v
-
-
 # --- expansion --------------------------------------------------------------------------------
 
 
 def points(study: StudyFile) -> list[dict[str, Any]]:
     """The cartesian product of the sweeps, in file order ([{}] without sweeps)."""
-    names = [s.field for s in study.sweeps]
-    return [
-        dict(zip(names, combo, strict=True))
-        for combo in itertools.product(*(s.values for s in study.sweeps))
-    ]
+    return sweep_points(study.sweeps)
 
 
 def to_study(
@@ -479,23 +412,21 @@ def to_study(
     grid: list[dict[str, int]] = []
     for p, point in enumerate(points(study)):
         for j, entry in enumerate(study.scenarios):
-            data, built = entry.data, entry.scenario
+            sc = entry.scenario
+            where = f"{study.path.name}: sweep point {point} ({entry.label!r})"
+            data = entry.data
             for name, value in point.items():
                 if not name.startswith("controller."):
-                    data = with_field(data, built, name, value)
-            sc = scenario_from_dict(data, default_name=entry.default_name)
-            if study.steady_start is not None:
-                sc = sc.with_(steady_start=study.steady_start)
+                    data = with_field(data, sc, name, value)
+                    sc = _build(data, entry.default_name, study.steady_start, where)
             if quick:
                 sc = shortened(sc)
             for k, ctrl in enumerate(study.controllers):
                 opts = dict(ctrl.spec.options)
-                for name, value in point.items():
-                    if (
-                        name.startswith("controller.")
-                        and _sweep_of(study, name).controller[0] == ctrl.label
-                    ):
-                        opts[_sweep_of(study, name).controller[1]] = value
+                for sweep in study.sweeps:
+                    target = sweep.controller
+                    if target is not None and target[0] == ctrl.label:
+                        opts[target[1]] = point[sweep.field]
                 spec = ControllerSpec(ctrl.spec.name, opts, ctrl.label)
                 labels = {"scenario": entry.label, **point, "controller": ctrl.label}
                 grid.append({"cell": len(cells), "point": p, "scenario": j, "controller": k})
@@ -523,7 +454,3 @@ def to_study(
         "quick": quick,
     }
     return Study(study.name, study.title, "study", (exp,), study.description, meta)
-
-
-def _sweep_of(study: StudyFile, name: str) -> Sweep:
-    return next(s for s in study.sweeps if s.field == name)

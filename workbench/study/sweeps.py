@@ -1,0 +1,92 @@
+"""Sweeps of a study file: which fields can be swept, one field set in scenario data, and the
+cartesian product of several sweeps."""
+
+from __future__ import annotations
+
+import copy
+import dataclasses
+import itertools
+from collections.abc import Sequence
+from dataclasses import dataclass
+from typing import Any
+
+from workbench.sim.scenario import Scenario
+
+SUB_TABLES = ("vehicle", "noise", "reference")
+
+
+@dataclass(frozen=True)
+class Sweep:
+    field: str
+    values: tuple[Any, ...]
+
+    @property
+    def controller(self) -> tuple[str, str] | None:
+        """(label, option) for a controller-option sweep, else None."""
+        if not self.field.startswith("controller."):
+            return None
+        label, _, option = self.field.removeprefix("controller.").rpartition(".")
+        return label, option
+
+
+def scenario_fields() -> list[str]:
+    """The scenario fields a sweep can name (sub-table fields as table.key)."""
+    top = [f.name for f in dataclasses.fields(Scenario) if f.name not in SUB_TABLES]
+    top.remove("name")
+    return (
+        top
+        + ["vehicle.<field>", "noise.q", "noise.r", "noise.case", "noise.mode"]
+        + ["reference.<field>"]
+    )
+
+
+def check_scenario_field(name: str, where: str, fail: Any) -> None:
+    table, dot, key = name.partition(".")
+    top = {f.name for f in dataclasses.fields(Scenario)} - set(SUB_TABLES) - {"name"}
+    ok = (not dot and name in top) or (dot and table in SUB_TABLES and key and "." not in key)
+    if not ok:
+        raise fail(
+            f"{where}: unknown sweep field; allowed: {', '.join(scenario_fields())} or "
+            "controller.<label>.<option>"
+        )
+
+
+def with_field(data: dict[str, Any], built: Scenario, name: str, value: Any) -> dict[str, Any]:
+    """Scenario data with one field set: `T`, `vehicle.m_u`, `noise.r`, `reference.radius`.
+
+    Sub-tables start from the built scenario's values, so `noise.r` keeps the scenario's q and
+    `reference.radius` keeps its reference kind and other fields."""
+    d = copy.deepcopy(data)
+    table, dot, key = name.partition(".")
+    if not dot:
+        d[name] = value
+        return d
+    if table == "reference":
+        ref = built.reference
+        sub = {k: _plain(v) for k, v in dataclasses.asdict(ref).items()}
+        sub["kind"] = ref.kind
+    elif table == "noise" and key in ("q", "r"):
+        sub = {"q": list(built.noise.q), "r": list(built.noise.r), "mode": built.process_noise}
+    elif table == "noise":
+        sub = dict(d.get("noise", {}))
+        sub.pop("q" if key == "case" else "case", None)
+        if key == "case":
+            sub.pop("r", None)
+    else:
+        sub = dict(d.get(table, {}))
+    sub[key] = value
+    d[table] = sub
+    return d
+
+
+def _plain(v: Any) -> Any:
+    return [_plain(x) for x in v] if isinstance(v, tuple | list) else v
+
+
+def sweep_points(sweeps: Sequence[Sweep]) -> list[dict[str, Any]]:
+    """The cartesian product of the sweeps' values, in order ([{}] without sweeps)."""
+    names = [s.field for s in sweeps]
+    return [
+        dict(zip(names, combo, strict=True))
+        for combo in itertools.product(*(s.values for s in sweeps))
+    ]
