@@ -257,13 +257,22 @@ def claims_blocks(res: T.Results, w: Writer) -> list[dict[str, Any]]:
     return blocks
 
 
-def _cell_means(res: T.Results, exp_name: str, col: str, **labels: Any) -> dict[str, float]:
-    """Mean of `col` (per axis) over the ok runs of the first cell matching labels."""
+def _spec_matches(cell: dict[str, Any], name: str, options: dict[str, Any]) -> bool:
+    """Is the cell's controller spec `name` with (at least) these options?"""
+    opts = cell["spec"]["options"]
+    return cell["spec"]["name"] == name and all(opts.get(k) == v for k, v in options.items())
+
+
+def _cell_means(
+    res: T.Results, exp_name: str, col: str, name: str, case: int | None = None, **options: Any
+) -> dict[str, float]:
+    """Mean of `col` (per axis) over the ok runs of the first cell whose controller spec is
+    `name` with `options` (and noise case `case`): selected by spec, never by display label."""
     exp = res.experiment(exp_name)
     if exp is None:
         return {}
     for cell in exp["cells"]:
-        if all(cell["labels"].get(k) == v for k, v in labels.items()):
+        if _spec_matches(cell, name, options) and case in (None, cell["labels"].get("case")):
             ok = T._ok(res.cell_runs(cell))
             if ok.empty:
                 return {}
@@ -286,7 +295,7 @@ def findings(res: T.Results) -> list[str]:
             "(N, noise case) cells of Table 3, although the heave measurement variance R_z "
             "ranges from 0.04 to 1.0: its numbers barely depend on the noise."
         )
-    free = _cell_means(res, "reading_noise_free", "rms_whole", controller="TDC")
+    free = _cell_means(res, "reading_noise_free", "rms_whole", "tdc", estimator="raw")
     p_enkf = {a: T.paper_value(paper, T_paper("table5", "enkf_tde", 1, 100), a) for a in T.AXES}
     if free and all(np.isfinite(list(p_enkf.values()))):
         out.append(
@@ -296,20 +305,20 @@ def findings(res: T.Results) -> list[str]:
             f"{fmt(p_enkf['z'] / free['z'], 3)}x in z. A noisy run cannot have less error than "
             "the noise-free transient unless the RMS window excludes it."
         )
-    ours = _cell_means(res, "table5", "rms_whole", controller="EnKF-TDE (N=100)", case=1)
-    ours_ss = _cell_means(res, "table5", "rms_steady", controller="EnKF-TDE (N=100)", case=1)
+    ours = _cell_means(res, "table5", "rms_whole", "enkf_tde", 1, n_ensemble=100)
+    ours_ss = _cell_means(res, "table5", "rms_steady", "enkf_tde", 1, n_ensemble=100)
     if ours and ours_ss:
         out.append(
             f"Our EnKF-TDE (realizable tde forecast), case 1: whole-run {_xyz(ours)}, steady "
             f"{_xyz(ours_ss)} against the paper's {_xyz(p_enkf)}."
         )
-    orc = _cell_means(res, "reading_forecast", "rms_whole", forecast="oracle (true v)", case=1)
+    orc = _cell_means(res, "reading_forecast", "rms_whole", "enkf_tde", 1, forecast="oracle")
     if orc:
         out.append(
             f"With eq. (41) read literally (the forecast uses the simulator's true velocity, "
             f"which no real filter has), case 1 whole-run RMS becomes {_xyz(orc)}."
         )
-    lin = _cell_means(res, "table5", "rms_whole", controller="Linear (PD)", case=1)
+    lin = _cell_means(res, "table5", "rms_whole", "linear", 1, form="pd")
     p_lin = {a: T.paper_value(paper, T_paper("table5", "linear", 1), a) for a in ("x", "y")}
     if lin and all(np.isfinite(list(p_lin.values()))):
         out.append(
@@ -317,14 +326,14 @@ def findings(res: T.Results) -> list[str]:
             f"{fmt(lin['x'], 3)} m, y {fmt(lin['y'], 3)} m in case 1 against the paper's "
             f"{fmt(p_lin['x'], 3)} / {fmt(p_lin['y'], 3)} m."
         )
-    for exp_name, label_key, label in (
-        ("reading_tdc", "reading", "eq. (15) literal"),
-        ("reading_forecast", "forecast", "printed eq. (45)"),
+    for exp_name, name, option, label in (
+        ("reading_tdc", "tdc", {"reading": "literal"}, "eq. (15) literal"),
+        ("reading_forecast", "enkf_tde", {"forecast": "printed"}, "printed eq. (45)"),
     ):
         exp = res.experiment(exp_name)
         if exp is None:
             continue
-        cells = [c for c in exp["cells"] if c["labels"].get(label_key) == label]
+        cells = [c for c in exp["cells"] if _spec_matches(c, name, option)]
         runs = pd.concat([res.cell_runs(c) for c in cells]) if cells else pd.DataFrame()
         if len(runs):
             div = runs[runs["status"] == "diverged"]
