@@ -1,9 +1,9 @@
 """`python -m workbench compare`: run every experiment and write the report.
 
-Flow: options (CLI > --config TOML > defaults) -> experiments (workbench.study.experiments)
--> unique runs -> cached rows reused with --resume -> the rest on the executor, each row
-saved atomically as it arrives -> data/runs.csv + data/manifest.json -> the report
-(workbench.report.html).
+Flow: options (CLI > --config TOML > defaults) -> the paper study and the beyond study
+(workbench.study.catalog) -> the study engine (workbench.study.engine: unique runs, cached rows
+reused with --resume, the rest on the executor, each row saved atomically as it arrives,
+data/runs.csv + data/manifest.json) -> the report (workbench.report.html).
 The previous report stays untouched until every run is done.
 
 Compare config (TOML, parsed by workbench.study.compare_config with tomllib: never executes code):
