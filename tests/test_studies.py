@@ -318,7 +318,9 @@ def test_resume_reuses_every_run_and_bench_times_a_study(tmp_path, capsys):
 
 
 def test_sweeps_of_one_sub_table_combine(tmp_path):
-    text = SMALL + """
+    text = (
+        SMALL
+        + """
 [[sweep]]
 field = "noise.q"
 values = [[0.0, 0.0, 0.0]]
@@ -326,13 +328,16 @@ values = [[0.0, 0.0, 0.0]]
 field = "noise.r"
 values = [[0.1, 0.2, 0.3], [1.0, 1.0, 1.0]]
 """
+    )
     cells = to_study(load_study_file(write(tmp_path, text))).experiments[0].cells
     assert {c.scenario.noise.q for c in cells} == {(0.0, 0.0, 0.0)}
     assert [c.scenario.noise.r for c in cells[::2]] == [(0.1, 0.2, 0.3), (1.0, 1.0, 1.0)]
 
 
 def test_a_combination_of_valid_sweep_values_can_still_be_invalid(tmp_path, capsys):
-    text = SMALL + """
+    text = (
+        SMALL
+        + """
 [[sweep]]
 field = "T"
 values = [0.01, 0.02]
@@ -340,8 +345,30 @@ values = [0.01, 0.02]
 field = "duration"
 values = [4.0, 4.01]
 """
+    )
     out = tmp_path / "out"
     assert main(["study", str(write(tmp_path, text)), "--out", str(out)]) == 2
     err = capsys.readouterr().err.strip()
     assert "sweep point" in err and "duration=4.01" in err and len(err.splitlines()) == 1
     assert not out.exists()
+
+
+def test_failed_runs_are_counted_not_averaged(tmp_path):
+    faulty = ROOT / "tests" / "faulty_controllers.py"
+    text = (
+        SMALL.replace("seeds = 3", "seeds = 2")
+        + f"""
+[[controller]]
+label = "raises"
+name = "{faulty}:RaiseAtStep"
+"""
+    )
+    out = tmp_path / "out"
+    assert main(["study", str(write(tmp_path, text)), "--jobs", "1", "--out", str(out)]) == 0
+    table = pd.read_csv(out / "tables" / "study_summary.csv")
+    row = table[table["controller"] == "raises"].iloc[0]
+    assert row["ok"] == 0 and row["status"].startswith("0/2 ok; 2 failed")
+    assert math.isnan(row["rms_whole_x_mean"])
+    paired = pd.read_csv(out / "tables" / "study_paired.csv")
+    assert (paired[paired["controller"] == "raises"]["pairs"] == 0).all()
+    assert "2 runs did not finish ok" in (out / "index.html").read_text()
