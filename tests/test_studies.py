@@ -372,3 +372,26 @@ name = "{faulty}:RaiseAtStep"
     paired = pd.read_csv(out / "tables" / "study_paired.csv")
     assert (paired[paired["controller"] == "raises"]["pairs"] == 0).all()
     assert "2 runs did not finish ok" in (out / "index.html").read_text()
+
+
+def test_schema_matches_the_parser_and_the_examples():
+    import json
+    import tomllib
+
+    from workbench.study.studyfile import TOP_KEYS
+    from workbench.study.studyschema import study_schema
+
+    schema = json.loads(json.dumps(study_schema()))  # plain JSON
+    props = schema["properties"]
+    assert set(props) == set(TOP_KEYS)
+    entry = {k: props[k]["items"]["properties"] for k in ("scenario", "controller", "sweep")}
+    assert {"T", "drag_scale", "current", "reference", "noise", "base", "name"} <= set(
+        entry["scenario"]
+    )
+    for path in EXAMPLES:
+        data = tomllib.loads(path.read_text())
+        assert set(schema["required"]) <= set(data) <= set(props), path.name
+        for key, fields in entry.items():
+            for item in data.get(key, []):
+                assert set(item) <= set(fields), (path.name, key, item)
+        assert set(data.get("metrics", [])) <= set(props["metrics"]["items"]["enum"])

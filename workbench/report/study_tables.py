@@ -14,26 +14,17 @@ import numpy as np
 import pandas as pd
 
 from workbench.report.tables import AXES, Results, cell_status, t_interval
-
-# metric -> (row column stem, per axis?, unit, text); kept beside the study file's METRICS
-METRIC_COLUMNS: dict[str, tuple[str, bool, str]] = {
-    "rms_whole": ("rms_whole", True, "m"),
-    "rms_steady": ("rms_steady", True, "m"),
-    "max_err": ("max_err", True, "m"),
-    "effort": ("effort", False, "N"),
-    "saturation": ("saturation", False, "share"),
-    "step_time": ("step_us_mean", False, "us"),
-}
+from workbench.study.studyfile import METRICS
 
 
 def metric_columns(metric: str) -> list[str]:
     """The run-row columns of a metric: per axis (rms_steady_x, ...) or one (effort)."""
-    stem, per_axis, _ = METRIC_COLUMNS[metric]
+    stem, per_axis, _, _ = METRICS[metric]
     return [f"{stem}_{a}" for a in AXES] if per_axis else [stem]
 
 
 def unit(column: str) -> str:
-    for stem, _, u in METRIC_COLUMNS.values():
+    for stem, _, u, _ in METRICS.values():
         if column == stem or column.rsplit("_", 1)[0] == stem:
             return u
     return ""

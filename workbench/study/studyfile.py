@@ -57,7 +57,7 @@ METRICS: dict[str, tuple[str, bool, str, str]] = {
     "rms_steady": ("rms_steady", True, "m", "RMS position error over the steady window"),
     "max_err": ("max_err", True, "m", "largest absolute position error"),
     "effort": ("effort", False, "N", "RMS of |tau| over the run"),
-    "saturation": ("saturation", False, "", "share of steps with an axis at the limit"),
+    "saturation": ("saturation", False, "share", "share of steps with an axis at the limit"),
     "step_time": ("step_us_mean", False, "us", "mean per-step controller compute time"),
 }
 DEFAULT_METRICS = ("rms_whole", "rms_steady")
