@@ -38,6 +38,18 @@ def configure(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--scheduler", default=None, help="dask scheduler address")
 
 
+def study_assumptions(in_force: dict) -> list[dict[str, str]]:
+    """The model choices in force (as in the paper's report), without the paper's table
+    references: a study's own scenarios set T, durations and windows (Scenarios table)."""
+    out = []
+    for a in assumptions(Plan(), in_force):
+        if a["topic"] == "Integration":
+            a = {**a, "choice": "RK4, zero-order hold of tau over T; T, duration and steady "
+                 "window per scenario (see the Scenarios table)"}  # fmt: skip
+        out.append({**a, "alternatives": ""})
+    return out
+
+
 def execute(args: argparse.Namespace) -> int:
     from workbench.report.html import render_report
 
@@ -60,7 +72,7 @@ def execute(args: argparse.Namespace) -> int:
             resume=args.resume,
             step_budget_ms=budget,
             progress=_progress,
-            extra=lambda outcome: {"assumptions": assumptions(Plan(), outcome.in_force)},
+            extra=lambda outcome: {"assumptions": study_assumptions(outcome.in_force)},
         )
     except RunsInterrupted as exc:
         print(
