@@ -24,7 +24,7 @@ import pandas as pd
 from workbench.errors import UserError
 from workbench.sim.registry import controller_entries
 from workbench.study.base import Study
-from workbench.study.engine import Outcome, Progress, run_cells, write_results
+from workbench.study.engine import Outcome, run_cells, write_results
 from workbench.study.executor import make_executor
 from workbench.study.experiments import Plan, cell_run_ids
 from workbench.study.results import ResultStore, code_version
@@ -162,4 +162,4 @@ def run_study(
         return runs_frame(execute_study(path, seeds=seeds, quick=quick, jobs=jobs, out=tmp))
 
 
-__all__ = ["Progress", "StudyRun", "default_out", "execute_study", "run_study", "runs_frame"]
+__all__ = ["StudyRun", "default_out", "execute_study", "run_study", "runs_frame"]
