@@ -12,8 +12,9 @@ import pandas as pd
 import pytest
 
 from workbench.cli.main import main
+from workbench.report.blocks import FOLD_ROWS
 from workbench.report.glance import glance_points, glance_sentences
-from workbench.report.html import FOLD_ROWS, render_report
+from workbench.report.html import render_report
 from workbench.report.intervals import log_t_interval
 from workbench.report.markdown_blocks import markdown_blocks
 from workbench.report.tables import Results, t_interval
