@@ -6,7 +6,6 @@ import argparse
 from pathlib import Path
 
 from workbench.errors import UserError
-from workbench.report.html import render_report
 
 
 def configure(parser: argparse.ArgumentParser) -> None:
@@ -14,6 +13,8 @@ def configure(parser: argparse.ArgumentParser) -> None:
 
 
 def execute(args: argparse.Namespace) -> int:
+    from workbench.report.html import render_report  # heavy (pandas, matplotlib): used here only
+
     data = Path(args.out) / "data"
     if not (data / "manifest.json").is_file() or not (data / "runs.csv").is_file():
         raise UserError(

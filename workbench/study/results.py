@@ -25,7 +25,6 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-import pandas as pd
 
 PACKAGE_ROOT = Path(__file__).resolve().parents[2]
 TRACE_PERIOD = 0.1  # s between stored trace samples
@@ -173,12 +172,16 @@ class ResultStore:
 
     # --- the report's inputs ---
     def write_runs_table(self, rows: list[dict[str, Any]]) -> None:
+        import pandas as pd  # here, not at the top: `run` and `list` start without pandas
+
         frame = pd.DataFrame(rows)
         if not frame.empty:
             frame = frame.sort_values(["scenario_digest", "spec_key", "seed"], kind="stable")
         atomic_write_text(self.data / "runs.csv", frame.to_csv(index=False))
 
-    def read_runs_table(self) -> pd.DataFrame:
+    def read_runs_table(self) -> Any:
+        import pandas as pd
+
         return pd.read_csv(self.data / "runs.csv", keep_default_na=True)
 
     def write_manifest(self, manifest: dict[str, Any]) -> None:
