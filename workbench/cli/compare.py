@@ -53,6 +53,7 @@ from workbench.study.experiments import (
 )
 from workbench.study.results import ResultStore, code_version
 from workbench.study.tasks import plan_tasks, run_task
+from workbench.study.timing import run_timing
 
 QUICK_SEEDS = 2
 
@@ -79,6 +80,12 @@ def configure(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--step-budget-ms", type=float, default=None, help="per-step time limit")
     parser.add_argument("--only", default=None, help="comma-separated experiment names")
     parser.add_argument("--executor", choices=("local", "dask"), default="local")
+    parser.add_argument(
+        "--no-timing", action="store_true", help="skip the serial timing pass (no compute times)"
+    )
+    parser.add_argument(
+        "--timing-reps", type=int, default=3, help="timed runs per timed cell (default 3)"
+    )
     parser.add_argument("--scheduler", default=None, help="dask scheduler address")
     add_controller_arguments(parser, multiple=True)
 
@@ -113,6 +120,7 @@ def _settings(args: argparse.Namespace, config: CompareConfig) -> dict[str, Any]
     if args.executor == "dask" and not args.scheduler:
         raise UserError("--executor=dask: needs --scheduler ADDRESS (e.g. tcp://127.0.0.1:8786)")
     beyond = min(_int_in("--beyond-seeds", args.beyond_seeds, 1, 1000), seeds)
+    _int_in("--timing-reps", args.timing_reps, 1, 100)
     return {"quick": quick, "seeds": seeds, "jobs": jobs, "budget_ms": budget, "beyond": beyond}
 
 
@@ -410,6 +418,12 @@ def execute(args: argparse.Namespace) -> int:
         if bar is not None:
             bar.close()
     sim_wall = time.perf_counter() - start
+    # compute times: a serial pass in this process, now that no worker of ours is running
+    if args.no_timing:
+        store.remove_timing()
+    else:
+        run_timing(store, experiments, rows, version, file_sources, budget_s, args.timing_reps,
+                   args.resume)  # fmt: skip
 
     manifest = {
         "experiments": [experiment_to_dict(e, version) for e in experiments],
@@ -428,6 +442,7 @@ def execute(args: argparse.Namespace) -> int:
             "runs": len(tasks),
             "reused": reused,
             "wall_s": sim_wall,
+            "timing": "not measured (--no-timing)" if args.no_timing else "serial timing pass",
             "only": args.only,
             "extra_controllers": [s.display for s in plan.extra],
         },

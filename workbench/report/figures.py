@@ -177,15 +177,16 @@ def fig_step_time(lines: Sequence[tuple[str, list[float]]], title: str) -> Figur
 
 
 def fig_run_time(table: pd.DataFrame, label_cols: Sequence[str], title: str) -> Figure:
-    """Whole-run controller compute time per cell (mean, 95% CI) vs the paper's."""
+    """Whole-run controller compute time per cell (timing pass: median, min-max over the timed
+    runs) vs the paper's."""
     fig = new_figure(7, 4.2, left=0.1, right=0.98, bottom=0.3, top=0.9)
     ax = fig.add_subplot(1, 1, 1)
     xs = np.arange(len(table))
-    mean = table["compute_mean"].astype(float).to_numpy()
-    lo = table["compute_lo"].astype(float).to_numpy()
-    hi = table["compute_hi"].astype(float).to_numpy()
-    err = np.vstack([np.nan_to_num(mean - lo), np.nan_to_num(hi - mean)])
-    ax.bar(xs, np.nan_to_num(mean), 0.6, yerr=err, capsize=2, label="ours (controller time)")
+    mid = table["compute_s"].astype(float).to_numpy()
+    lo = table["compute_min_s"].astype(float).to_numpy()
+    hi = table["compute_max_s"].astype(float).to_numpy()
+    err = np.vstack([np.nan_to_num(mid - lo), np.nan_to_num(hi - mid)])
+    ax.bar(xs, np.nan_to_num(mid), 0.6, yerr=err, capsize=2, label="ours (serial timing pass)")
     ax.plot(xs, table["paper"].astype(float), "kD", ms=4, label="paper (MATLAB)")
     ax.set_yscale("log")
     ax.set_xticks(xs)

@@ -28,9 +28,11 @@ from jinja2 import Environment, FileSystemLoader, StrictUndefined
 from workbench.report import beyond as beyond_section
 from workbench.report import figures as F
 from workbench.report import tables as T
+from workbench.report import timing as TM
 from workbench.study.results import atomic_write_text
 
 TEMPLATES = Path(__file__).resolve().parent / "templates"
+TM_KINDS = ("run_time", "step_time")  # tables whose numbers come from the timing pass
 CHECK = " ✓"  # marks a value that reproduces the paper's (see tables.agrees)
 
 
@@ -102,16 +104,18 @@ def display_rms(df: pd.DataFrame, labels: list[str]) -> tuple[list[str], list[li
 
 
 def display_run_time(df: pd.DataFrame, labels: list[str]) -> tuple[list[str], list[list[str]]]:
-    cols = [*labels, "controller time per run (s) [95% CI]", "run wall time (s)", "paper (s)"]
-    cols += ["ours/paper", "runs"]
+    cols = [*labels, "controller time per run (s) [min, max over timed runs]"]
+    cols += ["thread CPU per run (s)", "run wall time (s)", "paper (s)", "ours/paper"]
+    cols += ["accuracy runs"]
     rows = []
     for _, r in df.iterrows():
-        nov = r["no_value"]
+        nov = r["no_value"] or r["timing"]
         rows.append(
             [fmt(r[c]) for c in labels]
             + [
-                nov or ci(r["compute_mean"], r["compute_lo"], r["compute_hi"]),
-                nov or ci(r["wall_mean"], r["wall_lo"], r["wall_hi"]),
+                nov or ci(r["compute_s"], r["compute_min_s"], r["compute_max_s"]),
+                nov or fmt(r["cpu_s"]),
+                nov or fmt(r["run_wall_s"]),
                 fmt(r["paper"]),
                 ratio(r["ratio"], None),
                 r["status"],
@@ -121,19 +125,20 @@ def display_run_time(df: pd.DataFrame, labels: list[str]) -> tuple[list[str], li
 
 
 def display_step_time(df: pd.DataFrame, labels: list[str]) -> tuple[list[str], list[list[str]]]:
-    cols = [*labels, "mean per step (us) [95% CI]", "median (us)", "p95 (us)"]
-    cols += ["solver's own time (us)", "per simulated s (ms)", "paper (us)", "ours/paper"]
-    cols += ["solver failures", "runs"]
+    cols = [*labels, "mean per step (us)", "median (us)", "p95 (us)", "p99 (us)", "max (us)"]
+    cols += ["CPU mean (us)", "CPU median (us)", "solver's own time (us)"]
+    cols += ["per simulated s (ms)", "paper (us)", "ours/paper", "solver failures"]
+    cols += ["accuracy runs"]
     rows = []
     for _, r in df.iterrows():
-        nov = r["no_value"]
+        nov = r["no_value"] or r["timing"]
         rows.append(
             [fmt(r[c]) for c in labels]
+            + [nov or fmt(r[f"wall_{s}_us"]) for s in ("mean", "median")]
+            + [nov or fmt(r[f"wall_{s}_us"]) for s in ("p95", "p99", "max")]
+            + [nov or fmt(r["cpu_mean_us"]), nov or fmt(r["cpu_median_us"])]
             + [
-                nov or ci(r["mean_us"], r["mean_lo"], r["mean_hi"]),
-                nov or fmt(r["median_us"]),
-                nov or fmt(r["p95_us"]),
-                fmt(r["solver_us"]),
+                nov or fmt(r["solver_us"]),
                 nov or fmt(r["per_sim_s_ms"]),
                 fmt(r["paper_us"]),
                 ratio(r["ratio"], None),
@@ -145,6 +150,13 @@ def display_step_time(df: pd.DataFrame, labels: list[str]) -> tuple[list[str], l
 
 
 DISPLAY = {"rms": display_rms, "run_time": display_run_time, "step_time": display_step_time}
+BUILDERS = {"rms": T.rms_table, "run_time": TM.run_time_table, "step_time": TM.step_time_table}
+
+
+def build_table(res: T.Results, exp: dict[str, Any]) -> pd.DataFrame | None:
+    """An experiment's numeric table: RMS from the runs, compute times from the timing pass."""
+    builder = BUILDERS.get(exp["kind"])
+    return None if builder is None else builder(res, exp)
 
 
 def frame_display(df: pd.DataFrame) -> tuple[list[str], list[list[str]]]:
@@ -199,7 +211,9 @@ def experiment_blocks(res: T.Results, exp: dict[str, Any], w: Writer) -> list[di
     if exp.get("note"):
         head += exp["note"]
     blocks.append(para(head))
-    numeric = T.build_table(res, exp)
+    if exp["kind"] in TM_KINDS:
+        blocks.append(para(TM.method_text(res)))
+    numeric = build_table(res, exp)
     if numeric is not None and exp["cells"]:
         cols, rows = DISPLAY[exp["kind"]](numeric, labels)
         blocks.append(w.table(exp["name"], exp["title"], cols, rows, numeric))
@@ -252,19 +266,15 @@ def special_figures(res: T.Results, exp: dict[str, Any], w: Writer) -> list[dict
     if name == "table8" and (w.out / "bench.md").is_file():
         blocks.append(
             para(
-                "The compare times controllers while other runs share the machine. The "
-                "benchmark (`make bench`, all controllers in one process, see bench.json) "
-                "measured:"
+                "The benchmark (`make bench`, every controller in one process, see bench.json; "
+                "run separately, possibly on other code) measured:"
             )
         )
         blocks.append({"kind": "pre", "text": (w.out / "bench.md").read_text()})
     if name == "table8" and cases:
-        lines = [
-            (lbl, (tr or {}).get("step_us_percentiles", []))
-            for lbl, tr in _traced(res, exp, case=cases[0])
-        ]
+        lines = TM.step_time_lines(res, exp, cases[0])
         if any(len(p) for _, p in lines):
-            title = f"Per-step compute time distribution, case {cases[0]}, {seed0}"
+            title = f"Per-step compute time distribution (timing pass), case {cases[0]}"
             fig = F.fig_step_time(lines, title)
             blocks.append(w.figure("table8_distribution", fig, title))
     return blocks
@@ -321,7 +331,7 @@ def claims_blocks(res: T.Results, w: Writer) -> list[dict[str, Any]]:
             for _, r in tdc.iterrows()
         ]
         blocks.append(w.table("claim_tdc", "EnKF-TDE vs TDC: RMS reduction", cols, rows, tdc))
-    mpc = T.claim_mpc(res)
+    mpc = TM.claim_mpc(res)
     if not mpc.empty:
         c = claims.loc["time_vs_mpc"]
         blocks.append(
@@ -330,21 +340,23 @@ def claims_blocks(res: T.Results, w: Writer) -> list[dict[str, Any]]:
                 "per decision step (negative: the EnKF-TDE takes longer), over backends and "
                 f"cases: {_pct_range(mpc['step_mean'])} with mean step times (the paper's "
                 "'average', sensitive to rare slow steps), "
-                f"{_pct_range(mpc['median_mean'])} with medians; per simulated second (the MPC "
-                "decides every 0.2 s, the EnKF-TDE every 0.01 s): "
-                f"{_pct_range(mpc['per_sim_s_mean'])}. "
+                f"{_pct_range(mpc['median'])} with medians, {_pct_range(mpc['cpu_mean'])} with "
+                "mean thread CPU times; per simulated second (the MPC decides every 0.2 s, the "
+                f"EnKF-TDE every 0.01 s): {_pct_range(mpc['per_sim_s'])}. "
                 f"The paper's own Table 8 gives {_pct_range(mpc['paper_table'])}."
             )
         )
-        cols = ["MPC", "case", "mean per step (%) [95% CI]", "median per step (%) [95% CI]"]
-        cols += ["per simulated s (%) [95% CI]", "paper Table 8 (%)"]
+        blocks.append(para(TM.method_text(res)))
+        cols = ["MPC", "case", "mean per step (%) [range over timed runs]", "median per step (%)"]
+        cols += ["CPU mean per step (%)", "per simulated s (%)", "paper Table 8 (%)"]
         rows = [
             [
                 r["mpc"],
                 fmt(r["case"]),
                 ci(r["step_mean"], r["step_lo"], r["step_hi"]),
-                ci(r["median_mean"], r["median_lo"], r["median_hi"]),
-                ci(r["per_sim_s_mean"], r["per_sim_s_lo"], r["per_sim_s_hi"]),
+                fmt(r["median"]),
+                fmt(r["cpu_mean"]),
+                fmt(r["per_sim_s"]),
                 fmt(r["paper_table"]),
             ]
             for _, r in mpc.iterrows()
@@ -451,7 +463,7 @@ def summary_blocks(res: T.Results, w: Writer) -> list[dict[str, Any]]:
     for exp in res.experiments():
         if exp["kind"] != "rms" or not exp["cells"] or not exp.get("verdict", True):
             continue
-        table = T.build_table(res, exp)
+        table = build_table(res, exp)
         group = label_columns(exp)[0]
         v = T.verdicts(table, group)
         for _, r in v.iterrows():
@@ -500,9 +512,10 @@ def metadata_blocks(res: T.Results, w: Writer) -> list[dict[str, Any]]:
         f"seeds: 0..{int(s.get('seeds', 1)) - 1} ({s.get('seeds')} per cell); "
         f"quick: {s.get('quick')}",
         f"runs: {s.get('runs')} unique ({s.get('reused')} reused from the cache); executor "
-        f"{s.get('executor')}, jobs {s.get('jobs')} (timings were taken with that many runs in "
-        "parallel)",
-        f"wall time of the compare (all runs): {fmt(s.get('wall_s'), 4)} s",
+        f"{s.get('executor')}, jobs {s.get('jobs')} (accuracy runs only: their own step times "
+        "are contended and never shown as compute times)",
+        f"wall time of the accuracy runs: {fmt(s.get('wall_s'), 4)} s",
+        TM.method_text(res),
         f"per-step time budget: {s.get('step_budget_ms') or 'none'} ms",
     ]
     if s.get("only"):

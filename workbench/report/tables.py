@@ -3,7 +3,8 @@
 Everything here is computed from `data/runs.csv` + `data/manifest.json` (a `Results`), so
 `python -m workbench report` rebuilds every number without simulating. Failed and diverged runs
 are never averaged: they are counted per cell and listed; a cell with no successful run shows
-its status instead of a number.
+its status instead of a number. Compute times (Tables 4 and 8, the MPC claim) are not in runs.csv
+but in data/timing.json, the serial timing pass: workbench.report.timing builds those tables.
 """
 
 from __future__ import annotations
@@ -88,6 +89,16 @@ class Results:
     @cached_property
     def paper(self) -> pd.DataFrame:
         return paper_tables()
+
+    @cached_property
+    def timing(self) -> dict[str, Any] | None:
+        """data/timing.json of this compare (workbench.study.timing), or None when absent or
+        written by other code than these runs (a stale file is never shown)."""
+        doc = self.store.read_timing() if self.store is not None else None
+        version = self.manifest.get("settings", {}).get("code_version")
+        if doc is None or doc.get("meta", {}).get("code_version") != version:
+            return None
+        return doc
 
 
 def paper_value(paper: pd.DataFrame, key: dict[str, Any] | None, axis: str | None) -> float:
@@ -204,54 +215,8 @@ def _status_cols(st: dict[str, Any], cell: dict[str, Any]) -> dict[str, Any]:
     }
 
 
-def run_time_table(res: Results, exp: dict[str, Any]) -> pd.DataFrame:
-    """Whole-run controller compute time (s) and run wall time per cell, vs the paper's."""
-    rows = []
-    for ci, cell in enumerate(exp["cells"]):
-        runs = res.cell_runs(cell)
-        st = cell_status(cell, runs)
-        ok = _ok(runs)
-        paper = paper_value(res.paper, cell["paper"], None)
-        row: dict[str, Any] = {"cell": ci, **cell["labels"]}
-        for name, col in (("compute", "run_compute_s"), ("wall", "wall_s")):
-            mean, lo, hi = t_interval(ok[col]) if len(ok) else (math.nan,) * 3
-            row.update({f"{name}_mean": mean, f"{name}_lo": lo, f"{name}_hi": hi})
-        row["paper"] = paper
-        row["ratio"] = row["compute_mean"] / paper if np.isfinite(paper) else math.nan
-        row.update(_status_cols(st, cell))
-        rows.append(row)
-    return pd.DataFrame(rows)
-
-
-def step_time_table(res: Results, exp: dict[str, Any]) -> pd.DataFrame:
-    """Per decision step compute time (us) per cell, vs the paper's (ms in its table)."""
-    rows = []
-    for ci, cell in enumerate(exp["cells"]):
-        runs = res.cell_runs(cell)
-        st = cell_status(cell, runs)
-        ok = _ok(runs)
-        paper_ms = paper_value(res.paper, cell["paper"], None)
-        row: dict[str, Any] = {"cell": ci, **cell["labels"]}
-        for name in ("mean", "median", "p95"):
-            col = f"step_us_{name}"
-            mean, lo, hi = t_interval(ok[col]) if len(ok) else (math.nan,) * 3
-            row.update({f"{name}_us": mean, f"{name}_lo": lo, f"{name}_hi": hi})
-        if "info_solver_time_ns_mean" in ok and ok["info_solver_time_ns_mean"].notna().any():
-            row["solver_us"] = t_interval(ok["info_solver_time_ns_mean"] / 1e3)[0]
-        else:
-            row["solver_us"] = math.nan
-        row["per_sim_s_ms"] = (
-            t_interval(ok["run_compute_s"] / ok["duration"] * 1e3)[0] if len(ok) else math.nan
-        )
-        row["paper_us"] = paper_ms * 1e3
-        row["ratio"] = row["mean_us"] / row["paper_us"] if np.isfinite(paper_ms) else math.nan
-        row["solver_failures"] = _info_sum(runs, "info_solver_failures")
-        row.update(_status_cols(st, cell))
-        rows.append(row)
-    return pd.DataFrame(rows)
-
-
-TABLE_BUILDERS = {"rms": rms_table, "run_time": run_time_table, "step_time": step_time_table}
+# compute-time tables (run_time, step_time) come from the timing pass: workbench.report.timing
+TABLE_BUILDERS = {"rms": rms_table}
 
 
 def build_table(res: Results, exp: dict[str, Any]) -> pd.DataFrame | None:
@@ -353,45 +318,6 @@ def claim_tdc(res: Results) -> pd.DataFrame:
             pt = paper_value(res.paper, tdc[case]["paper"], axis)
             row["paper_table"] = (1 - pe / pt) * 100 if np.isfinite(pe) and pt else math.nan
             rows.append(row)
-    return pd.DataFrame(rows)
-
-
-def claim_mpc(res: Results) -> pd.DataFrame:
-    """'At least 89.5% less average calculation time than MPC': 1 - t(EnKF-TDE)/t(MPC) per step,
-    per backend and case, paired per seed; also per simulated second (MPC decides 20x less)."""
-    exp = res.experiment("table8")
-    if exp is None:
-        return pd.DataFrame()
-    enkf = _spec_cells(exp, "enkf_tde", n_ensemble=100)
-    rows = []
-    for cell in exp["cells"]:
-        if cell["spec"]["name"] != "mpc" or cell.get("unavailable"):
-            continue
-        case = cell["labels"]["case"]
-        if case not in enkf:
-            continue
-        a, b = res.cell_runs(enkf[case]), res.cell_runs(cell)
-        step = t_interval(_paired(a, b, "step_us_mean", "step_us_mean") * 100)
-        median = t_interval(_paired(a, b, "step_us_median", "step_us_median") * 100)
-        whole = t_interval(_paired(a, b, "run_compute_s", "run_compute_s") * 100)
-        pe = paper_value(res.paper, enkf[case]["paper"], None)
-        pm = paper_value(res.paper, cell["paper"], None)
-        rows.append(
-            {
-                "mpc": cell["label"],
-                "case": case,
-                "step_mean": step[0],
-                "step_lo": step[1],
-                "step_hi": step[2],
-                "median_mean": median[0],
-                "median_lo": median[1],
-                "median_hi": median[2],
-                "per_sim_s_mean": whole[0],
-                "per_sim_s_lo": whole[1],
-                "per_sim_s_hi": whole[2],
-                "paper_table": (1 - pe / pm) * 100 if np.isfinite(pe) and pm else math.nan,
-            }
-        )
     return pd.DataFrame(rows)
 
 

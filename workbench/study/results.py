@@ -5,6 +5,8 @@ Layout under the report directory (default `reports/`):
   data/traces/<run_id>.json   a small downsampled trace (every 0.1 s) of runs that figures use
   data/runs.csv               every row the report uses, in a fixed order
   data/manifest.json          experiments, cells, provenance, wall time (see workbench.cli.compare)
+  data/timing.json            the serial timing pass: every compute time the report quotes
+                              (workbench.study.timing; never cached across code or machines)
 
 `run_id` hashes scenario digest + controller spec key + seed + code version, so a cached row is
 reused only for exactly the same run of exactly the same simulation code. Every file is written
@@ -191,6 +193,27 @@ class ResultStore:
 
     def read_manifest(self) -> dict[str, Any]:
         return json.loads((self.data / "manifest.json").read_text())
+
+    # --- the timing pass (workbench.study.timing) ---
+    def write_timing(self, doc: dict[str, Any]) -> None:
+        clean = {"meta": doc["meta"], "rows": [_clean_row(r) for r in doc["rows"]]}
+        atomic_write_text(self.data / "timing.json", json.dumps(clean, indent=1))
+
+    def read_timing(self) -> dict[str, Any] | None:
+        """The timing document, or None when absent or unreadable."""
+        try:
+            doc = json.loads((self.data / "timing.json").read_text())
+        except (OSError, ValueError):
+            return None
+        return doc if isinstance(doc, dict) and isinstance(doc.get("rows"), list) else None
+
+    def remove_timing(self) -> None:
+        """A compare without the timing pass must not show an older pass's times."""
+        (self.data / "timing.json").unlink(missing_ok=True)
+
+
+def _clean_row(row: dict[str, Any]) -> dict[str, Any]:
+    return {k: [_clean(x) for x in v] if isinstance(v, list) else _clean(v) for k, v in row.items()}
 
 
 def _json_default(obj: Any) -> Any:
