@@ -161,9 +161,15 @@ def run(
     pos_rows, vel_rows, acc_rows = list(pos_r), list(vel_r), list(acc_r)
     pos_list = pos_r.tolist()
     meas_list = meas.tolist()
-    proc_list = proc.tolist()
+    proc_list = proc.tolist() if (force_noise or velocity_noise) else []
+    times = [k * T for k in range(n_run)]
     clock = time.perf_counter_ns
-    prev_nu = plant.velocity()
+    isfinite = math.isfinite
+    ndarray, f64, shape3 = np.ndarray, np.dtype(float), (3,)
+    advance, add_velocity, set_current = plant.advance, plant.add_velocity, plant.set_current
+    log_eta, log_nu, log_tau, log_z = eta_log.append, nu_log.append, tau_log.append, z_log.append
+    log_compute, log_est = compute.append, est_log.append
+    prev_nu = nu_log[0]
     k = 0
     # The cyclic garbage collector is paused during the loop, as timeit does: its pauses (up
     # to tens of ms once the logs hold many objects) are not the controller's cost, and the
@@ -172,14 +178,13 @@ def run(
     gc.disable()
     try:
         for k in range(n_run):
-            vel = plant.velocity()
+            vel = nu_log[-1]  # the velocity logged at the end of the previous step (or t = 0)
             noise = meas_list[k]
             zl = [vel[0] + noise[0], vel[1] + noise[1], vel[2] + noise[2]]
-            z = np.array(zl)
             obs = Observation(
                 k,
-                k * T,
-                z,
+                times[k],
+                np.array(zl),
                 pos_rows[k],
                 vel_rows[k],
                 acc_rows[k],
@@ -195,9 +200,15 @@ def run(
                 status, reason, fail_step = "failed", f"step raised {type(exc).__name__}: {exc}", k
                 break
             elapsed = clock() - t0
-            compute.append(elapsed)
-            cmd = _command_floats(tau)
-            if isinstance(cmd, str):
+            log_compute(elapsed)
+            # the common case inline (a float (3,) array); anything else is checked in full
+            if tau.__class__ is ndarray and tau.shape == shape3 and tau.dtype == f64:
+                cmd = tau.tolist()
+                if not (isfinite(cmd[0]) and isfinite(cmd[1]) and isfinite(cmd[2])):
+                    cmd = f"step returned a non-finite command {cmd}"
+            else:
+                cmd = _command_floats(tau)
+            if cmd.__class__ is str:
                 status, reason, fail_step = "failed", cmd, k
                 break
             if elapsed > budget_ns:
@@ -206,30 +217,35 @@ def run(
                     f"step took {elapsed / 1e6:.3f} ms, over the budget {step_budget_s * 1e3:g} ms"
                 )
                 break
-            tau_log.append(cmd)
-            z_log.append(zl)
+            log_tau(cmd)
+            log_z(zl)
             if estimate is not None:
-                est_log.append(estimate())
+                log_est(estimate())
             if saturate:
                 cmd = [min(max(c, -tau_max), tau_max) for c in cmd]
             if force_noise:
                 p = proc_list[k]
                 cmd = [cmd[0] + p[0], cmd[1] + p[1], cmd[2] + p[2]]
             prev_nu = vel
-            plant.advance(cmd, substeps)
+            advance(cmd, substeps)
             if velocity_noise:
-                plant.add_velocity(proc_list[k])
+                add_velocity(proc_list[k])
             if current_body is not None:  # the water velocity at t_k+1: logged and measured alike
-                plant.set_current(current_body[k + 1])
+                set_current(current_body[k + 1])
             pos = plant.pos
-            x, y, zz = pos
-            eta_log.append(pos)
-            nu_log.append(plant.velocity())
+            log_eta(pos)
+            nu = plant.velocity()
+            log_nu(nu)
             ref = pos_list[k + 1]
-            worst = max(abs(ref[0] - x), abs(ref[1] - y), abs(ref[2] - zz))
-            if not worst <= bound:  # also catches NaN
+            # within the bound on every axis (chained comparisons: False for NaN too)
+            if not (
+                -bound <= ref[0] - pos[0] <= bound
+                and -bound <= ref[1] - pos[1] <= bound
+                and -bound <= ref[2] - pos[2] <= bound
+            ):
                 status, fail_step = "diverged", k + 1
-                if math.isfinite(worst) and all(math.isfinite(c) for c in nu_log[-1]):
+                worst = max(abs(ref[0] - pos[0]), abs(ref[1] - pos[1]), abs(ref[2] - pos[2]))
+                if math.isfinite(worst) and all(math.isfinite(c) for c in nu):
                     reason = f"position error {worst:.3g} m beyond the bound {bound:g} m"
                 else:
                     reason = "non-finite vehicle state"
