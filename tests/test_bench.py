@@ -20,6 +20,23 @@ def test_bench_quick_writes_json_and_markdown(tmp_path, capsys):
     assert all(row["median_us"] > 0 for row in result["runs"])
     assert result["machine"]["cores"] >= 1
     assert (tmp_path / "bench.md").read_text() == markdown(result)
+    timed = {row["controller"].split(" ")[0] for row in result["timing"] if row["status"] == "ok"}
+    assert {"linear", "tdc", "kf_tde", "enkf_tde", "mpc"} <= timed  # every built-in
+    row = next(r for r in result["timing"] if r["controller"] == "tdc")
+    assert row["wall_median_us"] <= row["wall_p95_us"] <= row["wall_p99_us"] <= row["wall_max_us"]
+    assert row["cpu_median_us"] > 0
+    peers = " ".join(p["peer"] for p in result["peers"])
+    assert "filterpy" in peers and "reference" in peers and "cvxpy" in peers
+    assert all(p["median_ratio"] > 0 for p in result["peers"])
+    assert result["startup"]["run_tdc_paper_case1_s"] > 0
+
+
+def test_bench_runs_only_the_sections_asked_for(tmp_path):
+    out = tmp_path / "bench.json"
+    assert main(["bench", "--quick", "--sections", "plant", "--out", str(out)]) == 0
+    result = json.loads(out.read_text())
+    assert "plant" in result and not {"runs", "timing", "mpc"} & set(result)
+    assert main(["bench", "--sections", "plant,nope"]) == 2
 
 
 def test_bench_rejects_bad_repeats(capsys):

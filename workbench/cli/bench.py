@@ -2,9 +2,13 @@
 backend, whole-run wall time, and the plant's RK4 step, all in one process so ratios are fair.
 
 Shared machines are noisy: read ratios measured in the same run, not absolute microseconds.
-Targets (issue "performance"; checked here and reported, never in timed tests):
-  EnKF-TDE N = 100 <= 10 us median per step; fastest exact MPC backend <= 15 us median, OSQP
-  direct <= 30 us; a 100-s EnKF-TDE run (10,000 steps, plant included) <= 0.3 s.
+Sections (`--sections`, default all): runs, plant, estimators, mpc, timing (every built-in
+controller as the compare's timing pass measures it, wall and thread CPU, and the peers beside
+ours as ratios: workbench.cli.bench_timing), startup (whole-process `run`).
+Targets (checked here and reported, never in timed tests):
+  EnKF-TDE N = 100: median step <= 8 us, mean <= 10 us, a 100-s run (10,000 steps, plant
+  included) <= 0.25 s; fastest exact MPC backend (casadi-daqp) <= 12 us median, OSQP direct
+  <= 30 us; whole-process `run --scenario paper-case1 --controller tdc` <= 0.6 s.
 """
 
 from __future__ import annotations
@@ -15,7 +19,6 @@ import math
 import os
 import platform
 import resource
-import tempfile
 import time
 from collections.abc import Callable
 from pathlib import Path
@@ -28,9 +31,17 @@ from workbench.sim.model import Plant, VehicleParams, rhs_4dof, rk4_step
 from workbench.sim.registry import ControllerSpec, make_controller
 from workbench.sim.runner import run
 from workbench.sim.scenario import builtin_scenario
+from workbench.study.results import atomic_write_text
 
-TARGETS_US = {"enkf_tde_median": 10.0, "mpc_fastest_median": 15.0, "mpc_osqp_median": 30.0}
-TARGET_RUN_S = 0.3
+TARGETS_US = {
+    "enkf_tde_median": 8.0,
+    "enkf_tde_mean": 10.0,
+    "mpc_fastest_median": 12.0,
+    "mpc_osqp_median": 30.0,
+}
+TARGET_RUN_S = 0.25
+TARGET_STARTUP_S = 0.6
+SECTIONS = ("runs", "plant", "estimators", "mpc", "timing", "startup")
 
 RUN_CONTROLLERS = [
     ControllerSpec("linear"),
@@ -48,6 +59,11 @@ def configure(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--out", default="reports/bench.json", help="JSON result file")
     parser.add_argument("--repeats", type=int, default=3, help="runs per controller (best kept)")
     parser.add_argument("--quick", action="store_true", help="short runs (smoke test)")
+    parser.add_argument(
+        "--sections",
+        default=",".join(SECTIONS),
+        help=f"comma-separated parts to run (default all: {','.join(SECTIONS)})",
+    )
 
 
 def execute(args: argparse.Namespace) -> int:
@@ -55,21 +71,17 @@ def execute(args: argparse.Namespace) -> int:
 
     if args.repeats < 1:
         raise UserError(f"--repeats={args.repeats}: allowed integers >= 1")
-    result = benchmark(repeats=args.repeats, quick=args.quick)
+    sections = tuple(x.strip() for x in args.sections.split(",") if x.strip())
+    for x in sections:
+        if x not in SECTIONS:
+            raise UserError(f"--sections={args.sections!r}: {x!r} is not one of {SECTIONS}")
+    result = benchmark(repeats=args.repeats, quick=args.quick, sections=sections)
     out = Path(args.out)
-    write_atomic(out, json.dumps(result, indent=2, default=float))
-    write_atomic(out.with_suffix(".md"), markdown(result))
+    atomic_write_text(out, json.dumps(result, indent=2, default=float))
+    atomic_write_text(out.with_suffix(".md"), markdown(result))
     print(markdown(result))
     print(f"written {out} and {out.with_suffix('.md')}")
     return 0
-
-
-def write_atomic(path: Path, text: str) -> None:
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, suffix=".tmp")
-    with os.fdopen(fd, "w") as fh:
-        fh.write(text)
-    os.replace(tmp, path)
 
 
 def machine() -> dict[str, Any]:
@@ -238,15 +250,28 @@ def bench_mpc(n: int) -> list[dict[str, Any]]:
         return [{"name": "mpc", "error": f"{type(exc).__name__}: {exc}"}]
 
 
-def benchmark(repeats: int = 3, quick: bool = False) -> dict[str, Any]:
+def benchmark(
+    repeats: int = 3, quick: bool = False, sections: tuple[str, ...] = SECTIONS
+) -> dict[str, Any]:
+    from workbench.cli import bench_timing
+
     t0 = time.perf_counter()
     duration = 10.0 if quick else 100.0
-    result: dict[str, Any] = {"machine": machine(), "quick": quick}
-    result["runs"] = bench_runs(1 if quick else repeats, duration)
+    result: dict[str, Any] = {"machine": machine(), "quick": quick, "sections": list(sections)}
     result["run_duration_s"] = duration
-    result["plant"] = bench_plant(2000 if quick else 20000)
-    result["estimators"] = bench_estimators(500 if quick else 5000)
-    result["mpc"] = bench_mpc(50 if quick else 400)
+    if "runs" in sections:
+        result["runs"] = bench_runs(1 if quick else repeats, duration)
+    if "plant" in sections:
+        result["plant"] = bench_plant(2000 if quick else 20000)
+    if "estimators" in sections:
+        result["estimators"] = bench_estimators(500 if quick else 5000)
+    if "mpc" in sections:
+        result["mpc"] = bench_mpc(50 if quick else 400)
+    if "timing" in sections:
+        result["timing"] = bench_timing.bench_timing(1 if quick else repeats, quick)
+        result["peers"] = bench_timing.peer_ratios(result["timing"], result.get("estimators", []))
+    if "startup" in sections:
+        result["startup"] = bench_timing.startup(2 if quick else 5)
     result["targets"] = check_targets(result)
     result["peak_rss_mb"] = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
     result["bench_wall_s"] = time.perf_counter() - t0
@@ -255,14 +280,22 @@ def benchmark(repeats: int = 3, quick: bool = False) -> dict[str, Any]:
 
 def check_targets(result: dict[str, Any]) -> list[dict[str, Any]]:
     """Each target with the measured value and whether it is met on this machine, this run."""
-    runs = {row["controller"]: row for row in result["runs"]}
-    enkf = runs.get("enkf_tde (N=100, fast)", {})
-    out = [
-        _target(
-            "EnKF-TDE N=100 median step (us)", enkf.get("median_us"), TARGETS_US["enkf_tde_median"]
-        ),
-    ]
-    if result["run_duration_s"] == 100.0:
+    out = []
+    runs = {row["controller"]: row for row in result.get("runs", [])}
+    timed = {row["controller"]: row for row in result.get("timing", []) if "wall_mean_us" in row}
+    enkf = runs.get("enkf_tde (N=100, fast)")
+    if enkf:
+        out.append(_target("EnKF-TDE N=100 median step (us)", enkf.get("median_us"),
+                           TARGETS_US["enkf_tde_median"]))  # fmt: skip
+        out.append(_target("EnKF-TDE N=100 mean step (us)", enkf.get("mean_us"),
+                           TARGETS_US["enkf_tde_mean"]))  # fmt: skip
+    t_enkf = timed.get("enkf_tde (N=100, fast)")
+    if t_enkf:
+        out.append(_target("EnKF-TDE N=100 timing-pass median step (us)",
+                           t_enkf["wall_median_us"], TARGETS_US["enkf_tde_median"]))  # fmt: skip
+        out.append(_target("EnKF-TDE N=100 timing-pass mean step (us)",
+                           t_enkf["wall_mean_us"], TARGETS_US["enkf_tde_mean"]))  # fmt: skip
+    if enkf and result["run_duration_s"] == 100.0:
         out.append(_target("EnKF-TDE 100-s run wall (s)", enkf.get("run_wall_s"), TARGET_RUN_S))
         suff = runs.get("enkf_tde (N=100, sufficient)", {})
         out.append(
@@ -270,7 +303,7 @@ def check_targets(result: dict[str, Any]) -> list[dict[str, Any]]:
                 "EnKF-TDE (sufficient) 100-s run wall (s)", suff.get("run_wall_s"), TARGET_RUN_S
             )
         )
-    mpc = [row for row in result["mpc"] if "step_median_us" in row]
+    mpc = [row for row in result.get("mpc", []) if "step_median_us" in row]
     if mpc:
         fastest = min(mpc, key=lambda row: row["step_median_us"])
         out.append(
@@ -281,6 +314,10 @@ def check_targets(result: dict[str, Any]) -> list[dict[str, Any]]:
         if osqp:
             out.append(_target("MPC OSQP direct median step (us)", osqp[0]["step_median_us"],
                                TARGETS_US["mpc_osqp_median"]))  # fmt: skip
+    start = result.get("startup")
+    if start:
+        out.append(_target("whole-process run, TDC paper-case1 (s)",
+                           start.get("run_tdc_paper_case1_s"), TARGET_STARTUP_S))  # fmt: skip
     return out
 
 
@@ -290,53 +327,64 @@ def _target(name: str, value: float | None, limit: float) -> dict[str, Any]:
 
 
 def markdown(result: dict[str, Any]) -> str:
+    from workbench.cli import bench_timing
+
     m = result["machine"]
     lines = [
         "# Benchmark",
         "",
         f"Machine: {m['cpu_model']} ({m['cores']} cores), Python {m['python']}, numpy {m['numpy']},"
         f" {m['date']}. One process; read ratios, not absolute values, on a shared machine.",
-        "",
-        f"## Per-step controller time, paper-case1, {result['run_duration_s']:g}-s runs",
-        "",
-        "| controller | median us | p95 us | max us | mean us | run wall s |",
-        "|---|---:|---:|---:|---:|---:|",
     ]
-    for row in result["runs"]:
-        lines.append(
-            f"| {row['controller']} | {row['median_us']:.1f} | {row['p95_us']:.1f} | "
-            f"{row['max_us']:.0f} | {row['mean_us']:.1f} | {row['run_wall_s']:.3f} |"
-        )
-    p = result["plant"]
-    lines += [
-        "",
-        f"Plant RK4 step (dt = 0.01 s): scalar {p['rk4_step_fast_us']:.2f} us, numpy equations "
-        f"{p['rk4_step_numpy_us']:.2f} us ({p['ratio_numpy_over_fast']:.1f}x).",
-        "",
-        "## Estimators on the same problem (case 1 noise, N = 100)",
-        "",
-        "| estimator | median us | p95 us | mean us | median / fast |",
-        "|---|---:|---:|---:|---:|",
-    ]
-    for row in result["estimators"]:
-        if "error" in row:
-            lines.append(f"| {row['estimator']} | error: {row['error']} | | | |")
-            continue
-        lines.append(
-            f"| {row['estimator']} | {row['median_us']:.1f} | {row['p95_us']:.1f} | "
-            f"{row['mean_us']:.1f} | {row.get('median_ratio_to_fast', math.nan):.1f} |"
-        )
-    lines += ["", "## MPC backends (whole step at decision steps)", ""]
-    lines += ["| backend | median us | p95 us | backend's own solve us | failures |",
-              "|---|---:|---:|---:|---:|"]  # fmt: skip
-    for row in result["mpc"]:
-        if "error" in row:
-            lines.append(f"| {row['name']} | error: {row['error']} | | | |")
-            continue
-        lines.append(
-            f"| {row['name']} | {row['step_median_us']:.1f} | {row['step_p95_us']:.1f} | "
-            f"{row['solver_time_us_mean']:.1f} | {row['solver_failures']} |"
-        )
+    if "runs" in result:
+        lines += [
+            "",
+            f"## Per-step controller time, paper-case1, {result['run_duration_s']:g}-s runs",
+            "",
+            "| controller | median us | p95 us | max us | mean us | run wall s |",
+            "|---|---:|---:|---:|---:|---:|",
+        ]
+        for row in result["runs"]:
+            lines.append(
+                f"| {row['controller']} | {row['median_us']:.1f} | {row['p95_us']:.1f} | "
+                f"{row['max_us']:.0f} | {row['mean_us']:.1f} | {row['run_wall_s']:.3f} |"
+            )
+    if "plant" in result:
+        p = result["plant"]
+        lines += [
+            "",
+            f"Plant RK4 step (dt = 0.01 s): scalar {p['rk4_step_fast_us']:.2f} us, numpy "
+            f"equations {p['rk4_step_numpy_us']:.2f} us ({p['ratio_numpy_over_fast']:.1f}x).",
+        ]
+    if "estimators" in result:
+        lines += [
+            "",
+            "## Estimators on the same problem (case 1 noise, N = 100)",
+            "",
+            "| estimator | median us | p95 us | mean us | median / fast |",
+            "|---|---:|---:|---:|---:|",
+        ]
+        for row in result["estimators"]:
+            if "error" in row:
+                lines.append(f"| {row['estimator']} | error: {row['error']} | | | |")
+                continue
+            lines.append(
+                f"| {row['estimator']} | {row['median_us']:.1f} | {row['p95_us']:.1f} | "
+                f"{row['mean_us']:.1f} | {row.get('median_ratio_to_fast', math.nan):.1f} |"
+            )
+    if "mpc" in result:
+        lines += ["", "## MPC backends (whole step at decision steps)", ""]
+        lines += ["| backend | median us | p95 us | backend's own solve us | failures |",
+                  "|---|---:|---:|---:|---:|"]  # fmt: skip
+        for row in result["mpc"]:
+            if "error" in row:
+                lines.append(f"| {row['name']} | error: {row['error']} | | | |")
+                continue
+            lines.append(
+                f"| {row['name']} | {row['step_median_us']:.1f} | {row['step_p95_us']:.1f} | "
+                f"{row['solver_time_us_mean']:.1f} | {row['solver_failures']} |"
+            )
+    lines += bench_timing.markdown(result)
     lines += ["", "## Targets", "", "| target | measured | limit | met |", "|---|---:|---:|---|"]
     for t in result["targets"]:
         value = "n/a" if t["measured"] is None else f"{t['measured']:.3g}"
