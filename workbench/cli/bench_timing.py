@@ -131,7 +131,8 @@ def markdown(result: dict[str, Any]) -> list[str]:
             "",
             "## Timing-pass figures (as the compare's timing pass measures a cell)",
             "",
-            "Closed loop, 1 warm-up run, then the repetitions; GC paused; per decision step.",
+            "Closed loop, a warm-up over the first 10% of the run, then the repetitions; GC "
+            "paused; per decision step.",
             "",
             "| controller | reps | wall median us | mean | p95 | p99 | max | max after first | "
             "CPU median us | CPU mean | run controller s |",

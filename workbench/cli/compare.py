@@ -419,11 +419,13 @@ def execute(args: argparse.Namespace) -> int:
             bar.close()
     sim_wall = time.perf_counter() - start
     # compute times: a serial pass in this process, now that no worker of ours is running
+    timing_s = 0.0
     if args.no_timing:
         store.remove_timing()
     else:
-        run_timing(store, experiments, rows, version, file_sources, budget_s, args.timing_reps,
-                   args.resume)  # fmt: skip
+        timing = run_timing(store, experiments, rows, version, file_sources, budget_s,
+                            args.timing_reps, args.resume)  # fmt: skip
+        timing_s = 0.0 if timing["meta"].get("reused") else timing["meta"]["wall_s"]
 
     manifest = {
         "experiments": [experiment_to_dict(e, version) for e in experiments],
@@ -455,7 +457,8 @@ def execute(args: argparse.Namespace) -> int:
     n_div = sum(1 for r in rows.values() if r.get("status") == "diverged")
     print(
         f"compare: {len(tasks)} runs ({reused} reused, {n_failed} failed, {n_div} diverged) in "
-        f"{time.perf_counter() - start:.1f} s -> {Path(args.out) / 'index.html'}"
+        f"{time.perf_counter() - start:.1f} s (timing pass {timing_s:.1f} s) -> "
+        f"{Path(args.out) / 'index.html'}"
     )
     return 0
 

@@ -57,13 +57,16 @@ def method_text(res: Results) -> str:
             "accuracy runs' own step times are not shown: they ran with other runs in parallel."
         )
     m = doc["meta"]
+    if not m.get("cells"):
+        return "Compute times: no experiment of this compare quotes one (no timed cells)."
     shared = {True: "yes", False: "no", None: "unknown"}[m.get("machine_looked_shared")]
     before, after = m.get("activity_before", {}), m.get("activity_after", {})
     over = m.get("clock_overhead_ns", {})
     reused = " (reused from an earlier compare of the same code on this machine)"
     return (
         f"Compute times come only from the serial timing pass: {m.get('process')}; each timed "
-        f"cell's first seed re-run in the closed loop, {m.get('warmup_runs')} warm-up run then "
+        f"cell's first seed re-run in the closed loop, a warm-up over the first "
+        f"{_n(100 * (m.get('warmup_fraction') or 1))}% of the run, then "
         f"{m.get('reps')} timed runs, the GC paused; per decision step wall time "
         "(perf_counter_ns) and the thread's CPU time (thread_time_ns); statistics over the "
         "decision steps of all timed runs, run totals as the median over runs. Clock overhead "

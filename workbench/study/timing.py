@@ -10,7 +10,8 @@ pass replays each timed cell in the main process:
 - the cell's first seed is re-run through the ordinary closed loop (the simulation is
   deterministic: the controller sees exactly the observations of the recorded run, which is
   checked by comparing the replay's RMS with the recorded row's, bit for bit);
-- one warm-up run (discarded: imports, solver set-up, caches), then `reps` timed runs, each
+- one warm-up run over the first WARMUP_FRACTION of the duration (discarded: imports, solver
+  set-up, caches, all paid within the first steps), then `reps` timed full runs, each
   with a freshly built controller like every accuracy run, the cyclic GC paused (the runner's);
 - around each `controller.step`: thread CPU time (`thread_time_ns`) outside, wall time
   (`perf_counter_ns`) inside, so the wall figure carries only one clock call of overhead;
@@ -49,6 +50,7 @@ from workbench.study.results import ResultStore
 TIMED_KINDS = ("run_time", "step_time")
 DEFAULT_REPS = 3
 WARMUP_RUNS = 1
+WARMUP_FRACTION = 0.1  # of the cell's duration (at least one step)
 SAMPLE_S = 0.5  # idle sample of the machine's other work, before and after the pass
 SHARED_BUSY_CORES = 0.25  # other work above this many cores' worth: the machine was shared
 PERCENTILES = tuple(range(0, 101))
@@ -145,11 +147,20 @@ def summarise(ns: np.ndarray, prefix: str) -> dict[str, float]:
     }
 
 
-def _one_run(cell: TimedCell, entries: dict[str, Any], budget_s: float | None):
+def warmup_scenario(sc: Scenario) -> Scenario:
+    """The first WARMUP_FRACTION of the cell's run (the same seed, so the same first steps)."""
+    duration = max(1, round(sc.duration * WARMUP_FRACTION / sc.T)) * sc.T
+    if duration >= sc.duration:
+        return sc
+    return sc.with_(duration=duration, steady_start=min(sc.steady_start, duration / 2))
+
+
+def _one_run(cell: TimedCell, entries: dict[str, Any], budget_s: float | None, warmup: bool):
     """(trace, stopwatch) of one closed-loop run; raises only for a constructor failure."""
     watch = Stopwatch(make_controller(cell.spec, entries))
+    scenario = warmup_scenario(cell.scenario) if warmup else cell.scenario
     gc.collect()  # start each run with no garbage pending
-    trace = run(cell.scenario, watch, seed=cell.seed, step_budget_s=budget_s)
+    trace = run(scenario, watch, seed=cell.seed, step_budget_s=budget_s)
     return trace, watch
 
 
@@ -177,7 +188,7 @@ def time_cell(
     runs = []
     try:
         for i in range(WARMUP_RUNS + reps):
-            trace, watch = _one_run(cell, entries, budget_s)
+            trace, watch = _one_run(cell, entries, budget_s, warmup=i < WARMUP_RUNS)
             if trace.status != "ok":
                 row["status"], row["reason"] = trace.status, trace.reason or trace.status
                 return row
@@ -300,10 +311,11 @@ def timing_pass(
     start = time.perf_counter()
     entries = controller_entries(list(sources))
     recorded = recorded or {}
-    before = machine_activity()
-    overhead = clock_overhead_ns()
+    quiet: dict[str, Any] = {}  # nothing to time: no sampling either
+    before = machine_activity() if cells else quiet
+    overhead = clock_overhead_ns() if cells else {}
     rows = [time_cell(c, entries, reps, budget_s, recorded.get(c.run_id)) for c in cells]
-    after = machine_activity()
+    after = machine_activity() if cells else quiet
     shared = [looked_shared(a) for a in (before, after)]
     return {
         "meta": {
@@ -315,6 +327,7 @@ def timing_pass(
             "python_executable": sys.executable,
             "reps": reps,
             "warmup_runs": WARMUP_RUNS,
+            "warmup_fraction": WARMUP_FRACTION,
             "seed": "the first seed of each cell",
             "gc": "paused during each run (the runner's), collected before each",
             "clocks": "wall: time.perf_counter_ns inside; CPU: time.thread_time_ns outside",
