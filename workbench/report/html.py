@@ -332,7 +332,15 @@ def claims_blocks(res: T.Results, w: Writer) -> list[dict[str, Any]]:
         ]
         blocks.append(w.table("claim_tdc", "EnKF-TDE vs TDC: RMS reduction", cols, rows, tdc))
     mpc = TM.claim_mpc(res)
-    if not mpc.empty:
+    if not mpc.empty and mpc["step_mean"].astype(float).isna().all():
+        c = claims.loc["time_vs_mpc"]
+        blocks.append(
+            para(
+                f"Claim: \u201c{c['text']}\u201d ({c['source']}). Not checked: no cell of it "
+                "has a compute time from the timing pass. " + TM.method_text(res)
+            )
+        )
+    elif not mpc.empty:
         c = claims.loc["time_vs_mpc"]
         blocks.append(
             para(

@@ -52,9 +52,15 @@ def method_text(res: Results) -> str:
     """How every compute time in the report was measured (one paragraph)."""
     doc = res.timing
     if doc is None:
+        asked = str(res.manifest.get("settings", {}).get("timing", ""))
+        why = (
+            "the compare ran with --no-timing"
+            if "no-timing" in asked
+            else "no data/timing.json of this code version"
+        )
         return (
-            "Compute times: not measured in this compare (run without --no-timing). The "
-            "accuracy runs' own step times are not shown: they ran with other runs in parallel."
+            f"Compute times: not measured ({why}). The accuracy runs' own step times are not "
+            "shown: they ran with other runs in parallel."
         )
     m = doc["meta"]
     if not m.get("cells"):
