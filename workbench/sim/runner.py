@@ -244,8 +244,8 @@ def run(
                 and -bound <= ref[2] - pos[2] <= bound
             ):
                 status, fail_step = "diverged", k + 1
-                worst = max(abs(ref[0] - pos[0]), abs(ref[1] - pos[1]), abs(ref[2] - pos[2]))
-                if math.isfinite(worst) and all(math.isfinite(c) for c in nu):
+                if all(math.isfinite(c) for c in (*pos, *nu)):
+                    worst = max(abs(ref[i] - pos[i]) for i in range(3))
                     reason = f"position error {worst:.3g} m beyond the bound {bound:g} m"
                 else:
                     reason = "non-finite vehicle state"
