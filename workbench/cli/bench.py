@@ -318,6 +318,8 @@ def check_targets(result: dict[str, Any]) -> list[dict[str, Any]]:
     if start:
         out.append(_target("whole-process run, TDC paper-case1 (s)",
                            start.get("run_tdc_paper_case1_s"), TARGET_STARTUP_S))  # fmt: skip
+        out.append(_target("whole-process run, TDC paper-case1, CPU (s)",
+                           start.get("run_tdc_paper_case1_cpu_s"), TARGET_STARTUP_S))  # fmt: skip
     return out
 
 

@@ -9,6 +9,7 @@ measured in this one process and run, so the ratios are fair even when absolute 
 from __future__ import annotations
 
 import math
+import resource
 import statistics
 import subprocess
 import sys
@@ -99,26 +100,29 @@ def _ratio(ours: str, peer: str, a: dict, b: dict, prefix: str, cpu: str | None)
 
 def startup(n: int = 5) -> dict[str, Any]:
     """Whole-process wall time of `python -m workbench run` (TDC, paper-case1) and of importing
-    the command line, median of n fresh interpreters."""
+    the command line, median of n fresh interpreters; and their CPU time (user + system), which
+    a busy machine inflates far less than the wall time."""
     out: dict[str, Any] = {"runs": n}
     commands = {
-        "run_tdc_paper_case1_s": [
+        "run_tdc_paper_case1": [
             sys.executable, "-m", "workbench", "run", "--scenario", "paper-case1",
             "--controller", "tdc",
         ],
-        "import_cli_s": [sys.executable, "-c", "import workbench.cli"],
+        "import_cli": [sys.executable, "-c", "import workbench.cli"],
     }  # fmt: skip
     for key, cmd in commands.items():
-        times = []
+        walls, cpus = [], []
         for _ in range(n):
-            t0 = time.perf_counter()
+            r0, t0 = resource.getrusage(resource.RUSAGE_CHILDREN), time.perf_counter()
             done = subprocess.run(cmd, cwd=ROOT, capture_output=True, timeout=120)
-            times.append(time.perf_counter() - t0)
+            walls.append(time.perf_counter() - t0)
+            r1 = resource.getrusage(resource.RUSAGE_CHILDREN)
+            cpus.append(r1.ru_utime - r0.ru_utime + r1.ru_stime - r0.ru_stime)
             if done.returncode != 0:
-                out[key] = math.nan
+                walls = cpus = [math.nan]
                 break
-        else:
-            out[key] = statistics.median(times)
+        out[f"{key}_s"] = statistics.median(walls)
+        out[f"{key}_cpu_s"] = statistics.median(cpus)
     return out
 
 
@@ -164,7 +168,8 @@ def markdown(result: dict[str, Any]) -> list[str]:
         lines += [
             "",
             f"Start-up (whole process, median of {s['runs']}): `python -m workbench run "
-            f"--scenario paper-case1 --controller tdc` {s['run_tdc_paper_case1_s']:.2f} s; "
-            f"`import workbench.cli` {s['import_cli_s']:.2f} s.",
+            f"--scenario paper-case1 --controller tdc` {s['run_tdc_paper_case1_s']:.2f} s wall "
+            f"({s['run_tdc_paper_case1_cpu_s']:.2f} s CPU); `import workbench.cli` "
+            f"{s['import_cli_s']:.2f} s wall ({s['import_cli_cpu_s']:.2f} s CPU).",
         ]
     return lines
