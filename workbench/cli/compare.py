@@ -2,8 +2,9 @@
 
 Flow: options (CLI > --config TOML > defaults) -> experiments (workbench.study.experiments)
 -> unique runs -> cached rows reused with --resume -> the rest on the executor, each row
-saved atomically as it arrives -> data/runs.csv + data/manifest.json -> the report
-(workbench.report.html).
+saved atomically as it arrives -> the serial timing pass in this process, the only source of
+compute times (workbench.study.timing; --no-timing skips it) -> data/runs.csv +
+data/manifest.json + data/timing.json -> the report (workbench.report.html).
 The previous report stays untouched until every run is done.
 
 Compare config (TOML, parsed by workbench.study.compare_config with tomllib: never executes code):
