@@ -2,8 +2,10 @@
 
 Flow: options (CLI > --config TOML > defaults) -> the paper study and the beyond study
 (workbench.study.catalog) -> the study engine (workbench.study.engine: unique runs, cached rows
-reused with --resume, the rest on the executor, each row saved atomically as it arrives,
-data/runs.csv + data/manifest.json) -> the report (workbench.report.html).
+reused with --resume, the rest on the executor, each row saved atomically as it arrives, then
+the serial timing pass in this process, the only source of compute times, workbench.study.timing;
+--no-timing skips it) -> data/runs.csv + data/manifest.json + data/timing.json -> the report
+(workbench.report.html).
 The previous report stays untouched until every run is done.
 
 Compare config (TOML, parsed by workbench.study.compare_config with tomllib: never executes code):
@@ -74,6 +76,12 @@ def configure(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--step-budget-ms", type=float, default=None, help="per-step time limit")
     parser.add_argument("--only", default=None, help="comma-separated experiment names")
     parser.add_argument("--executor", choices=("local", "dask"), default="local")
+    parser.add_argument(
+        "--no-timing", action="store_true", help="skip the serial timing pass (no compute times)"
+    )
+    parser.add_argument(
+        "--timing-reps", type=int, default=3, help="timed runs per timed cell (default 3)"
+    )
     parser.add_argument("--scheduler", default=None, help="dask scheduler address")
     add_controller_arguments(parser, multiple=True)
 
@@ -108,6 +116,7 @@ def _settings(args: argparse.Namespace, config: CompareConfig) -> dict[str, Any]
     if args.executor == "dask" and not args.scheduler:
         raise UserError("--executor=dask: needs --scheduler ADDRESS (e.g. tcp://127.0.0.1:8786)")
     beyond = min(_int_in("--beyond-seeds", args.beyond_seeds, 1, 1000), seeds)
+    _int_in("--timing-reps", args.timing_reps, 1, 100)
     return {"quick": quick, "seeds": seeds, "jobs": jobs, "budget_ms": budget, "beyond": beyond}
 
 
@@ -364,6 +373,7 @@ def execute(args: argparse.Namespace) -> int:
             step_budget_s=budget_s,
             resume=args.resume,
             progress=_progress,
+            timing_reps=None if args.no_timing else args.timing_reps,
         )
     except RunsInterrupted as exc:
         print(
@@ -385,7 +395,8 @@ def execute(args: argparse.Namespace) -> int:
             "code_version": version,
             "runs": len(outcome.tasks),
             "reused": outcome.reused,
-            "wall_s": time.perf_counter() - start,
+            "wall_s": outcome.wall_s,
+            "timing": "not measured (--no-timing)" if args.no_timing else "serial timing pass",
             "only": args.only,
             "extra_controllers": [s.display for s in plan.extra],
         },
@@ -397,7 +408,8 @@ def execute(args: argparse.Namespace) -> int:
     n_div = sum(1 for r in rows.values() if r.get("status") == "diverged")
     print(
         f"compare: {len(outcome.tasks)} runs ({outcome.reused} reused, {n_failed} failed, "
-        f"{n_div} diverged) in {time.perf_counter() - start:.1f} s -> "
+        f"{n_div} diverged) in {time.perf_counter() - start:.1f} s (timing pass "
+        f"{outcome.timing_s:.1f} s) -> "
         f"{Path(args.out) / 'index.html'}"
     )
     return 0

@@ -36,6 +36,13 @@ def configure(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--step-budget-ms", type=float, default=None, help="per-step time limit")
     parser.add_argument("--executor", choices=("local", "dask"), default="local")
     parser.add_argument("--scheduler", default=None, help="dask scheduler address")
+    parser.add_argument(
+        "--timing-reps",
+        type=int,
+        default=3,
+        help="repetitions of the serial timing pass of the step_time metric (default 3)",
+    )
+    parser.add_argument("--no-timing", action="store_true", help="skip the serial timing pass")
 
 
 def study_assumptions(in_force: dict) -> list[dict[str, str]]:
@@ -59,6 +66,8 @@ def execute(args: argparse.Namespace) -> int:
         raise UserError(f"--step-budget-ms={budget!r}: allowed a number > 0")
     if args.jobs is not None and not 1 <= args.jobs <= 256:
         raise UserError(f"--jobs={args.jobs!r}: allowed integers 1..256")
+    if not 1 <= args.timing_reps <= 100:
+        raise UserError(f"--timing-reps={args.timing_reps!r}: allowed integers 1..100")
     out = args.out if args.out is not None else default_out(args.file)
     try:
         run = execute_study(
@@ -72,6 +81,7 @@ def execute(args: argparse.Namespace) -> int:
             resume=args.resume,
             step_budget_ms=budget,
             progress=_progress,
+            timing_reps=None if args.no_timing else args.timing_reps,
             extra=lambda outcome: {"assumptions": study_assumptions(outcome.in_force)},
         )
     except RunsInterrupted as exc:

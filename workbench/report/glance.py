@@ -15,6 +15,7 @@ import numpy as np
 import pandas as pd
 
 from workbench.report import tables as T
+from workbench.report.experiment_tables import build_table
 from workbench.report.figures import new_figure
 
 # the paper's controller keys, in its order, with the names its tables use
@@ -33,7 +34,7 @@ def glance_points(res: T.Results) -> pd.DataFrame:
     ours, ours/paper and whether it reproduces. Cells without a value of ours keep NaN."""
     rows: list[dict[str, Any]] = []
     for exp in res.experiments("paper"):
-        table = T.build_table(res, exp)
+        table = build_table(res, exp)
         if table is None or table.empty:
             continue
         cells = exp["cells"]
@@ -42,9 +43,9 @@ def glance_points(res: T.Results) -> pd.DataFrame:
             if exp["kind"] == "rms":
                 paper, ours, what = r["paper"], r["whole_mean"], f"RMS {r['axis']} (m)"
             elif exp["kind"] == "run_time":
-                paper, ours, what = r["paper"], r["compute_mean"], "time per run (s)"
+                paper, ours, what = r["paper"], r["compute_s"], "time per run (s)"
             elif exp["kind"] == "step_time":
-                paper, ours, what = r["paper_us"], r["mean_us"], "time per step (us)"
+                paper, ours, what = r["paper_us"], r["wall_mean_us"], "time per step (us)"
             else:
                 continue
             paper, ours = float(paper), float(ours)

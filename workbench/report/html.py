@@ -21,6 +21,7 @@ from jinja2 import Environment, FileSystemLoader, StrictUndefined
 
 from workbench.report import sections as S
 from workbench.report import tables as T
+from workbench.report import timing as TM
 from workbench.report.blocks import Writer, fmt, frame_display, para
 from workbench.study.catalog import PAPER_TITLE
 from workbench.study.results import atomic_write_text
@@ -63,9 +64,10 @@ def metadata_blocks(res: T.Results, w: Writer) -> list[dict[str, Any]]:
         f"date: {p.get('date')}",
         f"seeds: {_seed_text(s)} ({s.get('seeds')} per cell); quick: {s.get('quick')}",
         f"runs: {s.get('runs')} unique ({s.get('reused')} reused from the cache); executor "
-        f"{s.get('executor')}, jobs {s.get('jobs')} (timings were taken with that many runs in "
-        "parallel)",
-        f"wall time of the compare (all runs): {fmt(s.get('wall_s'), 4)} s",
+        f"{s.get('executor')}, jobs {s.get('jobs')} (accuracy runs only: their own step times "
+        "are contended and never shown as compute times)",
+        f"wall time of the accuracy runs: {fmt(s.get('wall_s'), 4)} s",
+        TM.method_text(res),
         f"per-step time budget: {s.get('step_budget_ms') or 'none'} ms",
     ]
     if s.get("only"):

@@ -47,9 +47,17 @@ def _ok(runs: pd.DataFrame) -> pd.DataFrame:
     return runs[runs["status"] == "ok"] if len(runs) else runs
 
 
+TIMED_METRICS = ("step_time",)  # from the serial timing pass, never from the accuracy runs
+
+
+def accuracy_columns(meta: dict[str, Any]) -> list[str]:
+    """The run-row columns of the study's metrics that the accuracy runs measure."""
+    return [c for m in meta["metrics"] if m not in TIMED_METRICS for c in metric_columns(m)]
+
+
 def summary_table(res: Results, study: dict[str, Any]) -> pd.DataFrame:
     """One row per cell: labels, identity, run counts, and mean/lo/hi of every metric column."""
-    cols = [c for m in study["meta"]["metrics"] for c in metric_columns(m)]
+    cols = accuracy_columns(study["meta"])
     rows = []
     for cell, _ in study_cells(res, study):
         runs = res.cell_runs(cell)
@@ -84,7 +92,7 @@ def paired_table(res: Results, study: dict[str, Any]) -> pd.DataFrame:
     """Per non-baseline cell and metric column: mean paired difference (cell - baseline) and
     mean per-seed ratio (cell / baseline), each with its 95% t-interval over the seeds."""
     meta = study["meta"]
-    cols = [c for m in meta["metrics"] for c in metric_columns(m)]
+    cols = accuracy_columns(meta)
     cells = study_cells(res, study)
     base = {(g["point"], g["scenario"]): cell for cell, g in cells if _is_base(g, meta)}
     rows = []

@@ -17,9 +17,7 @@ import time
 from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
-
-import pandas as pd
+from typing import TYPE_CHECKING, Any
 
 from workbench.errors import UserError
 from workbench.sim.registry import controller_entries
@@ -29,6 +27,9 @@ from workbench.study.executor import make_executor
 from workbench.study.experiments import Plan, cell_run_ids
 from workbench.study.results import ResultStore, code_version
 from workbench.study.studyfile import StudyFile, load_study_file, parse_seeds, to_study
+
+if TYPE_CHECKING:  # pandas is imported where a DataFrame is built: the CLI starts without it
+    import pandas as pd
 
 DEFAULT_OUT = Path("reports") / "studies"
 
@@ -60,6 +61,7 @@ def execute_study(
     step_budget_ms: float | None = None,
     progress: Any = None,
     extra: Callable[[Outcome], dict[str, Any]] | None = None,
+    timing_reps: int | None = 3,
 ) -> StudyRun:
     """Validate, run and write OUT/data (runs.csv, manifest.json, the resume cache)."""
     start = time.perf_counter()
@@ -94,6 +96,7 @@ def execute_study(
         step_budget_s=budget_s,
         resume=resume,
         progress=progress,
+        timing_reps=timing_reps,
     )
     settings = {
         "study_file": str(path),
@@ -107,6 +110,7 @@ def execute_study(
         "runs": len(outcome.tasks),
         "reused": outcome.reused,
         "wall_s": time.perf_counter() - start,
+        "timing": "serial timing pass" if timing_reps else "not measured (--no-timing)",
     }
     parts = {"settings": settings, **(extra(outcome) if extra else {})}
     write_results(store, studies, outcome, entries, parts)
@@ -135,6 +139,8 @@ def runs_frame(run: StudyRun) -> pd.DataFrame:
                     **{k: v for k, v in metrics.items() if k not in _IDENTITY},
                 }
             )
+    import pandas as pd
+
     return pd.DataFrame(out)
 
 

@@ -24,6 +24,7 @@ from workbench.study.experiments import Experiment, Plan, experiment_to_dict
 from workbench.study.provenance import provenance
 from workbench.study.results import ResultStore
 from workbench.study.tasks import RunTask, plan_tasks, run_task
+from workbench.study.timing import run_timing
 
 
 class RunsInterrupted(ExecutorError):
@@ -44,7 +45,8 @@ class Outcome:
     rows: dict[str, dict[str, Any]] = field(default_factory=dict)
     reused: int = 0
     version: str = ""
-    wall_s: float = 0.0
+    wall_s: float = 0.0  # the accuracy runs
+    timing_s: float = 0.0  # the serial timing pass (0 when reused from --resume or skipped)
 
     def ordered_rows(self) -> list[dict[str, Any]]:
         return [self.rows[t.run_id] for t in self.tasks if t.run_id in self.rows]
@@ -70,9 +72,13 @@ def run_cells(
     step_budget_s: float | None = None,
     resume: bool = False,
     progress: Callable[[int], Progress | None] | None = None,
+    timing_reps: int | None = None,
 ) -> tuple[list[Study], Outcome]:
     """Run every cell of the studies; returns the studies (cells marked unavailable where a
-    backend cannot be built) and the outcome. Raises RunsInterrupted if the executor breaks."""
+    backend cannot be built) and the outcome. Raises RunsInterrupted if the executor breaks.
+
+    `timing_reps`: repetitions of the serial timing pass after the accuracy runs (None: no pass,
+    and any old data/timing.json is removed, so no stale compute time is shown)."""
     start = time.perf_counter()
     experiments = [e for s in studies for e in s.experiments]
     experiments, in_force = check_specs(experiments, entries, plan)
@@ -107,17 +113,29 @@ def run_cells(
     finally:
         if bar is not None:
             bar.close()
-    run_timing_pass(studies, out, store)
     out.wall_s = time.perf_counter() - start
+    run_timing_pass(out, store, sources, step_budget_s, timing_reps, resume)
     return studies, out
 
 
-def run_timing_pass(studies: Sequence[Study], outcome: Outcome, store: ResultStore) -> None:
-    """After the accuracy runs: the serial timing pass on the timed cells.
-
-    Not implemented yet: compute-time columns come from the accuracy runs (taken with other
-    runs in parallel), and the report labels them so."""
-    return None
+def run_timing_pass(
+    outcome: Outcome,
+    store: ResultStore,
+    sources: tuple[str, ...],
+    step_budget_s: float | None,
+    reps: int | None,
+    resume: bool,
+) -> None:
+    """After the accuracy runs, in this process with no worker of ours running: the serial
+    timing pass on the timed cells, the only source of the compute times a report quotes."""
+    if reps is None:
+        store.remove_timing()
+        return
+    doc = run_timing(
+        store, outcome.experiments, outcome.rows, outcome.version, sources, step_budget_s,
+        reps, resume,
+    )  # fmt: skip
+    outcome.timing_s = 0.0 if doc["meta"].get("reused") else float(doc["meta"]["wall_s"])
 
 
 def write_results(

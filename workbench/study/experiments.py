@@ -63,6 +63,7 @@ class Experiment:
     note: str = ""
     section: str = "paper"  # paper | reading | beyond
     verdict: bool = True  # count its paper values in "what reproduces" (False: for scale only)
+    timed: bool = False  # its cells get the serial timing pass (kinds run_time, step_time always)
 
 
 def shortened(sc: Scenario) -> Scenario:

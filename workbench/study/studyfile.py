@@ -439,6 +439,7 @@ def to_study(
         cells=tuple(cells),
         section="study",
         verdict=False,
+        timed="step_time" in study.metrics,
     )
     meta = {
         "file": study.path.name,

@@ -10,15 +10,44 @@ import pandas as pd
 
 from workbench.report import figures as F
 from workbench.report import study_tables as ST
+from workbench.report import timing as TM
 from workbench.report.blocks import Writer, ci, fmt, para
 from workbench.report.study_figures import fig_sweep
 from workbench.report.tables import Results
 
-TIMING_NOTE = (
-    "Compute times come from the accuracy runs, which ran with other runs in parallel on the "
-    "same machine (no separate timing pass yet): compare them with each other, not across "
-    "machines."
-)
+
+def timing_table(res: Results, study: dict[str, Any]) -> pd.DataFrame:
+    """Per cell: per decision step compute time from the serial timing pass (the cell's first
+    seed re-run in one process after the accuracy runs), wall and thread CPU, in us."""
+    rows = []
+    for cell, _ in ST.study_cells(res, study):
+        t, why = TM.cell_timing(res, cell)
+        row: dict[str, Any] = {k: cell["labels"][k] for k in ST.label_names(study)}
+        for clock in ("wall", "cpu"):
+            for stat in TM.STAT_NAMES:
+                key = f"{clock}_{stat}_us"
+                row[key] = float(t[key]) if t else float("nan")
+        row["reps"] = t["reps"] if t else 0
+        row["timing"] = why
+        rows.append(row)
+    return pd.DataFrame(rows)
+
+
+def timing_blocks(res: Results, w: Writer, study: dict[str, Any]) -> list[dict[str, Any]]:
+    table = timing_table(res, study)
+    if table.empty:
+        return []
+    labels = ST.label_names(study)
+    stats = [f"wall_{s}_us" for s in TM.STAT_NAMES] + ["cpu_mean_us", "cpu_median_us"]
+    head = [*labels, *(c.replace("_us", " (us)").replace("_", " ") for c in stats), "reps"]
+    rows = [
+        [fmt(r[c]) for c in labels] + [r["timing"] or fmt(r[c]) for c in stats] + [fmt(r["reps"])]
+        for _, r in table.iterrows()
+    ]
+    return [
+        para(TM.method_text(res)),
+        w.table("study_timing", "Per-step compute time (serial timing pass)", head, rows, table),
+    ]
 
 
 def render(res: Results, w: Writer, study: dict[str, Any]) -> list[dict[str, Any]]:
@@ -26,7 +55,7 @@ def render(res: Results, w: Writer, study: dict[str, Any]) -> list[dict[str, Any
     table = ST.summary_table(res, study)
     paired = ST.paired_table(res, study)
     labels = ST.label_names(study)
-    cols = [c for m in meta["metrics"] for c in ST.metric_columns(m)]
+    cols = ST.accuracy_columns(meta)
     setup = [para(study["description"])] if study.get("description") else []
     setup.append({"kind": "list", "items": _setup_items(meta)})
     results: list[dict[str, Any]] = [
@@ -45,7 +74,7 @@ def render(res: Results, w: Writer, study: dict[str, Any]) -> list[dict[str, Any
         ]
         results.append(w.table("study_summary", study["title"], head, rows, table))
     if "step_time" in meta["metrics"]:
-        results.append(para(TIMING_NOTE))
+        results += timing_blocks(res, w, study)
     comparison = [
         para(
             f"Every controller against the baseline {meta['baseline']} on the same scenario, "
@@ -128,9 +157,12 @@ def _figures(res: Results, w: Writer, study: dict[str, Any], table: pd.DataFrame
         blocks.append(w.figure("study_trajectories", F.fig_3d_panels(panels, title), title))
         title = f"Tracking error vs time, {seed0}{where}"
         blocks.append(w.figure("study_errors", F.fig_errors(panels, title), title))
-        lines = [(lbl, (tr or {}).get("step_us_percentiles", [])) for lbl, tr in panels[0][1]]
+        timed = [(c, g) for c, g in first if g["scenario"] == 0]
+        lines = []
+        for c, _ in timed:
+            t, _why = TM.cell_timing(res, c)
+            lines.append((c["label"], list(t.get("wall_percentiles_us", [])) if t else []))
         if any(len(p) for _, p in lines):
-            title = f"Per-step compute time, {panels[0][0]}, {seed0}{where}"
+            title = f"Per-step compute time (serial timing pass), {panels[0][0]}{where}"
             blocks.append(w.figure("study_step_time", F.fig_step_time(lines, title), title))
-            blocks.append(para(TIMING_NOTE))
     return blocks
