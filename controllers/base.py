@@ -224,3 +224,46 @@ class DeadReckoning:
     def advance(self, v_hat: np.ndarray) -> None:
         """Integrate the estimated velocity over one sampling period (after it was used at k)."""
         self.eta_hat = self.eta_hat + self.T * (self.J @ v_hat)
+
+
+# --- optional batch protocol: many seeds of one cell stepped together -----------------------------
+
+
+class ObservationBatch(NamedTuple):
+    """`Observation` for B seeds stepped in lockstep: every field gains a leading seed axis.
+
+    k and t are (B,) (equal across seeds: all seeds of a batch are at the same step); the vectors
+    are (B, 3). Read-only views: a controller must not edit them.
+    """
+
+    k: np.ndarray
+    t: np.ndarray
+    z: np.ndarray
+    eta_r: np.ndarray
+    v_r: np.ndarray
+    a_r: np.ndarray
+    eta_r_next: np.ndarray
+    v_r_next: np.ndarray
+    a_r_next: np.ndarray
+    oracle_v_prev: np.ndarray | None = None
+
+
+@runtime_checkable
+class BatchController(Protocol):
+    """Optional: a controller that can also step B seeds at once (a researcher's never has to).
+
+    `reset_batch` gets one context per seed, each with that seed's own `rng` (the same stream the
+    serial run would get), and `step_batch` returns the (B, 3) commands. Seed b's command must be
+    what `step` would return for seed b alone: the batch is a faster way to compute the same runs.
+    Optional members the batched runner uses when present:
+      - `batch_supported() -> bool`: False to fall back to per-seed runs (e.g. an estimator
+        without a batch version);
+      - `estimate_batch() -> (eta_hat (B, 3), v_hat (B, 3))`, as `estimate`;
+      - `info_batch() -> list[dict[str, float]]`, as `info`, one per seed.
+    """
+
+    name: str
+
+    def reset_batch(self, ctxs: typing.Sequence[ControlContext]) -> None: ...
+
+    def step_batch(self, obs: ObservationBatch) -> np.ndarray: ...

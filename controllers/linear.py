@@ -22,6 +22,7 @@ from typing import Any, Literal
 import numpy as np
 
 from controllers.base import ControlContext, DeadReckoning, Observation, make_options
+from controllers.batch import BatchLinearLaw, BatchMixin
 from controllers.estimator_registry import check_estimator, estimator_for, float_update
 from controllers.tdc import ESTIMATOR_OPTIONS
 
@@ -41,10 +42,11 @@ class LinearOptions:
         check_estimator(self.estimator, owner)
 
 
-class LinearController:
+class LinearController(BatchMixin):
     """PD position control without any model or disturbance estimate."""
 
     name = "linear"
+    batch_law = BatchLinearLaw  # B seeds at once (controllers.batch)
     options_class = LinearOptions
 
     def __init__(self, **options: Any) -> None:

@@ -22,6 +22,7 @@ from typing import Any, Literal
 import numpy as np
 
 from controllers.base import ControlContext, DeadReckoning, Observation, make_options
+from controllers.batch import BatchMixin, BatchTDCLaw
 from controllers.estimator_registry import check_estimator, estimator_for, float_update
 
 # the law's options an estimator receives when its own options class declares them
@@ -50,10 +51,11 @@ class _History:
     prediction: np.ndarray = field(default_factory=lambda: np.zeros(3))
 
 
-class TDCController:
+class TDCController(BatchMixin):
     """Eq. (18) fed by an estimator (`raw` = the paper's TDC, `enkf` = the paper's proposal)."""
 
     name = "tdc"
+    batch_law = BatchTDCLaw  # B seeds at once (controllers.batch)
     options_class = TDCOptions
     default_options: dict[str, Any] = {}
 

@@ -82,8 +82,10 @@ def run_metrics(trace: Trace, saturation_limit: float | None = None) -> dict[str
     stats = compute_stats(decision_compute_ns(trace))
     for key, value in stats.items():
         row[f"step_us_{key}"] = value
-    row["run_compute_s"] = float(trace.compute_ns.sum() / 1e9)
+    # a batched run has no per-step times (NaN above): its compute is not one controller's
+    row["run_compute_s"] = math.nan if trace.batched else float(trace.compute_ns.sum() / 1e9)
     row["wall_s"] = trace.wall_s
+    row["batched"] = trace.batched
     for key, value in trace.info.items():
         row[f"info_{key}"] = value
     return row

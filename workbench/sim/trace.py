@@ -20,7 +20,7 @@ class Trace:
 
     Arrays: t (n+1,), eta / nu (n+1, 3) true earth position and body velocity at t_k,
     eta_r / v_r (n+1, 3) reference, tau (n, 3) command held over [t_k, t_k+1), z (n, 3) the
-    measurement the controller saw, compute_ns (n,) time of controller.step, eta_hat / v_hat
+    measurement the controller saw, compute_ns (n,) time of controller.step (empty if batched), eta_hat / v_hat
     (n, 3) what the controller believed (NaN if it exposes no estimate).
     A run that stopped early (diverged or failed) has arrays cut at `n_done` steps.
     """
@@ -52,6 +52,9 @@ class Trace:
     tau_limit: float = float("inf")
     info: dict[str, float] = field(default_factory=dict)
     wall_s: float = 0.0
+    # stepped with other seeds in one batch: compute_ns is empty and wall_s NaN, because a batch
+    # step is not one controller step (per-seed runs measure that)
+    batched: bool = False
 
     @property
     def n_done(self) -> int:

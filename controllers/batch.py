@@ -1,0 +1,287 @@
+"""Batch versions of the built-in laws and estimators: B seeds of one cell as (B, 3) arrays.
+
+Each is the same arithmetic as its per-seed original (controllers.tdc, controllers.linear,
+controllers.estimators) with a leading seed axis, in the same order of operations where that
+is cheap, so a seed's batched run equals its serial run to rounding (tested to 1e-9). The EnKF
+keeps every seed's ensemble in one array but draws it from that seed's own stream, in the
+serial order (per step: N process-noise members (N, 3), then N measurement perturbations
+(N, 3)); numpy's Generator gives the same numbers whether K steps are drawn at once or one by
+one, so only the per-seed sequence matters, not how many steps are drawn together.
+
+`BatchMixin` gives a law class `reset_batch` / `step_batch` / `estimate_batch` by delegating to
+its `batch_law`. A subclass that overrides any method of the class declaring `batch_law` (a
+researcher's variant of the law) is not batched: the runner falls back to per-seed runs.
+"""
+
+from __future__ import annotations
+
+import inspect
+import math
+from collections.abc import Sequence
+from typing import Any
+
+import numpy as np
+
+from controllers.base import ControlContext, ObservationBatch
+from controllers.estimators import EnKFEstimator, KalmanEstimator, RawEstimator
+
+# normals held at once by the batched EnKF (B x steps x 2N x 3); 8 M doubles = 64 MB
+ENKF_DRAW_BUDGET = 8_000_000
+
+
+def _forecast_base(kind: str, prediction, v_prev, oracle_v_prev) -> np.ndarray:
+    """The deterministic part of every forecast member, per seed (estimators._forecast_base)."""
+    if kind == "tde":
+        return prediction
+    if kind == "oracle":
+        if oracle_v_prev is None:
+            raise RuntimeError("forecast='oracle' needs the runner's oracle_v_prev channel")
+        return prediction + (oracle_v_prev - v_prev)
+    return v_prev + prediction  # "printed"
+
+
+class BatchRaw:
+    """v_hat = z for every seed."""
+
+    def reset(self, ctxs: Sequence[ControlContext]) -> None:
+        return None
+
+    def update(self, z: np.ndarray, prediction: np.ndarray, oracle_v_prev=None) -> np.ndarray:
+        return z
+
+
+class BatchKalman:
+    """KalmanEstimator per seed: constant gain Q / (Q + R), v_hat(0) = 0."""
+
+    def __init__(self, forecast: str) -> None:
+        self.forecast = forecast
+
+    def reset(self, ctxs: Sequence[ControlContext]) -> None:
+        q, r = np.asarray(ctxs[0].q, float), np.asarray(ctxs[0].r, float)
+        denom = q + r
+        self.gain = np.divide(q, denom, out=np.ones(3), where=denom > 0)
+        self.v_hat = np.zeros((len(ctxs), 3))
+        self.first = True
+
+    def update(self, z: np.ndarray, prediction: np.ndarray, oracle_v_prev=None) -> np.ndarray:
+        if self.first:
+            self.first = False
+            return self.v_hat
+        b = _forecast_base(self.forecast, prediction, self.v_hat, oracle_v_prev)
+        self.v_hat = b + self.gain * (z - b)
+        return self.v_hat
+
+
+class BatchEnKF:
+    """EnKFEstimator ("fast"/"reference": same numbers; "sufficient": same draws) per seed."""
+
+    def __init__(self, n_ensemble: int, forecast: str, implementation: str, block: int) -> None:
+        self.n = n_ensemble
+        self.forecast = forecast
+        self.sufficient = implementation == "sufficient"
+        self.block = block  # the sufficient draws depend on it: mirror the serial block
+
+    def reset(self, ctxs: Sequence[ControlContext]) -> None:
+        ctx = ctxs[0]
+        self.rngs = [c.rng for c in ctxs]
+        self.sq = np.sqrt(np.asarray(ctx.q, float))
+        self.sr = np.sqrt(np.asarray(ctx.r, float))
+        self.R = np.diag(np.asarray(ctx.r, float))
+        self.exact_axes = np.flatnonzero((np.asarray(ctx.q) + np.asarray(ctx.r)) == 0)
+        b = len(ctxs)
+        self.v_hat = np.zeros((b, 3))
+        self.first = True
+        if self.sufficient:
+            self.steps = self.block
+        else:
+            self.steps = max(1, min(64, ENKF_DRAW_BUDGET // (b * 6 * self.n)))
+        self._pos = self.steps
+        self._buf: np.ndarray | None = None
+
+    def update(self, z: np.ndarray, prediction: np.ndarray, oracle_v_prev=None) -> np.ndarray:
+        if self.first:  # v_hat(0) = 0 is given; the filter starts at k = 1 (draws nothing)
+            self.first = False
+            return self.v_hat
+        b = _forecast_base(self.forecast, prediction, self.v_hat, oracle_v_prev)
+        if self._pos == self.steps:
+            self._draw()
+        i = self._pos
+        self._pos += 1
+        mq, mr, g = self._mean_q[:, i], self._mean_r[:, i], self._gain[:, i]
+        f = b + mq
+        inn = z + mr - f
+        # gain @ innovation, summed in the serial order (k_i0 i0 + k_i1 i1) + k_i2 i2
+        self.v_hat = f + (
+            g[:, :, 0] * inn[:, 0:1] + g[:, :, 1] * inn[:, 1:2] + g[:, :, 2] * inn[:, 2:3]
+        )
+        return self.v_hat
+
+    def _draw(self) -> None:
+        """The next `steps` steps of every seed, each from its own stream, then all moments."""
+        n, steps = self.n, self.steps
+        if self.sufficient:
+            means, cov = self._sufficient(steps, n)
+        else:
+            if self._buf is None:
+                self._buf = np.empty((len(self.rngs), steps, 2, n, 3))
+            draws = self._buf
+            for j, rng in enumerate(self.rngs):
+                rng.standard_normal(out=draws[j])
+            means = (np.ones((1, n)) @ draws)[..., 0, :] / n  # (B, steps, 2, 3)
+            members = draws[:, :, 0]
+            mq = means[:, :, 0]
+            second = members.transpose(0, 1, 3, 2) @ members
+            cov = (second - n * mq[..., :, None] * mq[..., None, :]) / (n - 1)
+        self._mean_q = means[:, :, 0] * self.sq
+        self._mean_r = means[:, :, 1] * self.sr
+        p = cov * np.outer(self.sq, self.sq)
+        s = p + self.R
+        for i in self.exact_axes:  # a noise-free axis: gain 1, as the serial filter
+            p[..., i, i] = 1.0
+            s[..., i, i] = 1.0
+        self._gain = p @ np.linalg.inv(s)
+        self._pos = 0
+
+    def _sufficient(self, steps: int, n: int) -> tuple[np.ndarray, np.ndarray]:
+        """EnKFEstimator._sufficient_statistics per seed, from that seed's stream."""
+        b = len(self.rngs)
+        means = np.empty((b, steps, 2, 3))
+        a = np.zeros((b, steps, 3, 3))
+        dof = n - 1 - np.arange(3)
+        for j, rng in enumerate(self.rngs):
+            means[j] = rng.standard_normal((steps, 2, 3)) / np.sqrt(n)
+            a[j][:, [0, 1, 2], [0, 1, 2]] = np.sqrt(rng.chisquare(dof, size=(steps, 3)))
+            a[j][:, [1, 2, 2], [0, 0, 1]] = rng.standard_normal((steps, 3))
+        return means, a @ a.transpose(0, 1, 3, 2) / (n - 1)
+
+
+def batch_estimator(estimator: Any) -> Any | None:
+    """The batch version of a built-in estimator object, or None if there is none."""
+    kind = type(estimator)
+    if kind is RawEstimator:
+        return BatchRaw()
+    if kind is KalmanEstimator:
+        return BatchKalman(estimator.forecast)
+    if kind is EnKFEstimator and not estimator.record_gains:
+        o = estimator.options
+        return BatchEnKF(o.n_ensemble, o.forecast, o.implementation, o.block)
+    return None
+
+
+class _Law:
+    """What the two laws share: per-run constants, dead reckoning and the estimate."""
+
+    def __init__(self, options: Any, estimator: Any) -> None:
+        self.options = options
+        self.est = batch_estimator(estimator)
+
+    def reset(self, ctxs: Sequence[ControlContext]) -> None:
+        ctx = ctxs[0]
+        b = len(ctxs)
+        self.T, self.m_rb = ctx.T, ctx.m_rb
+        self.c, self.s = math.cos(ctx.psi_c), math.sin(ctx.psi_c)
+        self.J = ctx.rotation()
+        self.kp, self.kd = np.asarray(ctx.kp, float), np.asarray(ctx.kd, float)
+        self.limit = np.asarray(ctx.tau_max, float)
+        self.est.reset(ctxs)
+        self.prediction = np.zeros((b, 3))
+        self.eta_hat = np.zeros((b, 3))
+        self._estimate = (self.eta_hat, np.zeros((b, 3)))
+
+    def estimate(self) -> tuple[np.ndarray, np.ndarray]:
+        return self._estimate
+
+    def _rotate(self, v: np.ndarray) -> np.ndarray:
+        """J v per seed, in the scalar order of the fast TDC path."""
+        c, s = self.c, self.s
+        out = np.empty_like(v)
+        out[:, 0] = c * v[:, 0] - s * v[:, 1]
+        out[:, 1] = s * v[:, 0] + c * v[:, 1]
+        out[:, 2] = v[:, 2]
+        return out
+
+
+class BatchTDCLaw(_Law):
+    """Eq. (18) + estimator for B seeds (TDCController's fast path, per seed)."""
+
+    def reset(self, ctxs: Sequence[ControlContext]) -> None:
+        super().reset(ctxs)
+        b = len(ctxs)
+        self.acceleration = self.options.reading == "acceleration"
+        self.gain = self.m_rb / self.T
+        self.tau_prev = np.zeros((b, 3))
+        self.v_prev = np.zeros((b, 3))
+
+    def step(self, obs: ObservationBatch) -> np.ndarray:
+        v = self.est.update(obs.z, self.prediction, obs.oracle_v_prev)
+        p = self.eta_hat
+        e = obs.eta_r - p
+        jv = self._rotate(v)
+        d = obs.v_r - jv
+        c, s, T = self.c, self.s, self.T
+        u = np.empty_like(v)
+        if self.acceleration:
+            a = obs.a_r + self.kp * e + self.kd * d
+            u[:, 0] = v[:, 0] + T * (c * a[:, 0] + s * a[:, 1])
+            u[:, 1] = v[:, 1] + T * (c * a[:, 1] - s * a[:, 0])
+            u[:, 2] = v[:, 2] + T * a[:, 2]
+        else:
+            a = obs.v_r_next + self.kp * e + self.kd * d
+            u[:, 0] = c * a[:, 0] + s * a[:, 1]
+            u[:, 1] = c * a[:, 1] - s * a[:, 0]
+            u[:, 2] = a[:, 2]
+        raw = self.tau_prev + self.gain * (u - 2.0 * v + self.v_prev)
+        tau = np.minimum(np.maximum(raw, -self.limit), self.limit)
+        self._estimate = (p, v)
+        self.eta_hat = p + T * jv  # dead reckoning
+        self.tau_prev, self.v_prev, self.prediction = tau, v, u
+        return tau
+
+
+class BatchLinearLaw(_Law):
+    """LinearController for B seeds: PD (or M_RB computed torque) on the dead-reckoned error."""
+
+    def step(self, obs: ObservationBatch) -> np.ndarray:
+        v = self.est.update(obs.z, self.prediction, obs.oracle_v_prev)
+        p = self.eta_hat
+        e = obs.eta_r - p
+        jv = self._rotate(v)
+        d = obs.v_r - jv
+        if self.options.form == "pd":
+            tau = (self.kp * e + self.kd * d) @ self.J  # J^T x per seed
+        else:
+            tau = self.m_rb * ((obs.a_r + self.kp * e + self.kd * d) @ self.J)
+        tau = np.clip(tau, -self.limit, self.limit)
+        self.prediction = v + self.T * tau / self.m_rb
+        self._estimate = (p, v)
+        self.eta_hat = p + self.T * jv
+        return tau
+
+
+class BatchMixin:
+    """reset_batch / step_batch / estimate_batch for a law class that names its `batch_law`."""
+
+    batch_law: type[_Law]
+
+    def batch_supported(self) -> bool:
+        """True for the built-in law itself with a built-in estimator; False for a subclass
+        that overrides any of the law's methods (its batch would not be its law)."""
+        cls = type(self)
+        owner = next(c for c in cls.__mro__ if "batch_law" in vars(c))
+        for name, member in vars(owner).items():
+            if inspect.isfunction(member) and getattr(cls, name, None) is not member:
+                return False
+        return batch_estimator(getattr(self, "estimator", None)) is not None
+
+    def reset_batch(self, ctxs: Sequence[ControlContext]) -> None:
+        law = self.batch_law(self.options, self.estimator)  # type: ignore[attr-defined]
+        if law.est is None:
+            raise TypeError(f"{type(self.estimator).__name__} has no batch version")  # type: ignore[attr-defined]
+        law.reset(ctxs)
+        self._batch = law
+
+    def step_batch(self, obs: ObservationBatch) -> np.ndarray:
+        return self._batch.step(obs)
+
+    def estimate_batch(self) -> tuple[np.ndarray, np.ndarray]:
+        return self._batch.estimate()
