@@ -29,6 +29,12 @@ from controllers.estimators import EnKFEstimator, KalmanEstimator, RawEstimator
 ENKF_DRAW_BUDGET = 8_000_000
 
 
+def seed_rows(b: int) -> np.ndarray:
+    """A zero (B, 3) array stored axis-major, as the batched runner lays out every (B, 3) array
+    (numpy then broadcasts a (3,) constant with its inner loop along the seeds: far cheaper)."""
+    return np.zeros((3, b)).T
+
+
 def _forecast_base(kind: str, prediction, v_prev, oracle_v_prev) -> np.ndarray:
     """The deterministic part of every forecast member, per seed (estimators._forecast_base)."""
     if kind == "tde":
@@ -60,7 +66,7 @@ class BatchKalman:
         q, r = np.asarray(ctxs[0].q, float), np.asarray(ctxs[0].r, float)
         denom = q + r
         self.gain = np.divide(q, denom, out=np.ones(3), where=denom > 0)
-        self.v_hat = np.zeros((len(ctxs), 3))
+        self.v_hat = seed_rows(len(ctxs))
         self.first = True
 
     def update(self, z: np.ndarray, prediction: np.ndarray, oracle_v_prev=None) -> np.ndarray:
@@ -89,7 +95,7 @@ class BatchEnKF:
         self.R = np.diag(np.asarray(ctx.r, float))
         self.exact_axes = np.flatnonzero((np.asarray(ctx.q) + np.asarray(ctx.r)) == 0)
         b = len(ctxs)
-        self.v_hat = np.zeros((b, 3))
+        self.v_hat = seed_rows(b)
         self.first = True
         if self.sufficient:
             self.steps = self.block
@@ -107,13 +113,11 @@ class BatchEnKF:
             self._draw()
         i = self._pos
         self._pos += 1
-        mq, mr, g = self._mean_q[:, i], self._mean_r[:, i], self._gain[:, i]
-        f = b + mq
-        inn = z + mr - f
+        g = self._gain[i]  # (3, 3, B)
+        f = b + self._mean_q[i].T
+        inn = (z + self._mean_r[i].T - f).T  # (3, B)
         # gain @ innovation, summed in the serial order (k_i0 i0 + k_i1 i1) + k_i2 i2
-        self.v_hat = f + (
-            g[:, :, 0] * inn[:, 0:1] + g[:, :, 1] * inn[:, 1:2] + g[:, :, 2] * inn[:, 2:3]
-        )
+        self.v_hat = f + (g[:, 0] * inn[0] + g[:, 1] * inn[1] + g[:, 2] * inn[2]).T
         return self.v_hat
 
     def _draw(self) -> None:
@@ -132,14 +136,16 @@ class BatchEnKF:
             mq = means[:, :, 0]
             second = members.transpose(0, 1, 3, 2) @ members
             cov = (second - n * mq[..., :, None] * mq[..., None, :]) / (n - 1)
-        self._mean_q = means[:, :, 0] * self.sq
-        self._mean_r = means[:, :, 1] * self.sr
         p = cov * np.outer(self.sq, self.sq)
         s = p + self.R
         for i in self.exact_axes:  # a noise-free axis: gain 1, as the serial filter
             p[..., i, i] = 1.0
             s[..., i, i] = 1.0
-        self._gain = p @ np.linalg.inv(s)
+        gain = p @ np.linalg.inv(s)
+        # step-major, seeds last: a step's rows are contiguous (B, 3) / (3, 3, B) blocks
+        self._mean_q = np.ascontiguousarray((means[:, :, 0] * self.sq).transpose(1, 2, 0))
+        self._mean_r = np.ascontiguousarray((means[:, :, 1] * self.sr).transpose(1, 2, 0))
+        self._gain = np.ascontiguousarray(gain.transpose(1, 2, 3, 0))
         self._pos = 0
 
     def _sufficient(self, steps: int, n: int) -> tuple[np.ndarray, np.ndarray]:
@@ -183,21 +189,37 @@ class _Law:
         self.J = ctx.rotation()
         self.kp, self.kd = np.asarray(ctx.kp, float), np.asarray(ctx.kd, float)
         self.limit = np.asarray(ctx.tau_max, float)
+        self.limited = bool(np.isfinite(self.limit).any())
         self.est.reset(ctxs)
-        self.prediction = np.zeros((b, 3))
-        self.eta_hat = np.zeros((b, 3))
-        self._estimate = (self.eta_hat, np.zeros((b, 3)))
+        self.prediction = seed_rows(b)
+        self.eta_hat = seed_rows(b)
+        self._estimate = (self.eta_hat, seed_rows(b))
 
     def estimate(self) -> tuple[np.ndarray, np.ndarray]:
         return self._estimate
 
     def _rotate(self, v: np.ndarray) -> np.ndarray:
-        """J v per seed, in the scalar order of the fast TDC path."""
+        """J v per seed, in the scalar order of the fast TDC path (J = I: v itself, which is
+        what that order gives for finite numbers)."""
         c, s = self.c, self.s
+        if c == 1.0 and s == 0.0:
+            return v
         out = np.empty_like(v)
         out[:, 0] = c * v[:, 0] - s * v[:, 1]
         out[:, 1] = s * v[:, 0] + c * v[:, 1]
         out[:, 2] = v[:, 2]
+        return out
+
+
+    def _rotate_back(self, x: np.ndarray) -> np.ndarray:
+        """J^T x per seed (J = I: x itself, exact for finite numbers)."""
+        c, s = self.c, self.s
+        if c == 1.0 and s == 0.0:
+            return x
+        out = np.empty_like(x)
+        out[:, 0] = c * x[:, 0] + s * x[:, 1]
+        out[:, 1] = c * x[:, 1] - s * x[:, 0]
+        out[:, 2] = x[:, 2]
         return out
 
 
@@ -209,8 +231,8 @@ class BatchTDCLaw(_Law):
         b = len(ctxs)
         self.acceleration = self.options.reading == "acceleration"
         self.gain = self.m_rb / self.T
-        self.tau_prev = np.zeros((b, 3))
-        self.v_prev = np.zeros((b, 3))
+        self.tau_prev = seed_rows(b)
+        self.v_prev = seed_rows(b)
 
     def step(self, obs: ObservationBatch) -> np.ndarray:
         v = self.est.update(obs.z, self.prediction, obs.oracle_v_prev)
@@ -219,19 +241,23 @@ class BatchTDCLaw(_Law):
         jv = self._rotate(v)
         d = obs.v_r - jv
         c, s, T = self.c, self.s, self.T
-        u = np.empty_like(v)
-        if self.acceleration:
+        if self.acceleration and c == 1.0 and s == 0.0:
+            u = v + T * (obs.a_r + self.kp * e + self.kd * d)
+        elif self.acceleration:
             a = obs.a_r + self.kp * e + self.kd * d
+            u = np.empty_like(v)
             u[:, 0] = v[:, 0] + T * (c * a[:, 0] + s * a[:, 1])
             u[:, 1] = v[:, 1] + T * (c * a[:, 1] - s * a[:, 0])
             u[:, 2] = v[:, 2] + T * a[:, 2]
         else:
             a = obs.v_r_next + self.kp * e + self.kd * d
+            u = np.empty_like(v)
             u[:, 0] = c * a[:, 0] + s * a[:, 1]
             u[:, 1] = c * a[:, 1] - s * a[:, 0]
             u[:, 2] = a[:, 2]
-        raw = self.tau_prev + self.gain * (u - 2.0 * v + self.v_prev)
-        tau = np.minimum(np.maximum(raw, -self.limit), self.limit)
+        tau = self.tau_prev + self.gain * (u - 2.0 * v + self.v_prev)
+        if self.limited:  # min(max(x, -inf), inf) is x: skipped without a limit
+            tau = np.minimum(np.maximum(tau, -self.limit), self.limit)
         self._estimate = (p, v)
         self.eta_hat = p + T * jv  # dead reckoning
         self.tau_prev, self.v_prev, self.prediction = tau, v, u
@@ -248,9 +274,9 @@ class BatchLinearLaw(_Law):
         jv = self._rotate(v)
         d = obs.v_r - jv
         if self.options.form == "pd":
-            tau = (self.kp * e + self.kd * d) @ self.J  # J^T x per seed
+            tau = self._rotate_back(self.kp * e + self.kd * d)
         else:
-            tau = self.m_rb * ((obs.a_r + self.kp * e + self.kd * d) @ self.J)
+            tau = self.m_rb * self._rotate_back(obs.a_r + self.kp * e + self.kd * d)
         tau = np.clip(tau, -self.limit, self.limit)
         self.prediction = v + self.T * tau / self.m_rb
         self._estimate = (p, v)

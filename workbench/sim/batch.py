@@ -22,13 +22,14 @@ cost of one controller step is measured by per-seed runs, never by a batch.
 from __future__ import annotations
 
 import math
+import mmap
 from collections.abc import Callable, Sequence
 from typing import Any
 
 import numpy as np
 
 from controllers.base import ObservationBatch
-from workbench.sim.batch_plant import BatchPlant, SeedNoise
+from workbench.sim.batch_plant import BatchPlant, ReferenceRows, SeedNoise
 from workbench.sim.runner import _options_of, control_context, plant_rotation, run, streams
 from workbench.sim.scenario import Scenario
 from workbench.sim.trace import Trace
@@ -79,16 +80,34 @@ def run_batch(
     ]
 
 
+_POPULATE = getattr(mmap, "MAP_POPULATE", 0)
+_POPULATE_FROM = 8 << 20  # bytes
+
+
+def _log_array(shape: tuple[int, int, int]) -> np.ndarray:
+    """An uninitialised float array; a large one is mapped with its pages populated at once.
+
+    A log of 1000 seeds x 10,000 steps is ~240 MB; touching it page by page costs more than
+    the simulation on a machine with slow page faults, populating it in one call a fifth.
+    """
+    size = shape[0] * shape[1] * shape[2] * 8
+    if not _POPULATE or size < _POPULATE_FROM:
+        return np.empty(shape)
+    flags = mmap.MAP_PRIVATE | mmap.MAP_ANONYMOUS | _POPULATE
+    return np.frombuffer(mmap.mmap(-1, size, flags=flags), dtype=float).reshape(shape)
+
+
 class _Lanes:
     """Per-seed logs, preallocated (B, n, 3), and where each seed stopped."""
 
     def __init__(self, b: int, n: int, traced_estimate: bool) -> None:
-        self.eta = np.empty((b, n + 1, 3))
-        self.nu = np.empty((b, n + 1, 3))
-        self.tau = np.empty((b, n, 3))
-        self.z = np.empty((b, n, 3))
-        self.eta_hat = np.empty((b, n, 3)) if traced_estimate else None
-        self.v_hat = np.empty((b, n, 3)) if traced_estimate else None
+        # step-major (n, 3, B): one contiguous row written per step; a seed's log is a view
+        self.eta = _log_array((n + 1, 3, b))
+        self.nu = _log_array((n + 1, 3, b))
+        self.tau = _log_array((n, 3, b))
+        self.z = _log_array((n, 3, b))
+        self.eta_hat = _log_array((n, 3, b)) if traced_estimate else None
+        self.v_hat = _log_array((n, 3, b)) if traced_estimate else None
         self.done = np.full(b, n)
         self.status = ["ok"] * b
         self.reason = [""] * b
@@ -118,11 +137,12 @@ def _batch_loop(scenario: Scenario, controller: Any, seeds: list[int]) -> list[T
     plant = BatchPlant(scenario.plant_vehicle(), b, scenario.psi_c, scenario.dt)
     J = plant_rotation(scenario.psi_c)
     if noise.has_current:
-        plant.cur = noise.current_earth(0) @ J  # J^T c per seed
+        plant.has_current = True
+        plant.cur = noise.current_body(0, J)
     estimate = getattr(controller, "estimate_batch", None)
     lanes = _Lanes(b, n, estimate is not None)
-    lanes.eta[:, 0] = plant.pos
-    lanes.nu[:, 0] = plant.velocity()
+    lanes.eta[0] = plant.pos.T
+    lanes.nu[0] = plant.velocity().T
     wants_oracle = bool(getattr(controller, "needs_oracle", False))
     try:
         controller.reset_batch([control_context(scenario, controller, r["controller"]) for r in rngs])
@@ -130,78 +150,80 @@ def _batch_loop(scenario: Scenario, controller: Any, seeds: list[int]) -> list[T
         return [None] * b
     tau_max, bound, substeps = scenario.tau_max, scenario.divergence_bound, scenario.substeps
     saturate = tau_max < math.inf
-    prev_nu = plant.velocity()
+    force_noise = noise.mode == "force"
+    velocity_noise = noise.mode == "velocity"
+    reference = ReferenceRows(pos_r, vel_r, acc_r, b)
     ks = np.zeros(b, dtype=np.int64)
     ts = np.zeros(b)
-
-    def view(row: np.ndarray) -> np.ndarray:
-        return np.broadcast_to(row, (b, 3))
+    vel = prev_nu = plant.velocity()
+    everyone = True  # no seed has stopped: the common case skips all per-seed masking
 
     with np.errstate(all="ignore"):  # stopped lanes may hold inf/NaN; they are never logged
         for k in range(n):
-            vel = plant.velocity()
             z = vel + noise.measurement(k)
             z.setflags(write=False)
             ks.fill(k)
             ts.fill(k * T)
-            obs = ObservationBatch(
-                ks,
-                ts,
-                z,
-                view(pos_r[k]),
-                view(vel_r[k]),
-                view(acc_r[k]),
-                view(pos_r[k + 1]),
-                view(vel_r[k + 1]),
-                view(acc_r[k + 1]),
-                prev_nu.copy() if wants_oracle else None,
-            )
+            rows = reference.at(k)
+            oracle = prev_nu.copy() if wants_oracle else None
+            obs = ObservationBatch(ks, ts, z, *rows, oracle)
             try:
                 tau = np.asarray(controller.step_batch(obs), dtype=float)
             except Exception:  # noqa: BLE001
                 return _rerun_active(lanes, scenario, controller, seeds, (t, pos_r, vel_r))
             if tau.shape != (b, 3):
                 return _rerun_active(lanes, scenario, controller, seeds, (t, pos_r, vel_r))
-            bad = lanes.active & ~np.isfinite(tau).all(axis=1)
-            for j in np.flatnonzero(bad):
-                lanes.stop(j, "failed", f"step returned a non-finite command {tau[j].tolist()}", k, k)
-            lanes.tau[:, k] = tau
-            lanes.z[:, k] = z
+            if not np.isfinite(tau).all():
+                bad = lanes.active & ~np.isfinite(tau).all(axis=1)
+                for j in np.flatnonzero(bad):
+                    why = f"step returned a non-finite command {tau[j].tolist()}"
+                    lanes.stop(j, "failed", why, k, k)
+                everyone = False
+            lanes.tau[k] = tau.T
+            lanes.z[k] = z.T
             if estimate is not None:
                 eh, vh = estimate()
-                lanes.eta_hat[:, k] = eh
-                lanes.v_hat[:, k] = vh
+                lanes.eta_hat[k] = eh.T
+                lanes.v_hat[k] = vh.T
             cmd = np.minimum(np.maximum(tau, -tau_max), tau_max) if saturate else tau
-            if noise.process and scenario.process_noise == "force":
+            if force_noise:
                 cmd = cmd + noise.process_noise(k)
-            cmd = np.where(lanes.active[:, None], cmd, 0.0)
+            if not everyone:  # a stopped lane is held still, finite
+                cmd = np.where(lanes.active[:, None], cmd, 0.0)
             prev_nu = vel
             plant.advance(cmd, substeps)
-            if noise.process and scenario.process_noise == "velocity":
+            if velocity_noise:
                 plant.vel_rel = plant.vel_rel + noise.process_noise(k)
             if noise.has_current:
-                plant.cur = noise.current_earth(k + 1) @ J
-            pos, nu = plant.pos, plant.velocity()
-            lanes.eta[:, k + 1] = pos
-            lanes.nu[:, k + 1] = nu
-            worst = np.abs(pos_r[k + 1] - pos).max(axis=1)
-            out = lanes.active & ~(worst <= bound)  # also catches NaN
-            for j in np.flatnonzero(out):
-                w = float(worst[j])
-                if math.isfinite(w) and np.isfinite(nu[j]).all():
-                    why = f"position error {w:.3g} m beyond the bound {bound:g} m"
-                else:
-                    why = "non-finite vehicle state"
-                lanes.stop(j, "diverged", why, k + 1, k + 1)
-            if not lanes.active.all():
+                plant.cur = noise.current_body(k + 1, J)
+            pos = plant.pos
+            vel = plant.velocity()  # nu(k+1): logged, and measured at the next step
+            lanes.eta[k + 1] = pos.T
+            lanes.nu[k + 1] = vel.T
+            err = np.abs(rows[3] - pos)
+            if not everyone:
+                err[~lanes.active] = 0.0
+            if not err.max() <= bound:  # also catches NaN
+                _diverged(lanes, err.max(axis=1), vel, bound, k + 1)
+                everyone = False
+            if not everyone:
                 _park(plant, lanes.active)
                 if not lanes.active.any():
                     break
     info = _batch_info(controller, b)
-    return [
-        _trace(scenario, controller, lanes, j, s, t, pos_r, vel_r, info[j])
-        for j, s in enumerate(seeds)
-    ]
+    meta = _meta(scenario, controller)
+    return [_trace(meta, lanes, j, s, t, pos_r, vel_r, info[j]) for j, s in enumerate(seeds)]
+
+
+def _diverged(lanes: _Lanes, worst: np.ndarray, nu: np.ndarray, bound: float, step: int) -> None:
+    """Stop every running seed whose position error left the bound at this step."""
+    for j in np.flatnonzero(lanes.active & ~(worst <= bound)):
+        w = float(worst[j])
+        if math.isfinite(w) and np.isfinite(nu[j]).all():
+            why = f"position error {w:.3g} m beyond the bound {bound:g} m"
+        else:
+            why = "non-finite vehicle state"
+        lanes.stop(j, "diverged", why, step, step)
 
 
 def _park(plant: BatchPlant, active: np.ndarray) -> None:
@@ -214,8 +236,9 @@ def _park(plant: BatchPlant, active: np.ndarray) -> None:
 def _rerun_active(lanes, scenario, controller, seeds, grid) -> list[Trace | None]:
     """The batch misbehaved at this step: seeds already stopped keep their traces (they are
     the serial ones); the others (None) are re-run per seed by the caller."""
+    meta = _meta(scenario, controller)
     return [
-        None if lanes.active[j] else _trace(scenario, controller, lanes, j, s, *grid, {})
+        None if lanes.active[j] else _trace(meta, lanes, j, s, *grid, {})
         for j, s in enumerate(seeds)
     ]
 
@@ -231,37 +254,44 @@ def _batch_info(controller: Any, b: int) -> list[dict[str, float]]:
         return [{} for _ in range(b)]
 
 
-def _trace(scenario, controller, lanes: _Lanes, j, seed, t, pos_r, vel_r, info) -> Trace:
+def _meta(scenario: Scenario, controller: Any) -> dict[str, Any]:
+    """The Trace fields common to every seed of the batch (computed once)."""
+    return {
+        "scenario": scenario.name,
+        "scenario_digest": scenario.digest(),
+        "controller": str(getattr(controller, "name", type(controller).__name__)),
+        "controller_options": _options_of(controller),
+        "T": scenario.T,
+        "steady_start": scenario.steady_start,
+        "decision_period": int(getattr(controller, "decision_period", 1) or 1),
+        "used_oracle": bool(getattr(controller, "needs_oracle", False)),
+        "tau_limit": float(min(scenario.tau_max, float(getattr(controller, "tau_limit", math.inf)))),
+        "wall_s": math.nan,
+        "batched": True,
+    }
+
+
+def _trace(meta: dict[str, Any], lanes: _Lanes, j: int, seed: int, t, pos_r, vel_r, info) -> Trace:
     """Seed j's trace: views of the batch's logs cut where the seed stopped."""
     done = int(lanes.done[j])
     nan = np.full((done, 3), np.nan)
     fail = lanes.fail_step[j]
     return Trace(
         t=t[: done + 1],
-        eta=lanes.eta[j, : done + 1],
-        nu=lanes.nu[j, : done + 1],
+        eta=lanes.eta[: done + 1, :, j],
+        nu=lanes.nu[: done + 1, :, j],
         eta_r=pos_r[: done + 1],
         v_r=vel_r[: done + 1],
-        tau=lanes.tau[j, :done],
-        z=lanes.z[j, :done],
+        tau=lanes.tau[:done, :, j],
+        z=lanes.z[:done, :, j],
         compute_ns=np.zeros(0, dtype=np.int64),
-        eta_hat=nan if lanes.eta_hat is None else lanes.eta_hat[j, :done],
-        v_hat=nan if lanes.v_hat is None else lanes.v_hat[j, :done],
-        scenario=scenario.name,
-        scenario_digest=scenario.digest(),
-        controller=str(getattr(controller, "name", type(controller).__name__)),
-        controller_options=_options_of(controller),
+        eta_hat=nan if lanes.eta_hat is None else lanes.eta_hat[:done, :, j],
+        v_hat=nan if lanes.v_hat is None else lanes.v_hat[:done, :, j],
         seed=seed,
-        T=scenario.T,
-        steady_start=scenario.steady_start,
         status=lanes.status[j],
         reason=lanes.reason[j],
         fail_step=fail,
-        fail_time=None if fail is None else fail * scenario.T,
-        decision_period=int(getattr(controller, "decision_period", 1) or 1),
-        used_oracle=bool(getattr(controller, "needs_oracle", False)),
-        tau_limit=float(min(scenario.tau_max, float(getattr(controller, "tau_limit", math.inf)))),
+        fail_time=None if fail is None else fail * meta["T"],
         info=info,
-        wall_s=math.nan,
-        batched=True,
+        **{**meta, "controller_options": dict(meta["controller_options"])},
     )

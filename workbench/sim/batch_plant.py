@@ -33,53 +33,98 @@ class BatchPlant:
         self.k = np.array([params.k_u, params.k_v, params.k_w])
         self.kq = np.array([params.k_uu, params.k_vv, params.k_ww])
         self.g = np.array([0.0, 0.0, -params.W])
-        self.pos = np.zeros((b, 3))
-        self.vel_rel = np.zeros((b, 3))
-        self.cur = np.zeros((b, 3))
+        self.pos = seed_rows(b)
+        self.vel_rel = seed_rows(b)
+        self.cur = seed_rows(b)
+        self.has_current = False  # set by the runner when the scenario has a current
+        self.inv_m = 1.0 / self.m  # as model.axis_rk4 computes it
+        self._work = [seed_rows(b) for _ in range(7)]  # RK4 stages, reused every step
+
+    def _accel(self, v: np.ndarray, tn: np.ndarray, out: np.ndarray) -> np.ndarray:
+        """(tn - (k + kq |v|) v) / m into `out` (model.axis_rk4's stage)."""
+        np.abs(v, out=out)
+        out *= self.kq
+        out += self.k
+        out *= v
+        np.subtract(tn, out, out=out)
+        out *= self.inv_m
+        return out
 
     def velocity(self) -> np.ndarray:
         """Velocity over ground in the body frame (relative + current), (B, 3)."""
         return self.vel_rel + self.cur
 
     def advance(self, tau: np.ndarray, n_substeps: int) -> None:
-        """n_substeps RK4 steps of dt under the held command (B, 3): Plant.advance per seed."""
+        """n_substeps RK4 steps of dt under the held command (B, 3): Plant.advance per seed.
+
+        Skipped terms (a zero current, a zero heading) are exact no-ops in the serial arithmetic
+        for finite numbers, so the result is still bit for bit the serial one.
+        """
         dt = self.dt
-        m, k, kq = self.m, self.k, self.kq
-        inv_m = 1.0 / m
+        half, sixth = 0.5 * dt, dt / 6.0
         tn = tau - self.g
         v = self.vel_rel
-        d = np.zeros_like(v)
+        d = None
+        a1, a2, a3, a4, v2, v3, v4 = self._work
+        # in place (out=): the same operations in the same order as model.axis_rk4, without a
+        # fresh temporary per operation (a fifth faster for 1000 seeds)
         for _ in range(n_substeps):
-            a1 = (tn - (k + kq * np.abs(v)) * v) * inv_m
-            v2 = v + 0.5 * dt * a1
-            a2 = (tn - (k + kq * np.abs(v2)) * v2) * inv_m
-            v3 = v + 0.5 * dt * a2
-            a3 = (tn - (k + kq * np.abs(v3)) * v3) * inv_m
-            v4 = v + dt * a3
-            a4 = (tn - (k + kq * np.abs(v4)) * v4) * inv_m
-            disp = dt / 6.0 * (v + 2.0 * v2 + 2.0 * v3 + v4)
-            v = v + dt / 6.0 * (a1 + 2.0 * a2 + 2.0 * a3 + a4)
-            d = d + disp
-        d = d + self.cur * (n_substeps * dt)
-        c, s = self.c, self.s
-        pos = self.pos
-        new = np.empty_like(pos)
-        new[:, 0] = pos[:, 0] + c * d[:, 0] - s * d[:, 1]
-        new[:, 1] = pos[:, 1] + s * d[:, 0] + c * d[:, 1]
-        new[:, 2] = pos[:, 2] + d[:, 2]
-        self.pos = new
+            self._accel(v, tn, a1)
+            np.add(v, np.multiply(a1, half, out=v2), out=v2)
+            self._accel(v2, tn, a2)
+            np.add(v, np.multiply(a2, half, out=v3), out=v3)
+            self._accel(v3, tn, a3)
+            np.add(v, np.multiply(a3, dt, out=v4), out=v4)
+            self._accel(v4, tn, a4)
+            # disp = dt/6 (v + 2 v2 + 2 v3 + v4), summed left to right
+            disp = np.add(v, np.multiply(v2, 2.0, out=v2), out=v2)
+            disp += np.multiply(v3, 2.0, out=v3)
+            disp += v4
+            disp *= sixth
+            # v + dt/6 (a1 + 2 a2 + 2 a3 + a4)
+            acc = np.add(a1, np.multiply(a2, 2.0, out=a2), out=a2)
+            acc += np.multiply(a3, 2.0, out=a3)
+            acc += a4
+            acc *= sixth
+            v = v + acc
+            d = disp.copy() if d is None else d + disp
+        if self.has_current:
+            d = d + self.cur * (n_substeps * dt)
+        if self.c == 1.0 and self.s == 0.0:
+            self.pos = self.pos + d
+        else:
+            c, s = self.c, self.s
+            pos = self.pos
+            new = np.empty_like(pos)
+            new[:, 0] = pos[:, 0] + c * d[:, 0] - s * d[:, 1]
+            new[:, 1] = pos[:, 1] + s * d[:, 0] + c * d[:, 1]
+            new[:, 2] = pos[:, 2] + d[:, 2]
+            self.pos = new
         self.vel_rel = v
 
 
+def seed_rows(b: int) -> np.ndarray:
+    """A zero (B, 3) array stored axis-major (the transpose of a C-ordered (3, B)).
+
+    numpy broadcasts a (3,) constant over such an array with its inner loop along the B seeds;
+    over a C-ordered (B, 3) the inner loop has length 3 and costs several times more. Every
+    (B, 3) array of the batched loop is laid out so; elementwise results keep the layout.
+    """
+    return np.zeros((3, b)).T
+
+
 class SeedNoise:
-    """Per-seed plant and sensor noise, step by step, exactly as `runner.run` draws it."""
+    """Per-seed plant and sensor noise, step by step, exactly as `runner.run` draws it.
+
+    Held seed-major (B, steps, 3), as each seed's stream yields them; a step is a (B, 3) view.
+    """
 
     def __init__(self, scenario: Scenario, rngs: list[dict[str, np.random.Generator]]) -> None:
         self.rngs = rngs
         self.n = scenario.n_steps
         T = scenario.T
         mode = scenario.process_noise
-        self.process = mode != "none"  # "none": the serial stream is drawn but never used
+        self.mode = mode  # "none": the serial stream is drawn but never used, so not drawn here
         self.q_scale = np.sqrt(scenario.noise.q_array) * (math.sqrt(T) if mode == "velocity" else 1.0)
         self.r_scale = np.sqrt(scenario.noise.r_array)
         base = np.asarray(scenario.current, float)
@@ -91,25 +136,34 @@ class SeedNoise:
             self.b = scenario.current_sigma * math.sqrt(1.0 - self.a * self.a)
         self.gm = np.zeros((len(rngs), 3))
         self._start = -2 * CHUNK  # first step of the chunk held (none yet)
-        self._meas = self._proc = self._cur = None
+        self._meas = self._proc = self._cur = np.zeros((0, 0, 3))
+        self._draws: np.ndarray | None = None  # one buffer of normals, reused chunk after chunk
+
+    def _normals(self, stream: str, m: int) -> np.ndarray:
+        """The next m steps of standard normals of one stream, every seed: (B, m, 3)."""
+        if self._draws is None or self._draws.shape[1] < m:
+            self._draws = np.empty((len(self.rngs), m, 3))
+        out = self._draws[:, :m]
+        for j, r in enumerate(self.rngs):
+            r[stream].standard_normal(out=out[j])
+        return out
+
+    def _scaled(self, stream: str, m: int, scale: np.ndarray, held: np.ndarray) -> np.ndarray:
+        """normals x scale, exactly as runner.run scales them, seed-major (B, m, 3) in `held`."""
+        if held.shape[1] < m or held.shape[0] != len(self.rngs):
+            held = np.empty((len(self.rngs), m, 3))
+        np.multiply(self._normals(stream, m), scale, out=held[:, :m])
+        return held
 
     def _fill(self, start: int) -> None:
-        b = len(self.rngs)
-        m = min(CHUNK, self.n + 1 - start)  # the current has n + 1 rows; the rest n
-        std = np.empty((b, m, 3))
-        for j, r in enumerate(self.rngs):
-            r["measurement"].standard_normal(out=std[j, : max(0, min(m, self.n - start))])
-        self._meas = std * self.r_scale
-        if self.process:
-            std = np.empty((b, m, 3))
-            for j, r in enumerate(self.rngs):
-                r["process"].standard_normal(out=std[j, : max(0, min(m, self.n - start))])
-            self._proc = std * self.q_scale
+        m = min(CHUNK, self.n + 1 - start)  # the current has rows 0..n, the noises 0..n-1
+        m_noise = max(0, min(m, self.n - start))
+        self._meas = self._scaled("measurement", m_noise, self.r_scale, self._meas)
+        if self.mode != "none":
+            self._proc = self._scaled("process", m_noise, self.q_scale, self._proc)
         if self.has_current:
-            draws = np.empty((b, m, 3))
-            for j, r in enumerate(self.rngs):
-                r["current"].standard_normal(out=draws[j])
-            cur = np.empty((b, m, 3))
+            draws = self._normals("current", m)
+            cur = np.empty((len(self.rngs), m, 3))
             for i in range(m):  # runner.current_series, seeds side by side
                 cur[:, i] = self.base
                 if self.gm_on:
@@ -128,10 +182,23 @@ class SeedNoise:
         return self._meas[:, i]
 
     def process_noise(self, k: int) -> np.ndarray:
-        i = self._row(k)  # first: it may draw the next chunk
+        i = self._row(k)
         return self._proc[:, i]
 
-    def current_earth(self, k: int) -> np.ndarray:
-        """The earth-frame current at t_k (k = 0..n), (B, 3)."""
-        i = self._row(k)  # first: it may draw the next chunk
-        return self._cur[:, i]
+    def current_body(self, k: int, J: np.ndarray) -> np.ndarray:
+        """The current at t_k (k = 0..n) in the body frame, J^T c per seed, (B, 3)."""
+        i = self._row(k)
+        return (J.T @ self._cur[:, i].T).T
+
+
+class ReferenceRows:
+    """The reference at steps k and k + 1 as (B, 3) read-only views, shared by every seed
+    (stride 0 along the seeds: no copies)."""
+
+    def __init__(self, pos: np.ndarray, vel: np.ndarray, acc: np.ndarray, b: int) -> None:
+        self.views = [np.broadcast_to(a[:, None, :], (len(a), b, 3)) for a in (pos, vel, acc)]
+
+    def at(self, k: int) -> tuple[np.ndarray, ...]:
+        """(eta_r, v_r, a_r) at k, then at k + 1."""
+        p, v, a = self.views
+        return p[k], v[k], a[k], p[k + 1], v[k + 1], a[k + 1]
