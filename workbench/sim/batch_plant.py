@@ -58,7 +58,7 @@ class BatchPlant:
         """n_substeps RK4 steps of dt under the held command (B, 3): Plant.advance per seed.
 
         Skipped terms (a zero current, a zero heading) are exact no-ops in the serial arithmetic
-        for finite numbers, so the result is still bit for bit the serial one.
+        for finite numbers (and taken only then), so the result is bit for bit the serial one.
         """
         dt = self.dt
         half, sixth = 0.5 * dt, dt / 6.0
@@ -90,8 +90,8 @@ class BatchPlant:
             d = disp.copy() if d is None else d + disp
         if self.has_current:
             d = d + self.cur * (n_substeps * dt)
-        if self.c == 1.0 and self.s == 0.0:
-            self.pos = self.pos + d
+        if self.c == 1.0 and self.s == 0.0 and math.isfinite(d.sum()):
+            self.pos = self.pos + d  # J = I: the serial x + 1 dx - 0 dy (not so for inf/NaN)
         else:
             c, s = self.c, self.s
             pos = self.pos
