@@ -210,7 +210,6 @@ class _Law:
         out[:, 2] = v[:, 2]
         return out
 
-
     def _rotate_back(self, x: np.ndarray) -> np.ndarray:
         """J^T x per seed (J = I: x itself, exact for finite numbers)."""
         c, s = self.c, self.s

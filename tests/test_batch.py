@@ -257,3 +257,85 @@ def test_batched_trace_has_no_step_times_and_says_so(tmp_path):
     back = Trace.load(tmp_path / "t.npz")
     assert back.batched and len(back.compute_ns) == 0
     np.testing.assert_array_equal(back.eta, tr.eta)
+
+
+# --- in a study: batch tasks give run_task's rows -------------------------------------------------
+
+TIMING = ("step_us", "run_compute_s", "wall_s", "batched")
+
+
+def _tasks(seeds, spec, scenario, traced_first=True, budget=None):
+    from workbench.study.results import run_id
+    from workbench.study.tasks import RunTask
+
+    return [
+        RunTask(
+            run_id(scenario.digest(), spec.key(), s, "v"),
+            scenario,
+            spec,
+            s,
+            traced_first and i == 0,
+            (),
+            budget,
+        )
+        for i, s in enumerate(seeds)
+    ]
+
+
+def test_batch_task_rows_equal_run_task_rows():
+    from workbench.study.batch_tasks import BatchTask, group_tasks, run_unit
+    from workbench.study.tasks import RunTask, run_task
+
+    scenario = drifting(4.0)  # some seeds diverge: their rows too
+    tdc, lin = ControllerSpec("kf_tde", {}, "KF-TDE"), ControllerSpec("linear")
+    mpc_like = ControllerSpec("tdc", {"estimator": "enkf_classic"})  # no batch version
+    tasks = (
+        _tasks(range(5), lin, scenario)
+        + _tasks(range(3), tdc, scenario)
+        + _tasks(range(2), mpc_like, scenario, traced_first=False)
+        + _tasks([7], tdc, scenario, traced_first=False)
+    )
+    units = group_tasks(tasks, max_batch=4)
+    kinds = [(type(u).__name__, len(u.tasks) if isinstance(u, BatchTask) else 1) for u in units]
+    # linear: 4 + 1 (cap), KF-TDE: 3 seeds + seed 7 (one group), enkf_classic: per seed
+    assert kinds == [
+        ("BatchTask", 4),
+        ("RunTask", 1),
+        ("BatchTask", 4),
+        ("RunTask", 1),
+        ("RunTask", 1),
+    ]
+    timed = {tasks[0].run_id}
+    assert isinstance(group_tasks(tasks, timed=timed)[0], RunTask)  # a timed run stays serial
+    got = [r for u in units for r in run_unit(u)]
+    order = [t for u in units for t in (u.tasks if isinstance(u, BatchTask) else (u,))]
+    assert sorted(t.run_id for t in order) == sorted(t.run_id for t in tasks)
+    statuses = set()
+    for task, result in zip(order, got, strict=True):
+        want = run_task(task)
+        a, b = result["row"], want["row"]
+        assert set(a) == set(b)
+        for key in a:
+            if not key.startswith(TIMING):
+                assert a[key] == b[key] or (a[key] != a[key] and b[key] != b[key]), key
+        statuses.add(a["status"])
+        assert (result["trace"] is None) == (want["trace"] is None)
+        if want["trace"] is not None:
+            for key in ("t", "eta", "eta_r", "eta_hat", "tau", "status", "fail_time"):
+                assert result["trace"][key] == want["trace"][key], key
+    assert statuses == {"ok", "diverged"}
+
+
+def test_compare_with_and_without_batches_gives_the_same_runs(tmp_path):
+    import pandas as pd
+
+    from workbench.cli.main import main
+
+    small = ["--quick", "--seeds", "3", "--only", "fig4", "--jobs", "1"]
+    assert main(["compare", *small, "--out", str(tmp_path / "a")]) == 0
+    assert main(["compare", *small, "--no-batch", "--out", str(tmp_path / "b")]) == 0
+    a = pd.read_csv(tmp_path / "a" / "data" / "runs.csv")
+    b = pd.read_csv(tmp_path / "b" / "data" / "runs.csv")
+    assert a["batched"].all() and not b["batched"].any()
+    keep = sorted(c for c in a.columns if not c.startswith(TIMING))
+    pd.testing.assert_frame_equal(a[keep], b[keep])

@@ -39,6 +39,7 @@ from workbench.sim.registry import (
     make_controller,
     options_from_text,
 )
+from workbench.study.batch_tasks import group_tasks, run_unit, timed_run_ids
 from workbench.study.catalog import all_experiments
 from workbench.study.compare_config import (
     CompareConfig,
@@ -52,7 +53,7 @@ from workbench.study.experiments import (
     experiment_to_dict,
 )
 from workbench.study.results import ResultStore, code_version
-from workbench.study.tasks import plan_tasks, run_task
+from workbench.study.tasks import RunTask, plan_tasks
 
 QUICK_SEEDS = 2
 
@@ -80,6 +81,12 @@ def configure(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--only", default=None, help="comma-separated experiment names")
     parser.add_argument("--executor", choices=("local", "dask"), default="local")
     parser.add_argument("--scheduler", default=None, help="dask scheduler address")
+    parser.add_argument(
+        "--no-batch",
+        action="store_true",
+        help="run every seed on its own (default: the seeds of a cell whose controller has a "
+        "batch version run as one vectorised batch; same numbers, faster)",
+    )
     add_controller_arguments(parser, multiple=True)
 
 
@@ -429,16 +436,23 @@ def execute(args: argparse.Namespace) -> int:
     except ValueError as exc:
         raise UserError(str(exc)) from None
     bar = _progress(len(todo))
+    # the seeds of a cell as one batch where the controller allows (timed runs stay per seed)
+    units: list = (
+        [*todo]
+        if getattr(args, "no_batch", False)
+        else group_tasks(todo, timed_run_ids(experiments, version))
+    )
     try:
-        for _, result in executor.imap(run_task, todo):
-            row = result["row"]
-            row["code_version"] = version
-            if result["trace"] is not None:
-                store.save_trace(row["run_id"], result["trace"])
-            store.save_row(row)
-            rows[row["run_id"]] = row
-            if bar is not None:
-                bar.update(1)
+        for _, results in executor.imap(run_unit, units):
+            for result in results:
+                row = result["row"]
+                row["code_version"] = version
+                if result["trace"] is not None:
+                    store.save_trace(row["run_id"], result["trace"])
+                store.save_row(row)
+                rows[row["run_id"]] = row
+                if bar is not None:
+                    bar.update(1)
     except ExecutorError as exc:
         print(
             f"error: {exc}; {len(rows)} finished runs are saved in {store.runs_dir}: "
@@ -463,6 +477,7 @@ def execute(args: argparse.Namespace) -> int:
             "quick": plan.quick,
             "jobs": settings["jobs"] or "one per core",
             "executor": args.executor,
+            "batched_runs": sum(len(u.tasks) for u in units if not isinstance(u, RunTask)),
             "step_budget_ms": settings["budget_ms"],
             "code_version": version,
             "runs": len(tasks),

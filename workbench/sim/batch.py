@@ -145,7 +145,9 @@ def _batch_loop(scenario: Scenario, controller: Any, seeds: list[int]) -> list[T
     lanes.nu[0] = plant.velocity().T
     wants_oracle = bool(getattr(controller, "needs_oracle", False))
     try:
-        controller.reset_batch([control_context(scenario, controller, r["controller"]) for r in rngs])
+        controller.reset_batch(
+            [control_context(scenario, controller, r["controller"]) for r in rngs]
+        )
     except Exception:  # noqa: BLE001 - per-seed runs give each seed its own failure
         return [None] * b
     tau_max, bound, substeps = scenario.tau_max, scenario.divergence_bound, scenario.substeps
@@ -265,7 +267,9 @@ def _meta(scenario: Scenario, controller: Any) -> dict[str, Any]:
         "steady_start": scenario.steady_start,
         "decision_period": int(getattr(controller, "decision_period", 1) or 1),
         "used_oracle": bool(getattr(controller, "needs_oracle", False)),
-        "tau_limit": float(min(scenario.tau_max, float(getattr(controller, "tau_limit", math.inf)))),
+        "tau_limit": float(
+            min(scenario.tau_max, float(getattr(controller, "tau_limit", math.inf)))
+        ),
         "wall_s": math.nan,
         "batched": True,
     }

@@ -125,7 +125,9 @@ class SeedNoise:
         T = scenario.T
         mode = scenario.process_noise
         self.mode = mode  # "none": the serial stream is drawn but never used, so not drawn here
-        self.q_scale = np.sqrt(scenario.noise.q_array) * (math.sqrt(T) if mode == "velocity" else 1.0)
+        self.q_scale = np.sqrt(scenario.noise.q_array) * (
+            math.sqrt(T) if mode == "velocity" else 1.0
+        )
         self.r_scale = np.sqrt(scenario.noise.r_array)
         base = np.asarray(scenario.current, float)
         self.has_current = bool(base.any()) or scenario.current_sigma != 0

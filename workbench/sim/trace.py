@@ -20,8 +20,9 @@ class Trace:
 
     Arrays: t (n+1,), eta / nu (n+1, 3) true earth position and body velocity at t_k,
     eta_r / v_r (n+1, 3) reference, tau (n, 3) command held over [t_k, t_k+1), z (n, 3) the
-    measurement the controller saw, compute_ns (n,) time of controller.step (empty if batched), eta_hat / v_hat
-    (n, 3) what the controller believed (NaN if it exposes no estimate).
+    measurement the controller saw, compute_ns (n,) time of controller.step (empty if
+    batched), eta_hat / v_hat (n, 3) what the controller believed (NaN if it exposes no
+    estimate).
     A run that stopped early (diverged or failed) has arrays cut at `n_done` steps.
     """
 

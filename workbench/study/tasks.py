@@ -10,6 +10,7 @@ from workbench.sim.metrics import run_metrics
 from workbench.sim.registry import ControllerSpec, controller_entries, make_controller
 from workbench.sim.runner import run
 from workbench.sim.scenario import Scenario
+from workbench.sim.trace import Trace
 from workbench.study.experiments import Experiment, cell_run_ids
 from workbench.study.results import downsample_trace
 
@@ -33,15 +34,7 @@ def run_task(task: RunTask) -> dict[str, Any]:
     Never raises for a misbehaving controller: a constructor or runner exception becomes a
     failed row with the reason (the runner already handles reset/step failures itself).
     """
-    base = {
-        "run_id": task.run_id,
-        "spec_key": task.spec.key(),
-        "spec_name": task.spec.name,
-        "label": task.spec.display,
-        "scenario": task.scenario.name,
-        "scenario_digest": task.scenario.digest(),
-        "seed": task.seed,
-    }
+    base = _labels(task)
     try:
         controller = make_controller(task.spec, controller_entries(list(task.sources)))
         trace = run(task.scenario, controller, seed=task.seed, step_budget_s=task.step_budget_s)
@@ -57,8 +50,25 @@ def run_task(task: RunTask) -> dict[str, Any]:
             },
             "trace": None,
         }
+    return task_result(task, trace)
+
+
+def _labels(task: RunTask) -> dict[str, Any]:
+    return {
+        "run_id": task.run_id,
+        "spec_key": task.spec.key(),
+        "spec_name": task.spec.name,
+        "label": task.spec.display,
+        "scenario": task.scenario.name,
+        "scenario_digest": task.scenario.digest(),
+        "seed": task.seed,
+    }
+
+
+def task_result(task: RunTask, trace: Trace) -> dict[str, Any]:
+    """What `run_task` returns for a task whose run produced `trace` (serial or batched)."""
     row = run_metrics(trace)
-    row.update(base)
+    row.update(_labels(task))
     row["fail_step"] = trace.fail_step
     row["fail_time"] = trace.fail_time
     return {"row": row, "trace": downsample_trace(trace) if task.traced else None}

@@ -1,0 +1,107 @@
+"""Batched Monte Carlo in a study: the seeds of one cell run as one batch task.
+
+`group_tasks` turns the unique runs of a study into units: a `BatchTask` holds up to
+`MAX_BATCH` tasks of the same scenario (digest) and controller spec whose controller supports
+the batch protocol (`workbench.sim.batch.can_batch`); every other task stays a `RunTask`.
+`run_unit` runs either and returns the per-task results `run_task` would return (row + small
+trace), so run ids, the results cache and the report do not change. A seed's numbers do not
+depend on its batch (workbench.sim.batch), so batching is only a matter of speed.
+
+Not batched: runs of timed experiments (their per-step compute times come from per-seed
+runs: a batch step is not one controller's step), runs with a step budget, and controllers
+without a batch (a researcher's single-seed class, the MPC, a yaw plant).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Iterable, Sequence
+from dataclasses import dataclass
+from typing import Any
+
+from workbench.sim.batch import can_batch, run_batch
+from workbench.sim.registry import controller_entries, make_controller
+from workbench.study.experiments import Experiment, cell_run_ids
+from workbench.study.tasks import RunTask, run_task, task_result
+
+MAX_BATCH = 100  # seeds per batch task: ~150 MB of logs for 100-s runs, and work to spread
+TIMED_KINDS = ("run_time", "step_time")
+
+
+@dataclass(frozen=True)
+class BatchTask:
+    """Runs of one scenario x controller spec on several seeds (picklable, as RunTask)."""
+
+    tasks: tuple[RunTask, ...]
+
+
+def timed_run_ids(experiments: Iterable[Experiment], version: str) -> set[str]:
+    """Run ids of the experiments that report per-step or per-run compute time."""
+    out: set[str] = set()
+    for exp in experiments:
+        if exp.kind in TIMED_KINDS:
+            for cell in exp.cells:
+                if not cell.unavailable:
+                    out.update(cell_run_ids(cell, version))
+    return out
+
+
+def _batchable(task: RunTask) -> bool:
+    if task.step_budget_s is not None:
+        return False
+    try:
+        ctrl = make_controller(task.spec, controller_entries(list(task.sources)))
+    except Exception:  # noqa: BLE001 - run_task reports the construction failure
+        return False
+    return can_batch(task.scenario, ctrl, task.step_budget_s)
+
+
+def group_tasks(
+    tasks: Sequence[RunTask], timed: set[str] | None = None, max_batch: int = MAX_BATCH
+) -> list[RunTask | BatchTask]:
+    """Units in first-mention order: batches of one (scenario, spec), the rest as they are."""
+    timed = timed or set()
+    groups: dict[tuple, list[RunTask]] = {}
+    units: list[Any] = []
+    verdict: dict[tuple, bool] = {}
+    for task in tasks:
+        key = (task.scenario.digest(), task.spec.key(), task.sources, task.step_budget_s)
+        if key not in verdict:
+            verdict[key] = _batchable(task)
+        if task.run_id in timed or not verdict[key]:
+            units.append(task)
+            continue
+        if key not in groups:
+            groups[key] = []
+            units.append(key)  # placeholder: the group's batches go where it first appears
+        groups[key].append(task)
+    out: list[RunTask | BatchTask] = []
+    for unit in units:
+        if isinstance(unit, RunTask):
+            out.append(unit)
+            continue
+        members = groups[unit]
+        for i in range(0, len(members), max_batch):
+            part = tuple(members[i : i + max_batch])
+            out.append(part[0] if len(part) == 1 else BatchTask(part))
+    return out
+
+
+def run_unit(unit: RunTask | BatchTask) -> list[dict[str, Any]]:
+    """The results of a unit's tasks, in its order, each as `run_task` gives it."""
+    if isinstance(unit, RunTask):
+        return [run_task(unit)]
+    first = unit.tasks[0]
+    try:
+        entries = controller_entries(list(first.sources))
+        traces = run_batch(
+            first.scenario,
+            lambda: make_controller(first.spec, entries),
+            [t.seed for t in unit.tasks],
+        )
+    except Exception:  # noqa: BLE001 - per task, each failure is reported as run_task does
+        return [run_task(t) for t in unit.tasks]
+    return [task_result(t, tr) for t, tr in zip(unit.tasks, traces, strict=True)]
+
+
+def unit_size(unit: RunTask | BatchTask) -> int:
+    return 1 if isinstance(unit, RunTask) else len(unit.tasks)
