@@ -20,8 +20,14 @@ def test_bench_quick_writes_json_and_markdown(tmp_path, capsys):
     assert all(row["median_us"] > 0 for row in result["runs"])
     assert result["machine"]["cores"] >= 1
     assert (tmp_path / "bench.md").read_text() == markdown(result)
+    batch = result["batch"]
+    assert [row["seeds"] for row in batch["many"]] == [100, 10]  # --quick: a tenth
+    assert all(row["speedup_wall"] > 0 for row in batch["cell"])
+    assert "Batched Monte Carlo" in markdown(result)
 
 
 def test_bench_rejects_bad_repeats(capsys):
     assert main(["bench", "--repeats", "0"]) == 2
     assert "--repeats=0" in capsys.readouterr().err
+    assert main(["bench", "--enkf-seeds", "0"]) == 2
+    assert "--enkf-seeds=0: allowed integers 1..100000" in capsys.readouterr().err

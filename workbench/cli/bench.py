@@ -5,6 +5,7 @@ Shared machines are noisy: read ratios measured in the same run, not absolute mi
 Targets (issue "performance"; checked here and reported, never in timed tests):
   EnKF-TDE N = 100 <= 10 us median per step; fastest exact MPC backend <= 15 us median, OSQP
   direct <= 30 us; a 100-s EnKF-TDE run (10,000 steps, plant included) <= 0.3 s.
+Batched Monte Carlo (1000 seeds in one batch, a 20-seed cell batched vs serial): bench_batch.
 """
 
 from __future__ import annotations
@@ -24,6 +25,7 @@ from typing import Any
 import numpy as np
 
 from controllers.base import ControlContext
+from workbench.cli.bench_batch import batch_markdown, batch_targets, bench_batch
 from workbench.sim.model import Plant, VehicleParams, rhs_4dof, rk4_step
 from workbench.sim.registry import ControllerSpec, make_controller
 from workbench.sim.runner import run
@@ -48,6 +50,15 @@ def configure(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--out", default="reports/bench.json", help="JSON result file")
     parser.add_argument("--repeats", type=int, default=3, help="runs per controller (best kept)")
     parser.add_argument("--quick", action="store_true", help="short runs (smoke test)")
+    parser.add_argument(
+        "--batch-seeds", type=int, default=1000, help="seeds of the batched TDC run (1000)"
+    )
+    parser.add_argument(
+        "--enkf-seeds",
+        type=int,
+        default=100,
+        help="seeds of the batched EnKF-TDE run, its time scaled to 1000 seeds (100)",
+    )
 
 
 def execute(args: argparse.Namespace) -> int:
@@ -55,7 +66,10 @@ def execute(args: argparse.Namespace) -> int:
 
     if args.repeats < 1:
         raise UserError(f"--repeats={args.repeats}: allowed integers >= 1")
-    result = benchmark(repeats=args.repeats, quick=args.quick)
+    for flag, value in (("--batch-seeds", args.batch_seeds), ("--enkf-seeds", args.enkf_seeds)):
+        if not 1 <= value <= 100_000:
+            raise UserError(f"{flag}={value}: allowed integers 1..100000")
+    result = benchmark(args.repeats, args.quick, args.batch_seeds, args.enkf_seeds)
     out = Path(args.out)
     write_atomic(out, json.dumps(result, indent=2, default=float))
     write_atomic(out.with_suffix(".md"), markdown(result))
@@ -238,7 +252,9 @@ def bench_mpc(n: int) -> list[dict[str, Any]]:
         return [{"name": "mpc", "error": f"{type(exc).__name__}: {exc}"}]
 
 
-def benchmark(repeats: int = 3, quick: bool = False) -> dict[str, Any]:
+def benchmark(
+    repeats: int = 3, quick: bool = False, batch_seeds: int = 1000, enkf_seeds: int = 100
+) -> dict[str, Any]:
     t0 = time.perf_counter()
     duration = 10.0 if quick else 100.0
     result: dict[str, Any] = {"machine": machine(), "quick": quick}
@@ -247,6 +263,7 @@ def benchmark(repeats: int = 3, quick: bool = False) -> dict[str, Any]:
     result["plant"] = bench_plant(2000 if quick else 20000)
     result["estimators"] = bench_estimators(500 if quick else 5000)
     result["mpc"] = bench_mpc(50 if quick else 400)
+    result["batch"] = bench_batch(quick, batch_seeds, enkf_seeds, repeats)
     result["targets"] = check_targets(result)
     result["peak_rss_mb"] = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
     result["bench_wall_s"] = time.perf_counter() - t0
@@ -281,6 +298,11 @@ def check_targets(result: dict[str, Any]) -> list[dict[str, Any]]:
         if osqp:
             out.append(_target("MPC OSQP direct median step (us)", osqp[0]["step_median_us"],
                                TARGETS_US["mpc_osqp_median"]))  # fmt: skip
+    for name, value, limit, at_most in batch_targets(result["batch"]):
+        row = _target(name, value, limit)
+        if not at_most:  # a speed-up: at least the limit
+            row["met"] = bool(value is not None and math.isfinite(value) and value >= limit)
+        out.append(row)
     return out
 
 
@@ -337,6 +359,7 @@ def markdown(result: dict[str, Any]) -> str:
             f"| {row['name']} | {row['step_median_us']:.1f} | {row['step_p95_us']:.1f} | "
             f"{row['solver_time_us_mean']:.1f} | {row['solver_failures']} |"
         )
+    lines += batch_markdown(result["batch"])
     lines += ["", "## Targets", "", "| target | measured | limit | met |", "|---|---:|---:|---|"]
     for t in result["targets"]:
         value = "n/a" if t["measured"] is None else f"{t['measured']:.3g}"
