@@ -29,6 +29,10 @@ def test_bench_quick_writes_json_and_markdown(tmp_path, capsys):
     assert "filterpy" in peers and "reference" in peers and "cvxpy" in peers
     assert all(p["median_ratio"] > 0 for p in result["peers"])
     assert result["startup"]["run_tdc_paper_case1_s"] > 0
+    batch = result["batch"]
+    assert [row["seeds"] for row in batch["many"]] == [100, 10]  # --quick: a tenth
+    assert all(row["speedup_wall"] > 0 for row in batch["cell"])
+    assert "Batched Monte Carlo" in markdown(result)
 
 
 def test_bench_runs_only_the_sections_asked_for(tmp_path):
@@ -42,3 +46,5 @@ def test_bench_runs_only_the_sections_asked_for(tmp_path):
 def test_bench_rejects_bad_repeats(capsys):
     assert main(["bench", "--repeats", "0"]) == 2
     assert "--repeats=0" in capsys.readouterr().err
+    assert main(["bench", "--enkf-seeds", "0"]) == 2
+    assert "--enkf-seeds=0: allowed integers 1..100000" in capsys.readouterr().err

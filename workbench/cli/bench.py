@@ -4,7 +4,8 @@ backend, whole-run wall time, and the plant's RK4 step, all in one process so ra
 Shared machines are noisy: read ratios measured in the same run, not absolute microseconds.
 Sections (`--sections`, default all): runs, plant, estimators, mpc, timing (every built-in
 controller as the compare's timing pass measures it, wall and thread CPU, and the peers beside
-ours as ratios: workbench.cli.bench_timing), startup (whole-process `run`).
+ours as ratios: workbench.cli.bench_timing), startup (whole-process `run`), batch (batched
+Monte Carlo: 1000 seeds in one batch, a 20-seed cell batched vs serial: workbench.cli.bench_batch).
 Targets (checked here and reported, never in timed tests):
   EnKF-TDE N = 100: median step <= 8 us, mean <= 10 us, a 100-s run (10,000 steps, plant
   included) <= 0.25 s; fastest exact MPC backend (casadi-daqp) <= 12 us median, OSQP direct
@@ -28,6 +29,7 @@ from typing import Any
 import numpy as np
 
 from controllers.base import ControlContext
+from workbench.cli.bench_batch import batch_markdown, batch_targets, bench_batch
 from workbench.sim.model import Plant, VehicleParams, rhs_4dof, rk4_step
 from workbench.sim.registry import ControllerSpec, make_controller
 from workbench.sim.runner import run
@@ -43,7 +45,7 @@ TARGETS_US = {
 TARGET_RUN_S = 0.25
 TARGET_STARTUP_S = 0.6
 TARGET_STUDY_S = 120.0  # examples/studies/benchmark.toml: 3 scenarios x 6 controllers x 20 seeds
-SECTIONS = ("runs", "plant", "estimators", "mpc", "timing", "startup")
+SECTIONS = ("runs", "plant", "estimators", "mpc", "timing", "startup", "batch")
 
 RUN_CONTROLLERS = [
     ControllerSpec("linear"),
@@ -72,6 +74,15 @@ def configure(parser: argparse.ArgumentParser) -> None:
         help="also time a whole study file, e.g. examples/studies/benchmark.toml (target: "
         f"under {TARGET_STUDY_S:g} s on this machine's cores)",
     )
+    parser.add_argument(
+        "--batch-seeds", type=int, default=1000, help="seeds of the batched TDC run (1000)"
+    )
+    parser.add_argument(
+        "--enkf-seeds",
+        type=int,
+        default=100,
+        help="seeds of the batched EnKF-TDE run, its time scaled to 1000 seeds (100)",
+    )
 
 
 def execute(args: argparse.Namespace) -> int:
@@ -83,7 +94,10 @@ def execute(args: argparse.Namespace) -> int:
     for x in sections:
         if x not in SECTIONS:
             raise UserError(f"--sections={args.sections!r}: {x!r} is not one of {SECTIONS}")
-    result = benchmark(repeats=args.repeats, quick=args.quick, sections=sections)
+    for flag, value in (("--batch-seeds", args.batch_seeds), ("--enkf-seeds", args.enkf_seeds)):
+        if not 1 <= value <= 100_000:
+            raise UserError(f"{flag}={value}: allowed integers 1..100000")
+    result = benchmark(args.repeats, args.quick, sections, args.batch_seeds, args.enkf_seeds)
     if args.study:
         result["study"] = bench_study(args.study, args.quick)
         if not args.quick:
@@ -282,7 +296,11 @@ def bench_study(path: str, quick: bool) -> dict[str, Any]:
 
 
 def benchmark(
-    repeats: int = 3, quick: bool = False, sections: tuple[str, ...] = SECTIONS
+    repeats: int = 3,
+    quick: bool = False,
+    sections: tuple[str, ...] = SECTIONS,
+    batch_seeds: int = 1000,
+    enkf_seeds: int = 100,
 ) -> dict[str, Any]:
     from workbench.cli import bench_timing
 
@@ -303,6 +321,8 @@ def benchmark(
         result["peers"] = bench_timing.peer_ratios(result["timing"], result.get("estimators", []))
     if "startup" in sections:
         result["startup"] = bench_timing.startup(2 if quick else 5)
+    if "batch" in sections:
+        result["batch"] = bench_batch(quick, batch_seeds, enkf_seeds, repeats)
     result["targets"] = check_targets(result)
     result["peak_rss_mb"] = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
     result["bench_wall_s"] = time.perf_counter() - t0
@@ -351,6 +371,11 @@ def check_targets(result: dict[str, Any]) -> list[dict[str, Any]]:
                            start.get("run_tdc_paper_case1_s"), TARGET_STARTUP_S))  # fmt: skip
         out.append(_target("whole-process run, TDC paper-case1, CPU (s)",
                            start.get("run_tdc_paper_case1_cpu_s"), TARGET_STARTUP_S))  # fmt: skip
+    for name, value, limit, at_most in batch_targets(result["batch"]) if "batch" in result else []:
+        row = _target(name, value, limit)
+        if not at_most:  # a speed-up: at least the limit
+            row["met"] = bool(value is not None and math.isfinite(value) and value >= limit)
+        out.append(row)
     return out
 
 
@@ -418,6 +443,8 @@ def markdown(result: dict[str, Any]) -> str:
                 f"{row['solver_time_us_mean']:.1f} | {row['solver_failures']} |"
             )
     lines += bench_timing.markdown(result)
+    if "batch" in result:
+        lines += batch_markdown(result["batch"])
     lines += ["", "## Targets", "", "| target | measured | limit | met |", "|---|---:|---:|---|"]
     for t in result["targets"]:
         value = "n/a" if t["measured"] is None else f"{t['measured']:.3g}"

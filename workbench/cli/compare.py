@@ -83,6 +83,12 @@ def configure(parser: argparse.ArgumentParser) -> None:
         "--timing-reps", type=int, default=3, help="timed runs per timed cell (default 3)"
     )
     parser.add_argument("--scheduler", default=None, help="dask scheduler address")
+    parser.add_argument(
+        "--no-batch",
+        action="store_true",
+        help="run every seed on its own (default: the seeds of a cell whose controller has a "
+        "batch version run as one vectorised batch; same numbers, faster)",
+    )
     add_controller_arguments(parser, multiple=True)
 
 
@@ -374,6 +380,7 @@ def execute(args: argparse.Namespace) -> int:
             resume=args.resume,
             progress=_progress,
             timing_reps=None if args.no_timing else args.timing_reps,
+            batch=not args.no_batch,
         )
     except RunsInterrupted as exc:
         print(
@@ -391,6 +398,7 @@ def execute(args: argparse.Namespace) -> int:
             "quick": plan.quick,
             "jobs": settings["jobs"] or "one per core",
             "executor": args.executor,
+            "batched_runs": sum(1 for r in outcome.rows.values() if r.get("batched") is True),
             "step_budget_ms": settings["budget_ms"],
             "code_version": version,
             "runs": len(outcome.tasks),

@@ -19,11 +19,12 @@ from typing import Any
 from controllers.base import ControllerError
 from workbench.sim.registry import ControllerSpec, make_controller
 from workbench.study.base import Study, study_to_dict
+from workbench.study.batch_tasks import group_tasks, run_unit
 from workbench.study.executor import Executor, ExecutorError
 from workbench.study.experiments import Experiment, Plan, experiment_to_dict
 from workbench.study.provenance import provenance
 from workbench.study.results import ResultStore
-from workbench.study.tasks import RunTask, plan_tasks, run_task
+from workbench.study.tasks import RunTask, plan_tasks
 from workbench.study.timing import run_timing
 
 
@@ -73,12 +74,14 @@ def run_cells(
     resume: bool = False,
     progress: Callable[[int], Progress | None] | None = None,
     timing_reps: int | None = None,
+    batch: bool = True,
 ) -> tuple[list[Study], Outcome]:
     """Run every cell of the studies; returns the studies (cells marked unavailable where a
     backend cannot be built) and the outcome. Raises RunsInterrupted if the executor breaks.
 
     `timing_reps`: repetitions of the serial timing pass after the accuracy runs (None: no pass,
-    and any old data/timing.json is removed, so no stale compute time is shown)."""
+    and any old data/timing.json is removed, so no stale compute time is shown). `batch`: run
+    the seeds of a cell whose controller has a batch version together (same rows)."""
     start = time.perf_counter()
     experiments = [e for s in studies for e in s.experiments]
     experiments, in_force = check_specs(experiments, entries, plan)
@@ -98,16 +101,20 @@ def run_cells(
             todo.append(task)
     out.reused = len(out.rows)
     bar = progress(len(todo)) if progress is not None else None
+    # the seeds of a cell as one batch where the controller allows; compute times come from the
+    # serial timing pass, so no run needs to stay per seed for its clock
+    units = group_tasks(todo) if batch else list(todo)
     try:
-        for _, result in executor.imap(run_task, todo):
-            row = result["row"]
-            row["code_version"] = version
-            if result["trace"] is not None:
-                store.save_trace(row["run_id"], result["trace"])
-            store.save_row(row)
-            out.rows[row["run_id"]] = row
-            if bar is not None:
-                bar.update(1)
+        for _, results in executor.imap(run_unit, units):
+            for result in results:
+                row = result["row"]
+                row["code_version"] = version
+                if result["trace"] is not None:
+                    store.save_trace(row["run_id"], result["trace"])
+                store.save_row(row)
+                out.rows[row["run_id"]] = row
+                if bar is not None:
+                    bar.update(1)
     except ExecutorError as exc:
         raise RunsInterrupted(str(exc), len(out.rows)) from None
     finally:

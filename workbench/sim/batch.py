@@ -1,0 +1,301 @@
+"""The batched closed loop: B seeds of one (scenario, controller) stepped together.
+
+`run_batch` returns the traces `runner.run` would return for each seed, one by one: every seed
+keeps its own `SeedSequence` streams (plant, sensor, controller, current), drawn in the serial
+order, and the plant and the built-in laws do the serial arithmetic with a leading seed axis,
+so a seed's trace does not depend on the batch it is in (tested to 1e-9 against `run`).
+
+Per seed, as in the serial loop: a non-finite command ends that seed as `failed` at that step,
+a position error beyond the divergence bound (or a non-finite state) ends it as `diverged`; the
+other seeds go on. A stopped seed's lane is still computed (its command zeroed, its state kept
+finite) but never logged.
+
+Per-seed runs instead (the result is the same, only slower) when the controller has no batch
+protocol (`controllers.base.BatchController`) or declines it, the plant has a yaw model, a
+per-step time budget is set (a batch step is not one controller step), or the controller raises
+in `reset_batch` / `step_batch` or returns a wrong shape (the seeds still running are re-run).
+
+Timing: a batched trace has `batched=True`, no per-step compute times and NaN wall time; the
+cost of one controller step is measured by per-seed runs, never by a batch.
+"""
+
+from __future__ import annotations
+
+import math
+import mmap
+from collections.abc import Callable, Sequence
+from typing import Any
+
+import numpy as np
+
+from controllers.base import ObservationBatch
+from workbench.sim.batch_plant import BatchPlant, ReferenceRows, SeedNoise
+from workbench.sim.runner import _options_of, control_context, plant_rotation, run, streams
+from workbench.sim.scenario import Scenario
+from workbench.sim.trace import Trace
+
+
+def supports_batch(controller: Any) -> bool:
+    """The controller has reset_batch/step_batch and does not decline them."""
+    if not (callable(getattr(controller, "reset_batch", None))):
+        return False
+    if not callable(getattr(controller, "step_batch", None)):
+        return False
+    if callable(getattr(controller, "info", None)) and not callable(
+        getattr(controller, "info_batch", None)
+    ):
+        return False  # per-run counters without a batch version: keep them per seed
+    check = getattr(controller, "batch_supported", None)
+    return bool(check()) if callable(check) else True
+
+
+def can_batch(scenario: Scenario, controller: Any, step_budget_s: float | None = None) -> bool:
+    return (
+        step_budget_s is None
+        and not scenario.plant_vehicle().has_yaw
+        and supports_batch(controller)
+    )
+
+
+def run_batch(
+    scenario: Scenario,
+    controller_factory: Callable[[], Any],
+    seeds: Sequence[int],
+    step_budget_s: float | None = None,
+) -> list[Trace]:
+    """One trace per seed, in order: `run(scenario, controller_factory(), seed)` for each.
+
+    `controller_factory()` builds a fresh controller; one instance steps the whole batch.
+    """
+    seeds = [int(s) for s in seeds]
+    if not seeds:
+        return []
+    controller = controller_factory()
+    if not can_batch(scenario, controller, step_budget_s):
+        return [run(scenario, controller_factory(), s, step_budget_s) for s in seeds]
+    traces = _batch_loop(scenario, controller, seeds)
+    return [
+        tr if tr is not None else run(scenario, controller_factory(), s)
+        for tr, s in zip(traces, seeds, strict=True)
+    ]
+
+
+_POPULATE = getattr(mmap, "MAP_POPULATE", 0)
+_POPULATE_FROM = 8 << 20  # bytes
+
+
+def _log_array(shape: tuple[int, int, int]) -> np.ndarray:
+    """An uninitialised float array; a large one is mapped with its pages populated at once.
+
+    A log of 1000 seeds x 10,000 steps is ~240 MB; touching it page by page costs more than
+    the simulation on a machine with slow page faults, populating it in one call a fifth.
+    """
+    size = shape[0] * shape[1] * shape[2] * 8
+    if not _POPULATE or size < _POPULATE_FROM:
+        return np.empty(shape)
+    flags = mmap.MAP_PRIVATE | mmap.MAP_ANONYMOUS | _POPULATE
+    return np.frombuffer(mmap.mmap(-1, size, flags=flags), dtype=float).reshape(shape)
+
+
+class _Lanes:
+    """Per-seed logs, preallocated (B, n, 3), and where each seed stopped."""
+
+    def __init__(self, b: int, n: int, traced_estimate: bool) -> None:
+        # step-major (n, 3, B): one contiguous row written per step; a seed's log is a view
+        self.eta = _log_array((n + 1, 3, b))
+        self.nu = _log_array((n + 1, 3, b))
+        self.tau = _log_array((n, 3, b))
+        self.z = _log_array((n, 3, b))
+        self.eta_hat = _log_array((n, 3, b)) if traced_estimate else None
+        self.v_hat = _log_array((n, 3, b)) if traced_estimate else None
+        self.done = np.full(b, n)
+        self.status = ["ok"] * b
+        self.reason = [""] * b
+        self.fail_step: list[int | None] = [None] * b
+        self.active = np.ones(b, dtype=bool)
+
+    def stop(self, j: int, status: str, reason: str, step: int, done: int) -> None:
+        self.active[j] = False
+        self.status[j], self.reason[j], self.fail_step[j], self.done[j] = (
+            status,
+            reason,
+            step,
+            done,
+        )
+
+
+def _batch_loop(scenario: Scenario, controller: Any, seeds: list[int]) -> list[Trace | None]:
+    """The batched loop; None for every seed when the controller misbehaved as a batch."""
+    b = len(seeds)
+    rngs = [streams(s) for s in seeds]
+    n, T = scenario.n_steps, scenario.T
+    t = np.arange(n + 2) * T
+    pos_r, vel_r, acc_r = scenario.reference.sample(t)
+    for arr in (t, pos_r, vel_r, acc_r):  # shared by every seed's trace and observation
+        arr.setflags(write=False)
+    noise = SeedNoise(scenario, rngs)
+    plant = BatchPlant(scenario.plant_vehicle(), b, scenario.psi_c, scenario.dt)
+    J = plant_rotation(scenario.psi_c)
+    if noise.has_current:
+        plant.has_current = True
+        plant.cur = noise.current_body(0, J)
+    estimate = getattr(controller, "estimate_batch", None)
+    lanes = _Lanes(b, n, estimate is not None)
+    lanes.eta[0] = plant.pos.T
+    lanes.nu[0] = plant.velocity().T
+    wants_oracle = bool(getattr(controller, "needs_oracle", False))
+    try:
+        controller.reset_batch(
+            [control_context(scenario, controller, r["controller"]) for r in rngs]
+        )
+    except Exception:  # noqa: BLE001 - per-seed runs give each seed its own failure
+        return [None] * b
+    tau_max, bound, substeps = scenario.tau_max, scenario.divergence_bound, scenario.substeps
+    saturate = tau_max < math.inf
+    force_noise = noise.mode == "force"
+    velocity_noise = noise.mode == "velocity"
+    reference = ReferenceRows(pos_r, vel_r, acc_r, b)
+    ks = np.zeros(b, dtype=np.int64)
+    ts = np.zeros(b)
+    vel = prev_nu = plant.velocity()
+    everyone = True  # no seed has stopped: the common case skips all per-seed masking
+
+    with np.errstate(all="ignore"):  # stopped lanes may hold inf/NaN; they are never logged
+        for k in range(n):
+            z = vel + noise.measurement(k)
+            z.setflags(write=False)
+            ks.fill(k)
+            ts.fill(k * T)
+            rows = reference.at(k)
+            oracle = prev_nu.copy() if wants_oracle else None
+            obs = ObservationBatch(ks, ts, z, *rows, oracle)
+            try:
+                tau = np.asarray(controller.step_batch(obs), dtype=float)
+            except Exception:  # noqa: BLE001
+                return _rerun_active(lanes, scenario, controller, seeds, (t, pos_r, vel_r))
+            if tau.shape != (b, 3):
+                return _rerun_active(lanes, scenario, controller, seeds, (t, pos_r, vel_r))
+            if not np.isfinite(tau).all():
+                bad = lanes.active & ~np.isfinite(tau).all(axis=1)
+                for j in np.flatnonzero(bad):
+                    why = f"step returned a non-finite command {tau[j].tolist()}"
+                    lanes.stop(j, "failed", why, k, k)
+                everyone = False
+            lanes.tau[k] = tau.T
+            lanes.z[k] = z.T
+            if estimate is not None:
+                eh, vh = estimate()
+                lanes.eta_hat[k] = eh.T
+                lanes.v_hat[k] = vh.T
+            cmd = np.minimum(np.maximum(tau, -tau_max), tau_max) if saturate else tau
+            if force_noise:
+                cmd = cmd + noise.process_noise(k)
+            if not everyone:  # a stopped lane is held still, finite
+                cmd = np.where(lanes.active[:, None], cmd, 0.0)
+            prev_nu = vel
+            plant.advance(cmd, substeps)
+            if velocity_noise:
+                plant.vel_rel = plant.vel_rel + noise.process_noise(k)
+            if noise.has_current:
+                plant.cur = noise.current_body(k + 1, J)
+            pos = plant.pos
+            vel = plant.velocity()  # nu(k+1): logged, and measured at the next step
+            lanes.eta[k + 1] = pos.T
+            lanes.nu[k + 1] = vel.T
+            err = np.abs(rows[3] - pos)
+            if not everyone:
+                err[~lanes.active] = 0.0
+            if not err.max() <= bound:  # also catches NaN
+                _diverged(lanes, err.max(axis=1), vel, bound, k + 1)
+                everyone = False
+            if not everyone:
+                _park(plant, lanes.active)
+                if not lanes.active.any():
+                    break
+    info = _batch_info(controller, b)
+    meta = _meta(scenario, controller)
+    return [_trace(meta, lanes, j, s, t, pos_r, vel_r, info[j]) for j, s in enumerate(seeds)]
+
+
+def _diverged(lanes: _Lanes, worst: np.ndarray, nu: np.ndarray, bound: float, step: int) -> None:
+    """Stop every running seed whose position error left the bound at this step."""
+    for j in np.flatnonzero(lanes.active & ~(worst <= bound)):
+        w = float(worst[j])
+        if math.isfinite(w) and np.isfinite(nu[j]).all():
+            why = f"position error {w:.3g} m beyond the bound {bound:g} m"
+        else:
+            why = "non-finite vehicle state"
+        lanes.stop(j, "diverged", why, step, step)
+
+
+def _park(plant: BatchPlant, active: np.ndarray) -> None:
+    """Keep stopped lanes finite (their numbers are never used again)."""
+    idle = ~active
+    plant.pos[idle] = 0.0
+    plant.vel_rel[idle] = 0.0
+
+
+def _rerun_active(lanes, scenario, controller, seeds, grid) -> list[Trace | None]:
+    """The batch misbehaved at this step: seeds already stopped keep their traces (they are
+    the serial ones); the others (None) are re-run per seed by the caller."""
+    meta = _meta(scenario, controller)
+    return [
+        None if lanes.active[j] else _trace(meta, lanes, j, s, *grid, {})
+        for j, s in enumerate(seeds)
+    ]
+
+
+def _batch_info(controller: Any, b: int) -> list[dict[str, float]]:
+    fn = getattr(controller, "info_batch", None)
+    if fn is None:
+        return [{} for _ in range(b)]
+    try:
+        rows = list(fn())
+        return [{str(k): float(v) for k, v in dict(r).items()} for r in rows]
+    except Exception:  # noqa: BLE001 - counters are optional; the runs stand
+        return [{} for _ in range(b)]
+
+
+def _meta(scenario: Scenario, controller: Any) -> dict[str, Any]:
+    """The Trace fields common to every seed of the batch (computed once)."""
+    return {
+        "scenario": scenario.name,
+        "scenario_digest": scenario.digest(),
+        "controller": str(getattr(controller, "name", type(controller).__name__)),
+        "controller_options": _options_of(controller),
+        "T": scenario.T,
+        "steady_start": scenario.steady_start,
+        "decision_period": int(getattr(controller, "decision_period", 1) or 1),
+        "used_oracle": bool(getattr(controller, "needs_oracle", False)),
+        "tau_limit": float(
+            min(scenario.tau_max, float(getattr(controller, "tau_limit", math.inf)))
+        ),
+        "wall_s": math.nan,
+        "batched": True,
+    }
+
+
+def _trace(meta: dict[str, Any], lanes: _Lanes, j: int, seed: int, t, pos_r, vel_r, info) -> Trace:
+    """Seed j's trace: views of the batch's logs cut where the seed stopped."""
+    done = int(lanes.done[j])
+    nan = np.full((done, 3), np.nan)
+    fail = lanes.fail_step[j]
+    return Trace(
+        t=t[: done + 1],
+        eta=lanes.eta[: done + 1, :, j],
+        nu=lanes.nu[: done + 1, :, j],
+        eta_r=pos_r[: done + 1],
+        v_r=vel_r[: done + 1],
+        tau=lanes.tau[:done, :, j],
+        z=lanes.z[:done, :, j],
+        compute_ns=np.zeros(0, dtype=np.int64),
+        eta_hat=nan if lanes.eta_hat is None else lanes.eta_hat[:done, :, j],
+        v_hat=nan if lanes.v_hat is None else lanes.v_hat[:done, :, j],
+        seed=seed,
+        status=lanes.status[j],
+        reason=lanes.reason[j],
+        fail_step=fail,
+        fail_time=None if fail is None else fail * meta["T"],
+        info=info,
+        **{**meta, "controller_options": dict(meta["controller_options"])},
+    )
