@@ -14,6 +14,8 @@ import pytest
 from matplotlib.figure import Figure
 
 import workbench.report.beyond as BR
+import workbench.report.beyond_stats as BS
+import workbench.report.beyond_text as BT
 import workbench.study.beyond as B
 from controllers.base import ControlContext, ControllerError
 from controllers.classic_enkf import ClassicEnKFEstimator
@@ -393,28 +395,28 @@ def synthetic_rows(classic_at_drag2: float) -> pd.DataFrame:
                         }
                     )
     rows.append({**rows[-1], "seed": 9, "status": "failed", "rms_steady_y": 1e9})  # never averaged
-    return BR.add_3d(pd.DataFrame(rows))
+    return BS.add_3d(pd.DataFrame(rows))
 
 
 def test_analysis_is_computed_from_the_rows():
     rows = synthetic_rows(2.5)
     assert rows["rms_steady_3d"].iloc[0] == pytest.approx(1.0)
-    r, lo, hi, n = BR.paired_ratio(
+    r, lo, hi, n = BS.paired_ratio(
         rows,
         {"controller": B.TDC_CLASSIC, "parameter": "drag", "scale": 2.0},
         {"controller": B.TDC_CLASSIC, "parameter": "drag", "scale": 1.0},
     )
     assert (r, n) == (pytest.approx(2.5), 4) and lo == pytest.approx(2.5) == hi
-    sens = BR.sensitivity(rows).set_index(["controller", "parameter"])
+    sens = BS.sensitivity(rows).set_index(["controller", "parameter"])
     assert sens.loc[(B.TDC_CLASSIC, "drag"), "worst_ratio"] == pytest.approx(2.5)
     assert sens.loc[(B.TDC_CLASSIC, "drag"), "at_scale"] == 2.0
     assert sens.loc[(B.KF, "drag"), "worst_ratio"] == pytest.approx(1.0)
-    table = BR.sweep_table(rows, "drag").set_index("controller")
+    table = BS.sweep_table(rows, "drag").set_index("controller")
     assert list(table.columns[:3]) == ["x0.5", "x1", "x2"]
     assert table.loc[B.TDC_CLASSIC, "x2"] == pytest.approx(2.5 * 1.015)  # failed run excluded
-    text = " ".join(BR.uncertainty_sentences(rows))
+    text = " ".join(BT.uncertainty_sentences(rows))
     assert "x2.5 (drag x2)" in text and "degrades" in text and "+150%" in text
-    calm = " ".join(BR.uncertainty_sentences(synthetic_rows(1.02)))
+    calm = " ".join(BT.uncertainty_sentences(synthetic_rows(1.02)))
     assert "not noticeably hurt" in calm and "+2%" in calm
 
 
