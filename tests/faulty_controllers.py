@@ -83,3 +83,86 @@ class BrokenInit(_PD):
 
     def __init__(self, **options) -> None:
         raise ValueError("constructor exploded")
+
+
+class ComplexStep(_PD):
+    name = "complex_step"
+
+    def step(self, obs):
+        tau = self.law(obs)
+        return tau + 1j if obs.k == FAIL_STEP else tau
+
+
+class StringStep(_PD):
+    name = "string_step"
+
+    def step(self, obs):
+        tau = self.law(obs)
+        return np.array(["1", "2", "3"]) if obs.k == FAIL_STEP else tau
+
+
+class EstimateRaises(_PD):
+    name = "estimate_raises"
+
+    def step(self, obs):
+        self.k = obs.k
+        return self.law(obs)
+
+    def estimate(self):
+        if self.k == FAIL_STEP:
+            raise LookupError("no estimate today")
+        return self.eta_hat, obs_free_velocity()
+
+
+class EstimateWrongShape(_PD):
+    name = "estimate_wrong_shape"
+
+    def step(self, obs):
+        self.k = obs.k
+        return self.law(obs)
+
+    def estimate(self):
+        if self.k == FAIL_STEP:
+            return self.eta_hat[:2], obs_free_velocity()
+        return self.eta_hat, obs_free_velocity()
+
+
+def obs_free_velocity() -> np.ndarray:
+    return np.zeros(3)
+
+
+class TextTauLimit(_PD):
+    name = "text_tau_limit"
+    tau_limit = "300 N"
+
+
+class ExitInStep(_PD):
+    name = "exit_in_step"
+
+    def step(self, obs):
+        if obs.k == FAIL_STEP:
+            raise SystemExit(0)
+        return self.law(obs)
+
+
+class InterruptInStep(_PD):
+    name = "interrupt_in_step"
+
+    def step(self, obs):
+        if obs.k == FAIL_STEP:
+            raise KeyboardInterrupt
+        return self.law(obs)
+
+
+class HangStep(_PD):
+    """A step that never returns (and swallows ordinary exceptions)."""
+
+    name = "hang_step"
+
+    def step(self, obs):
+        while obs.k == FAIL_STEP:
+            try:
+                time.sleep(0.01)
+            except Exception:  # noqa: BLE001, S112 - a controller that refuses to stop
+                continue
+        return self.law(obs)

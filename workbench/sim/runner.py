@@ -13,23 +13,39 @@ process noise, measurement noise, the controller's own draws and the ocean curre
 and sensor noise of a run is drawn before the loop, so two controllers on one seed see the same
 realisation bit for bit, whatever they do.
 
-Failure handling: an exception in the controller, a non-finite command, a command of the wrong
-shape or a step slower than `step_budget_s` ends the run as `failed` with the reason and step;
-a non-finite state or a position error beyond the scenario's `divergence_bound` ends it as
-`diverged` with the time. The partial trace is kept either way.
+Failure handling: whatever the controller raises in reset/step/estimate (SystemExit and its
+own KeyboardInterrupt included: only a SIGINT to this process is the user's, see
+workbench.sim.interrupts), a command that is not 3 finite real numbers, an estimate of the
+wrong shape, a non-numeric `tau_limit`, a step slower than `step_budget_s` (stopped while it
+runs, by SIGALRM in the main thread) or a run past `deadline_s` ends the run as `failed` with
+the reason (naming the controller's file and line) and the step; the formatted traceback is kept
+in `Trace.traceback`. A non-finite state or a position error beyond the scenario's
+`divergence_bound` ends it as `diverged` with the time. The partial trace is kept either way.
 """
 
 from __future__ import annotations
 
+import contextlib
 import dataclasses
 import gc
+import inspect
 import math
 import time
+import traceback
+from pathlib import Path
 from typing import Any
 
 import numpy as np
 
 from controllers.base import ControlContext, Controller, NominalModel, Observation
+from workbench.sim.interrupts import (
+    StepTimeout,
+    alarm_handler,
+    alarms_available,
+    arm,
+    disarm,
+    is_user_interrupt,
+)
 from workbench.sim.model import Plant
 from workbench.sim.noise import measurement_noise_block, process_noise_blocks
 from workbench.sim.scenario import Scenario
@@ -110,8 +126,12 @@ def run(
     controller: Controller,
     seed: int | None = None,
     step_budget_s: float | None = None,
+    deadline_s: float | None = None,
 ) -> Trace:
-    """Simulate one closed-loop run; never raises for a misbehaving controller (see module doc)."""
+    """Simulate one closed-loop run; never raises for a misbehaving controller (see module doc).
+
+    `step_budget_s` limits each step, `deadline_s` the whole run (reset included); both are
+    enforced while the controller runs when this is the main thread, else checked afterwards."""
     seed = scenario.seed if seed is None else seed
     rngs = streams(seed)
     n, T = scenario.n_steps, scenario.T
@@ -141,12 +161,33 @@ def run(
     name = str(getattr(controller, "name", type(controller).__name__))
     wants_oracle = bool(getattr(controller, "needs_oracle", False))
     wants_model = bool(getattr(controller, "needs_nominal_model", False))  # as control_context
-    status, reason, fail_step = "ok", "", None
+    status, reason, fail_step, tb_text = "ok", "", None, ""
     start = time.perf_counter()
+    deadline_at = math.inf if deadline_s is None else start + deadline_s
+    timed = (step_budget_s is not None or deadline_s is not None) and alarms_available()
+    timer = contextlib.ExitStack()
+    if timed:
+        timer.enter_context(alarm_handler())
     try:
+        if deadline_s is not None and timed:
+            arm(deadline_s)
         controller.reset(control_context(scenario, controller, rngs["controller"]))
-    except Exception as exc:  # noqa: BLE001 - a broken controller is data, not a crash
-        status, reason, fail_step = "failed", f"reset raised {type(exc).__name__}: {exc}", 0
+        if deadline_s is not None and timed:
+            disarm()
+        tau_limit, decision_period = _declared(controller)
+    except BaseException as exc:  # noqa: BLE001 - a broken controller is data, not a crash
+        if isinstance(exc, KeyboardInterrupt) and is_user_interrupt():
+            timer.close()
+            raise
+        if isinstance(exc, StepTimeout):
+            reason = f"reset did not finish within the run deadline {deadline_s:g} s (stopped)"
+        elif isinstance(exc, _BadDeclaration):
+            reason = str(exc)
+        else:
+            reason = _raised("reset", exc, controller)
+        status, fail_step = "failed", 0
+        tb_text = "" if isinstance(exc, _BadDeclaration) else _traceback_text(exc)
+        tau_limit, decision_period = math.inf, 1
         n_run = 0
     else:
         n_run = n
@@ -158,6 +199,7 @@ def run(
     substeps = scenario.substeps
     bound = scenario.divergence_bound
     budget_ns = math.inf if step_budget_s is None else step_budget_s * 1e9
+    per_step_alarm = timed and step_budget_s is not None
     # row views made once: per-step indexing of a list is far cheaper than of an array
     pos_rows, vel_rows, acc_rows = list(pos_r), list(vel_r), list(acc_r)
     pos_list = pos_r.tolist()
@@ -178,6 +220,8 @@ def run(
     gc_was_enabled = gc.isenabled()
     gc.disable()
     try:
+        if timed and deadline_s is not None and not per_step_alarm:
+            arm(deadline_at - time.perf_counter())  # once per run: the loop is not slowed
         for k in range(n_run):
             vel = nu_log[-1]  # the velocity logged at the end of the previous step (or t = 0)
             noise = meas_list[k]
@@ -196,9 +240,23 @@ def run(
             )
             t0 = clock()
             try:
+                if per_step_alarm:
+                    arm(min(step_budget_s, deadline_at - time.perf_counter()))
                 tau = controller.step(obs)
-            except Exception as exc:  # noqa: BLE001
-                status, reason, fail_step = "failed", f"step raised {type(exc).__name__}: {exc}", k
+                if per_step_alarm:
+                    disarm()
+            except BaseException as exc:  # noqa: BLE001 - whatever a step raises is its failure
+                if per_step_alarm:
+                    disarm()
+                if isinstance(exc, KeyboardInterrupt) and is_user_interrupt():
+                    raise
+                status, fail_step, tb_text = "failed", k, _traceback_text(exc)
+                if isinstance(exc, StepTimeout):
+                    reason = _timeout_reason(
+                        time.perf_counter() >= deadline_at, step_budget_s, deadline_s
+                    )
+                else:
+                    reason = _raised("step", exc, controller)
                 break
             elapsed = clock() - t0
             log_compute(elapsed)
@@ -221,7 +279,14 @@ def run(
             log_tau(cmd)
             log_z(zl)
             if estimate is not None:
-                log_est(estimate())
+                try:
+                    log_est(estimate())
+                except BaseException as exc:  # noqa: BLE001
+                    if isinstance(exc, KeyboardInterrupt) and is_user_interrupt():
+                        raise
+                    status, fail_step, tb_text = "failed", k, _traceback_text(exc)
+                    reason = _raised("estimate()", exc, controller)
+                    break
             if saturate:
                 cmd = [min(max(c, -tau_max), tau_max) for c in cmd]
             if force_noise:
@@ -251,26 +316,35 @@ def run(
                 else:
                     reason = "non-finite vehicle state"
                 break
+    except StepTimeout:  # the run deadline fired outside a controller call
+        status, fail_step = "failed", k
+        reason = _timeout_reason(True, step_budget_s, deadline_s)
     finally:
+        timer.close()
         if gc_was_enabled:
             gc.enable()
 
     done = (k + 1) if status == "diverged" else (fail_step if status == "failed" else n_run)
     wall = time.perf_counter() - start
+    if deadline_s is not None and status == "ok" and wall > deadline_s:  # no timer available
+        status, fail_step, done = "failed", n_run, n_run
+        reason = f"run took {wall:.3g} s, over the run deadline {deadline_s:g} s"
     est = est_log[:done]
-    if est:
-        eta_hat = _rows([e[0] for e in est])
-        v_hat = _rows([e[1] for e in est])
-    else:
-        eta_hat = v_hat = np.full((done, 3), np.nan)
+    eta_hat, v_hat, bad = _estimates(est, done)
+    if bad is not None:
+        (fail_step, reason), status, tb_text = bad, "failed", ""
+        done = fail_step
+        eta_hat, v_hat = eta_hat[:done], v_hat[:done]
     info_fn = getattr(controller, "info", None)
     info: dict[str, float] = {}
     if info_fn is not None and n_run:
         try:
             info = {str(key): float(val) for key, val in dict(info_fn()).items()}
-        except Exception as exc:  # noqa: BLE001
+        except BaseException as exc:  # noqa: BLE001
+            if isinstance(exc, KeyboardInterrupt) and is_user_interrupt():
+                raise
             info = {}
-            reason = reason or f"info() raised {type(exc).__name__}: {exc}"
+            reason = reason or _raised("info()", exc, controller)
     return Trace(
         t=t[: done + 1].copy(),
         eta=_rows(eta_log[: done + 1]),
@@ -293,13 +367,90 @@ def run(
         reason=reason,
         fail_step=fail_step,
         fail_time=None if fail_step is None else fail_step * T,
-        decision_period=int(getattr(controller, "decision_period", 1) or 1),
+        decision_period=decision_period,
         used_oracle=wants_oracle,
         used_nominal_model=wants_model,
-        tau_limit=float(min(scenario.tau_max, float(getattr(controller, "tau_limit", math.inf)))),
+        tau_limit=float(min(scenario.tau_max, tau_limit)),
         info=info,
         wall_s=wall,
+        traceback=tb_text,
     )
+
+
+class _BadDeclaration(Exception):
+    """A controller attribute the runner reads (tau_limit, decision_period) is unusable."""
+
+
+def _declared(controller: Any) -> tuple[float, int]:
+    """The controller's declared thrust limit and decision period, checked after reset."""
+    limit = getattr(controller, "tau_limit", math.inf)
+    if isinstance(limit, bool) or not isinstance(limit, (int, float, np.integer, np.floating)):
+        raise _BadDeclaration(f"tau_limit={limit!r}: must be a number > 0 (inf: no limit)")
+    if not float(limit) > 0:
+        raise _BadDeclaration(f"tau_limit={limit!r}: must be a number > 0 (inf: no limit)")
+    period = getattr(controller, "decision_period", 1) or 1
+    if isinstance(period, bool) or not isinstance(period, (int, np.integer)) or period < 1:
+        raise _BadDeclaration(f"decision_period={period!r}: must be an integer >= 1")
+    return float(limit), int(period)
+
+
+def _timeout_reason(deadline_hit: bool, budget_s: float | None, deadline_s: float | None) -> str:
+    if deadline_hit and deadline_s is not None:
+        return f"the run did not finish within its deadline {deadline_s:g} s (stopped)"
+    return f"step did not return within the budget {budget_s * 1e3:g} ms (stopped)"
+
+
+def _raised(what: str, exc: BaseException, controller: Any) -> str:
+    """'<what> raised Type: message (file.py, line N)': the deepest frame in the controller's
+    own file, else the deepest frame of all (where it was raised)."""
+    frames = traceback.extract_tb(exc.__traceback__)[1:]  # the first frame is the runner's
+    try:
+        own = Path(inspect.getsourcefile(type(controller)) or "").resolve()
+    except TypeError:
+        own = None
+    mine = [f for f in frames if own is not None and Path(f.filename).resolve() == own]
+    where = (mine or frames)[-1:] if frames else []
+    at = f" ({Path(where[0].filename).name}, line {where[0].lineno})" if where else ""
+    text = str(exc) if not isinstance(exc, SystemExit) else f"exit status {exc.code!r}"
+    return f"{what} raised {type(exc).__name__}{': ' + text if text else ''}{at}"
+
+
+def _traceback_text(exc: BaseException) -> str:
+    return "".join(traceback.format_exception(type(exc), exc, exc.__traceback__))
+
+
+def _estimates(est: list, done: int) -> tuple[np.ndarray, np.ndarray, tuple[int, str] | None]:
+    """eta_hat, v_hat as (m, 3) float arrays, and (first bad step, reason) if an estimate is
+    not a pair of 3 real numbers (the arrays are then valid up to that step)."""
+    if not est:
+        nan = np.full((done, 3), np.nan)
+        return nan, nan, None
+    try:
+        eta_hat, v_hat = _real_rows([e[0] for e in est]), _real_rows([e[1] for e in est])
+    except Exception:  # noqa: BLE001 - find the first bad one (slow path, failures only)
+        pass
+    else:
+        return eta_hat, v_hat, None
+    for j, e in enumerate(est):
+        try:
+            _real_rows([e[0]]), _real_rows([e[1]])
+        except Exception as exc:  # noqa: BLE001
+            good = est[:j]
+            rows = (_real_rows([g[0] for g in good]), _real_rows([g[1] for g in good]))
+            return *rows, (j, f"estimate() returned {_describe(e)}: {exc}")
+    raise AssertionError("unreachable: some estimate failed to convert")
+
+
+def _real_rows(rows: list) -> np.ndarray:
+    arr = np.array(rows)
+    if arr.dtype.kind not in "fiu" or arr.shape != (len(rows), 3):
+        raise ValueError("expected (eta_hat, v_hat), each 3 real numbers")
+    return arr.astype(float).reshape(len(rows), 3)
+
+
+def _describe(value: Any) -> str:
+    text = repr(value)
+    return text if len(text) <= 80 else text[:77] + "..."
 
 
 def plant_rotation(psi_c: float) -> np.ndarray:
@@ -315,16 +466,19 @@ def _rows(rows: list) -> np.ndarray:
 
 def _command_floats(tau: Any) -> list[float] | str:
     """tau as 3 finite floats, or the problem in words (wrong type, shape or non-finite)."""
-    if isinstance(tau, np.ndarray) and tau.shape == (3,):
+    if isinstance(tau, np.ndarray) and tau.shape == (3,) and tau.dtype.kind == "f":
         values = tau.tolist()
     else:
         try:
-            arr = np.asarray(tau, dtype=float)
-        except (TypeError, ValueError):
+            arr = np.asarray(tau)
+        except Exception:  # noqa: BLE001 - whatever it is, it is not 3 forces
             return f"step returned {type(tau).__name__}, not an array of 3 forces"
+        if arr.dtype.kind not in "fiu":
+            kind = "complex numbers" if arr.dtype.kind == "c" else f"dtype {arr.dtype}"
+            return f"step returned {type(tau).__name__} of {kind}, not 3 real forces"
         if arr.shape != (3,):
             return f"step returned shape {arr.shape}, expected (3,)"
-        values = arr.tolist()
+        values = arr.astype(float).tolist()
     a, b, c = values
     if not (math.isfinite(a) and math.isfinite(b) and math.isfinite(c)):
         return f"step returned a non-finite command {values}"

@@ -56,6 +56,7 @@ class Trace:
     # stepped with other seeds in one batch: compute_ns is empty and wall_s NaN, because a batch
     # step is not one controller step (per-seed runs measure that)
     batched: bool = False
+    traceback: str = ""  # the controller's formatted traceback when it raised (for --debug)
 
     @property
     def n_done(self) -> int:
@@ -85,6 +86,7 @@ class Trace:
             arrays = {name: data[name] for name in _ARRAYS}
             meta = json.loads(str(data["meta"]))
         meta["tau_limit"] = float(meta["tau_limit"])
+        meta.setdefault("traceback", "")
         return cls(**arrays, **meta)
 
     def metrics(self) -> dict[str, Any]:
