@@ -24,6 +24,8 @@ Loading a controller *file* (`path.py:Class`) executes that file: only load file
 from __future__ import annotations
 
 import argparse
+import dataclasses
+import functools
 import importlib
 import math
 import sys
@@ -32,6 +34,7 @@ from pathlib import Path
 from typing import Any
 
 from controllers.base import ControllerError
+from workbench.cli import checks
 from workbench.cli.main import add_controller_arguments, entry_name, option_texts
 from workbench.errors import UserError, did_you_mean
 from workbench.sim.registry import (
@@ -40,6 +43,7 @@ from workbench.sim.registry import (
     make_controller,
     options_from_text,
 )
+from workbench.study.batch_tasks import unit_size, unit_timed_out
 from workbench.study.catalog import compare_studies
 from workbench.study.compare_config import (
     CompareConfig,
@@ -52,6 +56,8 @@ from workbench.study.experiments import Plan
 from workbench.study.results import ResultStore, code_version
 
 QUICK_SEEDS = 2
+# No run of the paper's experiments takes a minute; a run past this is stopped and failed.
+DEFAULT_RUN_DEADLINE_S = 600.0
 
 
 def configure(parser: argparse.ArgumentParser) -> None:
@@ -74,6 +80,13 @@ def configure(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--resume", action="store_true", help="reuse finished runs in OUT/data")
     parser.add_argument("--config", default=None, help="compare config TOML (see module doc)")
     parser.add_argument("--step-budget-ms", type=float, default=None, help="per-step time limit")
+    parser.add_argument(
+        "--run-deadline-s",
+        type=float,
+        default=None,
+        help=f"a run still going after this many seconds is stopped and recorded as failed "
+        f"(default {DEFAULT_RUN_DEADLINE_S:g})",
+    )
     parser.add_argument("--only", default=None, help="comma-separated experiment names")
     parser.add_argument("--executor", choices=("local", "dask"), default="local")
     parser.add_argument(
@@ -117,13 +130,22 @@ def _settings(args: argparse.Namespace, config: CompareConfig) -> dict[str, Any]
     if jobs is not None:
         _int_in("--jobs", jobs, 1, 256)
     budget = args.step_budget_ms if args.step_budget_ms is not None else config.step_budget_ms
-    if budget is not None and (not math.isfinite(budget) or budget <= 0):
-        raise UserError(f"--step-budget-ms={budget!r}: allowed a number > 0")
+    budget = checks.budget_ms("--step-budget-ms", budget)
+    deadline = args.run_deadline_s if args.run_deadline_s is not None else config.run_deadline_s
+    if deadline is not None and (not math.isfinite(deadline) or deadline <= 0):
+        raise UserError(f"--run-deadline-s={deadline!r}: allowed a number of seconds > 0")
     if args.executor == "dask" and not args.scheduler:
         raise UserError("--executor=dask: needs --scheduler ADDRESS (e.g. tcp://127.0.0.1:8786)")
     beyond = min(_int_in("--beyond-seeds", args.beyond_seeds, 1, 1000), seeds)
     _int_in("--timing-reps", args.timing_reps, 1, 100)
-    return {"quick": quick, "seeds": seeds, "jobs": jobs, "budget_ms": budget, "beyond": beyond}
+    return {
+        "quick": quick,
+        "seeds": seeds,
+        "jobs": jobs,
+        "budget_ms": budget,
+        "deadline_s": DEFAULT_RUN_DEADLINE_S if deadline is None else float(deadline),
+        "beyond": beyond,
+    }
 
 
 def _mpc_unavailable(entries: dict[str, Any]) -> str:
@@ -145,11 +167,14 @@ def build_plan(args: argparse.Namespace, config: CompareConfig, settings: dict[s
     check_controller_names(config, entries, f"compare config {args.config!r}")
     cfg_opts = {k: dict(v) for k, v in config.controller_options.items()}
     mpc_reason = _mpc_unavailable(entries)
-    for name, opts in cfg_opts.items():  # checked even if no selected experiment uses them
-        if name != "mpc" or not mpc_reason:
-            _check_options(ControllerSpec(name, opts), entries, f"config controllers.{name}")
     if args.mpc_backend:
         cfg_opts.setdefault("mpc", {})["backend"] = args.mpc_backend
+    for name, opts in cfg_opts.items():  # checked even if no selected experiment uses them
+        if name != "mpc" or not mpc_reason:
+            where = f"config controllers.{name}"
+            if name == "mpc" and args.mpc_backend:
+                where = f"--mpc-backend={args.mpc_backend!r}"
+            _check_options(ControllerSpec(name, opts), entries, where)
     names = []
     for text in sources:
         name = entry_name(text, entries)
@@ -177,6 +202,48 @@ def build_plan(args: argparse.Namespace, config: CompareConfig, settings: dict[s
     )
     file_sources = tuple(s for s in sources if ":" in s and s.split(":", 1)[0].endswith(".py"))
     return plan, entries, file_sources
+
+
+def drop_duplicate_extras(studies: list, plan: Plan, entries: dict[str, Any]) -> list:
+    """An extra controller (`--controller`) that is, with its options in force, the same as a
+    built-in cell of an experiment (e.g. `--controller enkf_tde` = EnKF-TDE (N=100)) adds no
+    second row: specs are compared by validated options, not by the text that named them."""
+    extra_keys = {s.key() for s in plan.extra}
+    cache: dict[str, Any] = {}
+
+    def in_force(spec: ControllerSpec) -> Any:
+        if spec.key() not in cache:
+            try:
+                ctrl = make_controller(spec, entries)
+                opts = getattr(ctrl, "options", None)
+                is_dc = opts is not None and dataclasses.is_dataclass(opts)
+                cache[spec.key()] = dataclasses.asdict(opts) if is_dc else None
+            except Exception:  # noqa: BLE001 - a broken constructor is reported per run
+                cache[spec.key()] = None
+        return cache[spec.key()]
+
+    def duplicate(cell: Any, builtin: list) -> bool:
+        mine = in_force(cell.spec)
+        return mine is not None and any(
+            b.spec.name == cell.spec.name
+            and b.scenario.digest() == cell.scenario.digest()
+            and in_force(b.spec) == mine
+            for b in builtin
+        )
+
+    out = []
+    for study in studies:
+        exps = []
+        for exp in study.experiments:
+            builtin = [c for c in exp.cells if c.spec.key() not in extra_keys]
+            cells = tuple(
+                c for c in exp.cells if c.spec.key() not in extra_keys or not duplicate(c, builtin)
+            )
+            exps.append(
+                exp if len(cells) == len(exp.cells) else dataclasses.replace(exp, cells=cells)
+            )
+        out.append(dataclasses.replace(study, experiments=tuple(exps)))
+    return out
 
 
 def _check_options(spec: ControllerSpec, entries: dict[str, Any], where: str) -> None:
@@ -344,13 +411,18 @@ def execute(args: argparse.Namespace) -> int:
     from workbench.report.html import render_report
 
     start = time.perf_counter()
+    checks.out_dir("--out", args.out)
     config = load_config(args.config)
     settings = _settings(args, config)
     plan, entries, file_sources = build_plan(args, config, settings)
     studies = compare_studies(plan)
-    if args.only:
-        wanted = [w.strip() for w in args.only.split(",") if w.strip()]
+    if args.only is not None:
+        wanted = [w.strip() for w in args.only.split(",")]
         names = [e.name for s in studies for e in s.experiments]
+        if not any(wanted):
+            raise UserError(
+                f"--only={args.only!r}: no experiment named; available: {', '.join(names)}"
+            )
         for w in wanted:
             if w not in names:
                 raise UserError(
@@ -359,12 +431,22 @@ def execute(args: argparse.Namespace) -> int:
                 )
         studies = [s.only(set(wanted)) for s in studies]
         studies = [s for s in studies if s.experiments]
+    studies = drop_duplicate_extras(studies, plan, entries)
 
     version = code_version(p.split(":", 1)[0] for p in file_sources)
     budget_s = None if settings["budget_ms"] is None else settings["budget_ms"] / 1e3
     store = ResultStore(args.out)
+    store.remove_stale_temporaries()
+    deadline_s = settings["deadline_s"]
     try:
-        executor = make_executor(args.executor, settings["jobs"], args.scheduler)
+        executor = make_executor(
+            args.executor,
+            settings["jobs"],
+            args.scheduler,
+            on_timeout=functools.partial(unit_timed_out, deadline_s=deadline_s),
+            deadline_s=deadline_s,
+            size=unit_size,
+        )
     except ValueError as exc:
         raise UserError(str(exc)) from None
     try:
@@ -377,6 +459,7 @@ def execute(args: argparse.Namespace) -> int:
             version=version,
             sources=file_sources,
             step_budget_s=budget_s,
+            deadline_s=deadline_s,
             resume=args.resume,
             progress=_progress,
             timing_reps=None if args.no_timing else args.timing_reps,
@@ -400,6 +483,7 @@ def execute(args: argparse.Namespace) -> int:
             "executor": args.executor,
             "batched_runs": sum(1 for r in outcome.rows.values() if r.get("batched") is True),
             "step_budget_ms": settings["budget_ms"],
+            "run_deadline_s": deadline_s,
             "code_version": version,
             "runs": len(outcome.tasks),
             "reused": outcome.reused,

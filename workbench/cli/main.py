@@ -12,6 +12,7 @@ import argparse
 import importlib
 import json
 import math
+import os
 import sys
 import traceback
 from collections.abc import Sequence
@@ -19,7 +20,9 @@ from pathlib import Path
 from typing import Any
 
 from controllers.base import AXES
+from workbench.cli import checks
 from workbench.errors import USER_ERRORS, UserError, did_you_mean
+from workbench.sim import interrupts
 from workbench.sim.scenario import (
     Scenario,
     builtin_scenario,
@@ -88,6 +91,10 @@ def option_texts(texts: list[str], names: list[str]) -> dict[str, dict[str, str]
 
 def resolve_scenario(text: str) -> Scenario:
     """A built-in name or a path to a TOML file."""
+    if not text.strip():
+        raise UserError(f"--scenario={text!r}: give a built-in name (see `list`) or a TOML file")
+    if Path(text).is_dir():
+        raise UserError(f"--scenario={text!r}: is a directory; give a TOML file or a built-in name")
     if text.endswith(".toml") or Path(text).exists():
         return load_scenario(text)
     return builtin_scenario(text)
@@ -192,6 +199,9 @@ def cmd_run(args: argparse.Namespace) -> int:
 
     if args.out and Path(args.out).suffix.lower() not in TRACE_SUFFIXES:
         raise UserError(f"--out={args.out!r}: allowed suffixes {', '.join(TRACE_SUFFIXES)}")
+    if args.out is not None:
+        checks.out_file("--out", args.out)
+    budget_ms = checks.budget_ms("--step-budget-ms", args.step_budget_ms)
     scenario = resolve_scenario(args.scenario)
     entries = controller_entries([args.controller])
     name = entry_name(args.controller, entries)
@@ -201,7 +211,7 @@ def cmd_run(args: argparse.Namespace) -> int:
     controller = make_controller(ControllerSpec(name, options), entries)
     if args.seed is not None and args.seed < 0:
         raise UserError(f"--seed={args.seed}: allowed integers >= 0")
-    budget = None if args.step_budget_ms is None else args.step_budget_ms / 1e3
+    budget = None if budget_ms is None else budget_ms / 1e3
     trace = run(scenario, controller, seed=args.seed, step_budget_s=budget)
     m = run_metrics(trace)
     if trace.status != "ok":
@@ -231,10 +241,13 @@ def print_controller_traceback(trace: Any) -> None:
 
 def save_trace(trace: Any, out: str) -> None:
     """.npz: lossless (reloadable, `plot`); .csv: one row per control instant."""
-    if Path(out).suffix.lower() == ".csv":
-        trace.to_csv(out)
-    else:
-        trace.save(out)
+    try:
+        if Path(out).suffix.lower() == ".csv":
+            trace.to_csv(out)
+        else:
+            trace.save(out)
+    except OSError as exc:
+        raise UserError(f"--out={out!r}: cannot write the trace ({exc})") from None
 
 
 def run_json(trace: Any, metrics: dict[str, Any], scenario: Scenario) -> dict[str, Any]:
@@ -313,15 +326,19 @@ def split_debug(argv: Sequence[str]) -> tuple[list[str], bool]:
 
 def main(argv: Sequence[str] | None = None) -> int:
     argv, debug = split_debug(sys.argv[1:] if argv is None else argv)
+    restore = interrupts.install()  # only a SIGINT to this process is an interrupt
     try:
         parser = build_parser()
         args = parser.parse_args(argv)
         args.debug = debug
         if args.command == "list":
-            return cmd_list(args)
-        if args.command == "run":
-            return cmd_run(args)
-        return int(args.execute(args) or 0)
+            rc = cmd_list(args)
+        elif args.command == "run":
+            rc = cmd_run(args)
+        else:
+            rc = int(args.execute(args) or 0)
+        sys.stdout.flush()  # here, so a closed pipe is caught below, not at interpreter exit
+        return rc
     except USER_ERRORS as exc:
         if debug:
             traceback.print_exc()
@@ -330,6 +347,21 @@ def main(argv: Sequence[str] | None = None) -> int:
     except KeyboardInterrupt:
         print("interrupted", file=sys.stderr)
         return 130
+    except BrokenPipeError:
+        quiet_stdout()  # `run ... | head`: the reader left; end quietly, as POSIX tools do
+        return 141
+    finally:
+        restore()
+
+
+def quiet_stdout() -> None:
+    """Point stdout at /dev/null so the interpreter's final flush cannot fail again."""
+    try:
+        devnull = os.open(os.devnull, os.O_WRONLY)
+        os.dup2(devnull, sys.stdout.fileno())
+        os.close(devnull)
+    except (OSError, ValueError):
+        pass
 
 
 if __name__ == "__main__":

@@ -243,6 +243,12 @@ def load_scenario(path: str | Path) -> Scenario:
         data = tomllib.loads(path.read_text())
     except FileNotFoundError:
         raise ScenarioError(f"scenario file {str(path)!r}: not found") from None
+    except IsADirectoryError:
+        raise ScenarioError(f"scenario file {str(path)!r}: is a directory") from None
+    except OSError as exc:
+        raise ScenarioError(
+            f"scenario file {str(path)!r}: cannot be read ({exc.strerror})"
+        ) from None
     except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
         raise ScenarioError(f"scenario file {str(path)!r}: not valid TOML ({exc})") from None
     return scenario_from_dict(data, default_name=path.stem)

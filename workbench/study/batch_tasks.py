@@ -20,7 +20,7 @@ from typing import Any
 
 from workbench.sim.batch import can_batch, run_batch
 from workbench.sim.registry import controller_entries, make_controller
-from workbench.study.tasks import RunTask, run_task, task_result
+from workbench.study.tasks import RunTask, deadline_failure, run_task, task_result
 
 MAX_BATCH = 100  # seeds per batch task: ~150 MB of logs for 100-s runs, and work to spread
 
@@ -89,3 +89,9 @@ def run_unit(unit: RunTask | BatchTask) -> list[dict[str, Any]]:
 
 def unit_size(unit: RunTask | BatchTask) -> int:
     return 1 if isinstance(unit, RunTask) else len(unit.tasks)
+
+
+def unit_timed_out(unit: RunTask | BatchTask, deadline_s: float) -> list[dict[str, Any]]:
+    """The results of a unit whose worker was killed past its deadline: every run failed."""
+    tasks = (unit,) if isinstance(unit, RunTask) else unit.tasks
+    return [deadline_failure(t, deadline_s) for t in tasks]

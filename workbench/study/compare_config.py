@@ -8,6 +8,7 @@ names the file and the key. The keys are those of `workbench/compare.py`'s confi
     jobs = 2                       # worker processes, 1..256
     quick = false
     step_budget_ms = 50.0          # a controller step slower than this fails the run
+    run_deadline_s = 600.0         # a run still going after this is stopped and failed
     extra_controllers = ["examples/sliding_mode.py:SlidingMode", "kf_tde"]  # like --controller
 
     [controllers.sliding_mode]     # options of one controller, like --controller-opt
@@ -30,7 +31,15 @@ from typing import Any
 
 from workbench.errors import UserError, did_you_mean
 
-TOP_KEYS = ("seeds", "jobs", "quick", "step_budget_ms", "extra_controllers", "controllers")
+TOP_KEYS = (
+    "seeds",
+    "jobs",
+    "quick",
+    "step_budget_ms",
+    "run_deadline_s",
+    "extra_controllers",
+    "controllers",
+)
 SEEDS_MAX = 1000
 JOBS_MAX = 256
 
@@ -47,6 +56,7 @@ class CompareConfig:
     jobs: int | None = None
     quick: bool | None = None
     step_budget_ms: float | None = None
+    run_deadline_s: float | None = None
     controller_sources: list[str] = field(default_factory=list)
     controller_options: dict[str, dict[str, Any]] = field(default_factory=dict)
 
@@ -79,6 +89,7 @@ def config_from_dict(data: dict[str, Any], where: str = "compare config") -> Com
         jobs=_int_in(data, "jobs", JOBS_MAX, where),
         quick=_bool(data, "quick", where),
         step_budget_ms=_positive_number(data, "step_budget_ms", where),
+        run_deadline_s=_positive_number(data, "run_deadline_s", where),
         controller_sources=_sources(data.get("extra_controllers", []), where),
         controller_options=_options(data.get("controllers", {}), where),
     )

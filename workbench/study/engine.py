@@ -71,6 +71,7 @@ def run_cells(
     version: str,
     sources: tuple[str, ...] = (),
     step_budget_s: float | None = None,
+    deadline_s: float | None = None,
     resume: bool = False,
     progress: Callable[[int], Progress | None] | None = None,
     timing_reps: int | None = None,
@@ -90,7 +91,7 @@ def run_cells(
         dataclasses.replace(s, experiments=tuple(by_name[e.name] for e in s.experiments))
         for s in studies
     ]
-    tasks = plan_tasks(experiments, version, sources, step_budget_s)
+    tasks = plan_tasks(experiments, version, sources, step_budget_s, deadline_s)
     out = Outcome(experiments, in_force, tasks, version=version)
     todo = []
     for task in tasks:

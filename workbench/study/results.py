@@ -11,7 +11,9 @@ Layout under the report directory (default `reports/`):
 `run_id` hashes scenario digest + controller spec key + seed + code version, so a cached row is
 reused only for exactly the same run of exactly the same simulation code. Every file is written
 atomically (temporary file in the same directory + rename): an interrupted compare leaves either
-the old file or the new one, never half of one.
+the old file or the new one, never half of one. A temporary file's name carries its writer's pid
+(`.<name>.<pid>.<random>.tmp`), so the next compare removes those whose writer is gone and
+never one that a live process is still writing.
 """
 
 from __future__ import annotations
@@ -20,7 +22,9 @@ import hashlib
 import json
 import math
 import os
+import re
 import tempfile
+import time
 from collections.abc import Iterable
 from importlib import metadata
 from pathlib import Path
@@ -31,6 +35,34 @@ import numpy as np
 PACKAGE_ROOT = Path(__file__).resolve().parents[2]
 TRACE_PERIOD = 0.1  # s between stored trace samples
 PERCENTILES = tuple(range(0, 101))  # of per-step compute time, kept with each stored trace
+TMP_SUFFIX = ".tmp"
+_TMP_PID = re.compile(r"^\..+\.(\d+)\.[^.]+\.tmp$")
+UNTAGGED_TMP_AGE_S = 3600.0  # a temporary file without a pid is stale after an hour
+
+
+def _alive(pid: int) -> bool:
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:  # exists, owned by someone else
+        return True
+    return True
+
+
+def is_stale_temporary(path: Path, now: float | None = None) -> bool:
+    """A leftover of an interrupted atomic write: its writer's pid is gone (or, for a name
+    without a pid, it is older than UNTAGGED_TMP_AGE_S)."""
+    if not path.name.endswith(TMP_SUFFIX) or not path.is_file():
+        return False
+    m = _TMP_PID.match(path.name)
+    if m is not None:
+        return int(m.group(1)) != os.getpid() and not _alive(int(m.group(1)))
+    try:
+        age = (time.time() if now is None else now) - path.stat().st_mtime
+    except OSError:
+        return False
+    return age > UNTAGGED_TMP_AGE_S
 
 
 def atomic_write_text(path: Path, text: str) -> None:
@@ -41,7 +73,9 @@ def atomic_write_text(path: Path, text: str) -> None:
 def atomic_write_bytes(path: Path, data: bytes) -> None:
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
+    fd, tmp = tempfile.mkstemp(
+        dir=path.parent, prefix=f".{path.name}.{os.getpid()}.", suffix=TMP_SUFFIX
+    )
     try:
         os.fchmod(fd, 0o644)  # mkstemp makes 0600; a report is meant to be read by others
         with os.fdopen(fd, "wb") as fh:
@@ -125,6 +159,20 @@ class ResultStore:
         self.data = self.out / "data"
         self.runs_dir = self.data / "runs"
         self.traces_dir = self.data / "traces"
+
+    def remove_stale_temporaries(self) -> int:
+        """Delete leftovers of interrupted writes in the report directory; returns how many."""
+        removed = 0
+        dirs = [self.out, self.data, self.runs_dir, self.traces_dir]
+        dirs += [self.out / "figures", self.out / "tables"]
+        for directory in dirs:
+            if not directory.is_dir():
+                continue
+            for path in directory.glob(f"*{TMP_SUFFIX}"):
+                if is_stale_temporary(path):
+                    path.unlink(missing_ok=True)
+                    removed += 1
+        return removed
 
     # --- the resume cache ---
     def load_row(self, rid: str) -> dict[str, Any] | None:

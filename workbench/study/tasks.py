@@ -26,6 +26,7 @@ class RunTask:
     traced: bool
     sources: tuple[str, ...]  # extra controller sources for the registry (file paths)
     step_budget_s: float | None = None
+    deadline_s: float | None = None  # the whole run, enforced in the worker and by the executor
 
 
 def run_task(task: RunTask) -> dict[str, Any]:
@@ -37,20 +38,30 @@ def run_task(task: RunTask) -> dict[str, Any]:
     base = _labels(task)
     try:
         controller = make_controller(task.spec, controller_entries(list(task.sources)))
-        trace = run(task.scenario, controller, seed=task.seed, step_budget_s=task.step_budget_s)
+        trace = run(
+            task.scenario,
+            controller,
+            seed=task.seed,
+            step_budget_s=task.step_budget_s,
+            deadline_s=task.deadline_s,
+        )
     except Exception as exc:  # noqa: BLE001 - a broken controller is a result, not a crash
         why = str(exc) if isinstance(exc, ControllerError) else f"{type(exc).__name__}: {exc}"
-        return {
-            "row": {
-                **base,
-                "controller": task.spec.name,
-                "status": "failed",
-                "reason": f"construction failed: {why}",
-                "fail_time": 0.0,
-            },
-            "trace": None,
-        }
+        return _failed(base, task, f"construction failed: {why}")
     return task_result(task, trace)
+
+
+def _failed(base: dict[str, Any], task: RunTask, reason: str) -> dict[str, Any]:
+    row = {**base, "controller": task.spec.name, "status": "failed", "reason": reason}
+    row["fail_time"] = 0.0
+    return {"row": row, "trace": None}
+
+
+def deadline_failure(task: RunTask, deadline_s: float) -> dict[str, Any]:
+    """The result of a run whose worker gave no answer by the deadline and was killed (a step
+    stuck where no signal reaches it, e.g. inside compiled code)."""
+    reason = f"no result within the run deadline {deadline_s:g} s: the worker was killed"
+    return _failed(_labels(task), task, reason)
 
 
 def _labels(task: RunTask) -> dict[str, Any]:
@@ -79,6 +90,7 @@ def plan_tasks(
     version: str,
     sources: tuple[str, ...],
     step_budget_s: float | None,
+    deadline_s: float | None = None,
 ) -> list[RunTask]:
     """The unique runs of all experiments, in a fixed order (first mention)."""
     tasks: dict[str, RunTask] = {}
@@ -91,12 +103,15 @@ def plan_tasks(
             ):
                 traced = cell.traced and i == 0
                 old = tasks.get(rid)
-                if old is None:
+                if old is None or (traced and not old.traced):
                     tasks[rid] = RunTask(
-                        rid, cell.scenario, cell.spec, seed, traced, sources, step_budget_s
-                    )
-                elif traced and not old.traced:
-                    tasks[rid] = RunTask(
-                        rid, cell.scenario, cell.spec, seed, True, sources, step_budget_s
+                        rid,
+                        cell.scenario,
+                        cell.spec,
+                        seed,
+                        traced or (old is not None and old.traced),
+                        sources,
+                        step_budget_s,
+                        deadline_s,
                     )
     return list(tasks.values())
