@@ -3,10 +3,15 @@
 Every reference is a frozen dataclass with `sample(t) -> (pos, vel, acc)` for an array of times
 (each output shape (len(t), 3), earth frame), so a control law can preview step k+1 exactly.
 The paper's reference is eq. (48): x = 2 sin(pi t / 20), y = 0.4 t + 1, z = 5.
+
+`extent(duration)` bounds |position|, |velocity| and |acceleration| over [0, duration]
+analytically, so a scenario can reject an absurd reference (a near-zero period, a huge depth)
+when it is loaded, before any controller is blamed for it (see REFERENCE_LIMITS).
 """
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from dataclasses import dataclass, field
 
@@ -16,10 +21,60 @@ from workbench.sim.fields import INF, Range, check_ranges, spec
 
 Triple = tuple[float, float, float]
 
+# What a reference may ask of an AUV over a run: beyond these it is a typo or a unit error,
+# and no controller could follow it (the paper's reference: 41 m, 0.4 m/s, 0.05 m/s^2).
+REFERENCE_LIMITS = {"position": 1e4, "velocity": 50.0, "acceleration": 100.0}
+_UNITS = {"position": "m", "velocity": "m/s", "acceleration": "m/s^2"}
+
+
+def _is_number(v: object) -> bool:
+    return isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v)
+
 
 def _check_triple(name: str, value: Triple) -> None:
-    if len(value) != 3 or not all(isinstance(v, (int, float)) and math.isfinite(v) for v in value):
+    if not isinstance(value, (tuple, list)) or len(value) != 3:
+        raise ValueError(f"reference.{name}={value!r}: need a list of 3 numbers (x, y, z)")
+    if not all(_is_number(v) for v in value):
         raise ValueError(f"reference.{name}={list(value)!r}: need 3 finite numbers (x, y, z)")
+
+
+def _check_number(name: str, value: object) -> None:
+    if not _is_number(value):
+        raise ValueError(f"reference.{name}={value!r}: must be a finite number")
+
+
+def _rate(period: float) -> float:
+    """Angular rate 2 pi / period, 0 for period <= 0 (constant), inf for a vanishing period."""
+    if period <= 0:
+        return 0.0
+    try:
+        return 2.0 * math.pi / period
+    except (OverflowError, ZeroDivisionError):
+        return math.inf
+
+
+def _times(a: float, b: float) -> float:
+    """|a| |b|, with 0 x inf = 0 (a zero amplitude stays constant at any rate)."""
+    return 0.0 if a == 0 or b == 0 else abs(a) * abs(b)
+
+
+def check_extent(ref: object, duration: float) -> None:
+    """Raise ValueError naming the reference's fields if it exceeds REFERENCE_LIMITS."""
+    pos, vel, acc = ref.extent(duration)  # type: ignore[attr-defined]
+    for quantity, value in (("position", pos), ("velocity", vel), ("acceleration", acc)):
+        limit = REFERENCE_LIMITS[quantity]
+        if not value <= limit:  # NaN too
+            fields_text = ", ".join(
+                f"{f.name}={getattr(ref, f.name)!r}"
+                for f in dataclasses.fields(ref)  # type: ignore[arg-type]
+                if f.init
+            )
+            unit = _UNITS[quantity]
+            raise ValueError(
+                f"reference (kind {ref.kind!r}: {fields_text}): its {quantity} reaches "  # type: ignore[attr-defined]
+                f"{value:.3g} {unit} within duration={duration:g} s; allowed at most "
+                f"{limit:g} {unit}"
+            )
 
 
 @dataclass(frozen=True)
@@ -49,9 +104,13 @@ class PaperReference:
 
     def validate(self) -> None:
         for name in ("x_amplitude", "y_rate", "y_offset", "z_depth"):
-            value = getattr(self, name)
-            if not (isinstance(value, (int, float)) and math.isfinite(value)):
-                raise ValueError(f"reference.{name}={value!r}: must be a finite number")
+            _check_number(name, getattr(self, name))
+
+    def extent(self, duration: float) -> Triple:
+        w = math.pi / 20.0
+        a = abs(self.x_amplitude)
+        pos = max(a, abs(self.y_rate) * duration + abs(self.y_offset), abs(self.z_depth))
+        return pos, max(a * w, abs(self.y_rate)), a * w * w
 
 
 @dataclass(frozen=True)
@@ -68,6 +127,9 @@ class StepReference:
 
     def validate(self) -> None:
         _check_triple("target", self.target)
+
+    def extent(self, duration: float) -> Triple:
+        return max(abs(v) for v in self.target), 0.0, 0.0
 
 
 @dataclass(frozen=True)
@@ -87,6 +149,12 @@ class RampReference:
     def validate(self) -> None:
         _check_triple("start", self.start)
         _check_triple("velocity", self.velocity)
+
+    def extent(self, duration: float) -> Triple:
+        pos = max(
+            abs(s) + abs(v) * duration for s, v in zip(self.start, self.velocity, strict=True)
+        )
+        return pos, max(abs(v) for v in self.velocity), 0.0
 
 
 @dataclass(frozen=True)
@@ -114,6 +182,13 @@ class SineReference:
         for name in ("offset", "amplitude", "period", "phase"):
             _check_triple(name, getattr(self, name))
 
+    def extent(self, duration: float) -> Triple:
+        axes = list(zip(self.offset, self.amplitude, self.period, strict=True))
+        pos = max(abs(o) + abs(a) for o, a, _ in axes)
+        vel = max(_times(a, _rate(p)) for _, a, p in axes)
+        acc = max(_times(_times(a, _rate(p)), _rate(p)) for _, a, p in axes)
+        return pos, vel, acc
+
 
 @dataclass(frozen=True)
 class HelixReference:
@@ -139,6 +214,12 @@ class HelixReference:
     def validate(self) -> None:
         check_ranges(self, "reference.")
         _check_triple("center", self.center)
+
+    def extent(self, duration: float) -> Triple:
+        w, r = _rate(self.period), abs(self.radius)
+        cx, cy, cz = (abs(c) for c in self.center)
+        pos = max(cx + r, cy + 2 * r, cz + abs(self.climb) * duration)
+        return pos, max(_times(r, w), abs(self.climb)), _times(_times(r, w), w)
 
 
 @dataclass(frozen=True)
@@ -180,10 +261,23 @@ class WaypointReference:
         for p in self.points:
             _check_triple("points", p)
         times = list(self.times)
+        if not all(_is_number(t) for t in times):
+            raise ValueError(f"reference.times={times!r}: need finite numbers (s)")
         if times[0] != 0 or any(b <= a for a, b in zip(times, times[1:], strict=False)):
             raise ValueError(
                 f"reference.times={times!r}: must start at 0 and be strictly increasing"
             )
+
+    def extent(self, duration: float) -> Triple:
+        """Minimum-jerk peaks: |h'| <= 1.875 / dur, |h''| <= 5.7735 / dur^2 per segment."""
+        pos = max(abs(v) for p in self.points for v in p)
+        vel = acc = 0.0
+        for i in range(len(self.points) - 1):
+            dur = self.times[i + 1] - self.times[i]
+            delta = max(abs(b - a) for a, b in zip(self.points[i], self.points[i + 1], strict=True))
+            vel = max(vel, 1.875 * delta / dur)
+            acc = max(acc, 5.7736 * delta / (dur * dur))
+        return pos, vel, acc
 
 
 Reference = (

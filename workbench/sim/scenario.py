@@ -6,6 +6,13 @@ Built-ins by name (`builtin_scenario`), or TOML (`load_scenario`). Every validat
 Uncertainty: `vehicle` is the *nominal* vehicle (what a model-based controller is told);
 the plant integrates `vehicle.scaled(added_mass_scale, drag_scale, buoyancy_scale)`, which the
 controllers are never told.
+
+Limits: a run may ask for at most MAX_INTEGRATION_STEPS plant RK4 steps (duration / dt: the
+paper's run is 10^4; 10^7 is minutes of work), variances at most MAX_VARIANCE, and a reference
+within workbench.sim.reference.REFERENCE_LIMITS. Derived quantities (the scaled plant, the
+reference over the run) are checked after every scaling and override, and the error names the
+fields the user set. The digest hashes canonical values (1 and 1.0, -0.0 and 0.0 are one
+value), so the same physics always has the same digest and cache key.
 """
 
 from __future__ import annotations
@@ -23,10 +30,12 @@ from workbench.errors import ScenarioError, did_you_mean
 from workbench.sim.fields import Range, spec
 from workbench.sim.model import INTEGRATION_STEP, VehicleParams
 from workbench.sim.noise import NOISE_FREE, PAPER_CASES, PROCESS_NOISE_MODES, NoiseCase
-from workbench.sim.reference import REFERENCE_KINDS, PaperReference, Reference
+from workbench.sim.reference import REFERENCE_KINDS, PaperReference, Reference, check_extent
 
 PAPER_KP = (19.0, 8.0, 3.0)
 PAPER_KD = (37.0, 15.0, 4.0)
+MAX_INTEGRATION_STEPS = 10_000_000  # plant RK4 steps per run (duration / dt)
+MAX_VARIANCE = 1e6  # of any process or measurement noise component
 
 
 HALF_PI = math.pi / 2
@@ -134,13 +143,27 @@ class Scenario:
         """A short stable hash of every field but the seed (which a run names separately)."""
         d = self.to_dict()
         d.pop("seed")
-        blob = json.dumps(d, sort_keys=True, default=str).encode()
+        blob = json.dumps(canonical(d), sort_keys=True, default=str).encode()
         return hashlib.sha256(blob).hexdigest()[:12]
 
 
 def _check_range(s: Scenario, name: str, value: Any, r: Range) -> None:
     if not r.contains(s, value):
         raise ScenarioError(r.message(s, name, value, FIELD_UNITS.get(name, "")))
+
+
+def canonical(value: Any) -> Any:
+    """Plain data with one spelling per value: numbers as floats (-0.0 as 0.0), tuples as lists."""
+    if isinstance(value, dict):
+        return {str(k): canonical(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [canonical(v) for v in value]
+    if isinstance(value, bool) or value is None or isinstance(value, str):
+        return value
+    if isinstance(value, (int, float)):
+        f = float(value)
+        return 0.0 if f == 0 else f
+    return value
 
 
 def validate(s: Scenario) -> None:
@@ -188,9 +211,45 @@ def validate(s: Scenario) -> None:
                 raise ScenarioError(f"duration={s.duration!r}: must be a multiple of T={s.T!r}")
     if s.current_sigma > 0 and s.current_tau <= 0:
         raise ScenarioError("current_sigma>0 needs current_tau>0 (the Gauss-Markov time constant)")
+    _validate_derived(s)
 
 
 FIELD_UNITS = {f.name: f.metadata.get("unit", "") for f in dataclasses.fields(Scenario)}
+
+
+def _validate_derived(s: Scenario) -> None:
+    """What the run will use, after every scaling and override; errors name the user's fields."""
+    integration_steps = s.duration / s.dt
+    if integration_steps > MAX_INTEGRATION_STEPS:
+        raise ScenarioError(
+            f"dt={s.dt!r} with duration={s.duration!r}: {integration_steps:.3g} integration "
+            f"steps per run; allowed at most {MAX_INTEGRATION_STEPS:,} (raise dt or shorten "
+            "the run)"
+        )
+    plant = s.plant_vehicle()
+    scale_of = {"m": "added_mass_scale", "k": "drag_scale", "W": "buoyancy_scale"}
+    for f in dataclasses.fields(plant):
+        value = getattr(plant, f.name)
+        if value is None:
+            continue
+        scale = scale_of["m" if f.name.startswith("m_") else "k" if f.name[0] == "k" else "W"]
+        bad = not math.isfinite(value) or (f.name.startswith("m_") and value <= 0)
+        if f.name != "m" and bad:
+            raise ScenarioError(
+                f"{scale}={getattr(s, scale)!r} with vehicle.{f.name}="
+                f"{getattr(s.vehicle, f.name)!r} (vehicle.m={s.vehicle.m!r}): the plant's "
+                f"{f.name} would be {value:.4g}; allowed a finite value"
+                + (" > 0 kg" if f.name.startswith("m_") else "")
+            )
+    for name, values in (("q", s.noise.q), ("r", s.noise.r)):
+        if any(v > MAX_VARIANCE for v in values):
+            raise ScenarioError(
+                f"noise.{name}={list(values)!r}: allowed variances <= {MAX_VARIANCE:g}"
+            )
+    try:
+        check_extent(s.reference, s.duration + 2 * s.T)  # the controller previews one step
+    except ValueError as exc:
+        raise ScenarioError(str(exc)) from None
 
 
 # --- built-ins ------------------------------------------------------------------------------------
@@ -401,15 +460,15 @@ def _reference(value: Any) -> Reference:
             + did_you_mean(kind, REFERENCE_KINDS)
         )
     cls = REFERENCE_KINDS[kind]
-    allowed = {f.name for f in dataclasses.fields(cls) if f.init}
+    shapes = {f.name: str(f.type) for f in dataclasses.fields(cls) if f.init}
     args: dict[str, Any] = {}
     for key, v in table.items():
-        if key not in allowed:
+        if key not in shapes:
             raise ScenarioError(
                 f"reference.{key}: unknown key for kind {kind!r}; allowed: "
-                f"{', '.join(sorted(allowed)) or 'none'}" + did_you_mean(key, allowed)
+                f"{', '.join(sorted(shapes)) or 'none'}" + did_you_mean(key, shapes)
             )
-        args[key] = _ref_value(f"reference.{key}", v)
+        args[key] = _ref_field(f"reference.{key}", v, shapes[key], kind)
     try:
         ref = cls(**args)
         ref.validate()
@@ -418,7 +477,36 @@ def _reference(value: Any) -> Reference:
     return ref
 
 
-def _ref_value(key: str, v: Any) -> Any:
-    if isinstance(v, list):
-        return tuple(_ref_value(key, x) for x in v)
-    return _number(key, v)
+_SHAPE_WORDS = {
+    "float": "a number",
+    "Triple": "a list of 3 numbers (x, y, z)",
+    "tuple[float, ...]": "a list of numbers",
+    "tuple[Triple, ...]": "a list of [x, y, z] points",
+}
+
+
+def _ref_field(key: str, v: Any, shape: str, kind: str) -> Any:
+    """A reference field of the shape its kind declares, or an error naming field and shape."""
+
+    def wrong() -> ScenarioError:
+        return ScenarioError(f"{key}={v!r}: for kind {kind!r} expected {_SHAPE_WORDS[shape]}")
+
+    def number(x: Any) -> float:
+        if isinstance(x, bool) or not isinstance(x, (int, float)):
+            raise wrong()
+        return float(x)
+
+    def triple(x: Any) -> tuple[float, float, float]:
+        if not isinstance(x, list) or len(x) != 3:
+            raise wrong()
+        return (number(x[0]), number(x[1]), number(x[2]))
+
+    if shape == "float":
+        return number(v)
+    if not isinstance(v, list):
+        raise wrong()
+    if shape == "Triple":
+        return triple(v)
+    if shape == "tuple[Triple, ...]":
+        return tuple(triple(x) for x in v)
+    return tuple(number(x) for x in v)
