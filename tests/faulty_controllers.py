@@ -166,3 +166,19 @@ class HangStep(_PD):
             except Exception:  # noqa: BLE001, S112 - a controller that refuses to stop
                 continue
         return self.law(obs)
+
+
+class UnstoppableStep(_PD):
+    """A step stuck where no Python signal handler runs (SIGALRM blocked, as inside a
+    compiled solver that never returns)."""
+
+    name = "unstoppable_step"
+
+    def step(self, obs):
+        if obs.k == FAIL_STEP:
+            import signal
+
+            signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGALRM})
+            while True:
+                time.sleep(0.05)
+        return self.law(obs)
