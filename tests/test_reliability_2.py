@@ -293,7 +293,7 @@ def test_a_step_that_never_returns_is_stopped_by_the_budget_and_the_deadline() -
     start = time.monotonic()
     trace = run(SHORT, fc.HangStep(), step_budget_s=0.2)
     assert trace.status == "failed" and trace.fail_step == fc.FAIL_STEP
-    assert "did not return within the budget 200 ms" in trace.reason
+    assert "over the budget 200 ms (stopped)" in trace.reason
     trace = run(SHORT, fc.HangStep(), deadline_s=0.5)
     assert trace.status == "failed" and "deadline 0.5 s" in trace.reason
     assert time.monotonic() - start < 30

@@ -397,7 +397,8 @@ def _declared(controller: Any) -> tuple[float, int]:
 def _timeout_reason(deadline_hit: bool, budget_s: float | None, deadline_s: float | None) -> str:
     if deadline_hit and deadline_s is not None:
         return f"the run did not finish within its deadline {deadline_s:g} s (stopped)"
-    return f"step did not return within the budget {budget_s * 1e3:g} ms (stopped)"
+    ms = f"{budget_s * 1e3:g} ms"
+    return f"step had not returned after {ms}, over the budget {ms} (stopped)"
 
 
 def _raised(what: str, exc: BaseException, controller: Any) -> str:
