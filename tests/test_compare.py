@@ -135,7 +135,8 @@ def test_user_strings_are_escaped(quick: Path) -> None:
     assert "<script>" not in html
     assert "step raised RuntimeError: &lt;script&gt;alert(1)&lt;/script&gt;" in html
     failures = pd.read_csv(quick / "tables" / "failures.csv")
-    assert (failures["reason"] == "step raised RuntimeError: <script>alert(1)</script>").any()
+    evil = "step raised RuntimeError: <script>alert(1)</script> (faulty_controllers.py, line "
+    assert failures["reason"].str.startswith(evil).any()
 
 
 def test_controller_names_are_escaped(serial: Path) -> None:
