@@ -238,11 +238,12 @@ def run(
                 acc_rows[k + 1],
                 np.array(prev_nu) if wants_oracle else None,
             )
-            t0 = clock()
             try:
-                if per_step_alarm:
+                if per_step_alarm:  # outside the timed span: the timer is not the step's cost
                     arm(min(step_budget_s, deadline_at - time.perf_counter()))
+                t0 = clock()
                 tau = controller.step(obs)
+                elapsed = clock() - t0
                 if per_step_alarm:
                     disarm()
             except BaseException as exc:  # noqa: BLE001 - whatever a step raises is its failure
@@ -258,7 +259,6 @@ def run(
                 else:
                     reason = _raised("step", exc, controller)
                 break
-            elapsed = clock() - t0
             log_compute(elapsed)
             # the common case inline (a float (3,) array); anything else is checked in full
             if tau.__class__ is ndarray and tau.shape == shape3 and tau.dtype == f64:
