@@ -19,6 +19,7 @@ from workbench.sim.model import Plant
 from workbench.sim.noise import measurement_noise_block, process_noise_blocks
 from workbench.sim.runner import (
     _options_of,
+    _raised,
     _rows,
     control_context,
     current_series,
@@ -69,7 +70,7 @@ def run_reference(
     try:
         controller.reset(control_context(scenario, controller, rngs["controller"]))
     except Exception as exc:  # noqa: BLE001 - a broken controller is data, not a crash
-        status, reason, fail_step = "failed", f"reset raised {type(exc).__name__}: {exc}", 0
+        status, reason, fail_step = "failed", _raised("reset", exc, controller), 0
         n_run = 0
     else:
         n_run = n
@@ -116,7 +117,7 @@ def run_reference(
             try:
                 tau = controller.step(obs)
             except Exception as exc:  # noqa: BLE001
-                status, reason, fail_step = "failed", f"step raised {type(exc).__name__}: {exc}", k
+                status, reason, fail_step = "failed", _raised("step", exc, controller), k
                 break
             elapsed = clock() - t0
             compute.append(elapsed)
@@ -177,7 +178,7 @@ def run_reference(
             info = {str(key): float(val) for key, val in dict(info_fn()).items()}
         except Exception as exc:  # noqa: BLE001
             info = {}
-            reason = reason or f"info() raised {type(exc).__name__}: {exc}"
+            reason = reason or _raised("info()", exc, controller)
     return Trace(
         t=t[: done + 1].copy(),
         eta=_rows(eta_log[: done + 1]),
