@@ -155,7 +155,7 @@ def _mpc_unavailable(entries: dict[str, Any]) -> str:
         return ""
     try:
         importlib.import_module("controllers.mpc")
-    except Exception as exc:  # noqa: BLE001 - reported in the report, not raised
+    except ImportError as exc:  # a solver missing on this platform: shown in the report's cells
         return f"controllers.mpc cannot be imported: {type(exc).__name__}: {exc}"
     return ""
 
