@@ -4,7 +4,9 @@ that misbehaves at step FAIL_STEP in one specific way."""
 
 from __future__ import annotations
 
+import os
 import time
+from pathlib import Path
 
 import numpy as np
 
@@ -160,6 +162,8 @@ class HangStep(_PD):
     name = "hang_step"
 
     def step(self, obs):
+        if obs.k == FAIL_STEP and os.environ.get("HANG_MARKER"):  # tells a test "hanging now"
+            Path(os.environ["HANG_MARKER"]).touch()
         while obs.k == FAIL_STEP:
             try:
                 time.sleep(0.01)

@@ -32,7 +32,8 @@ from workbench.study.results import atomic_write_text
 HERE = Path(__file__).resolve().parent
 ROOT = HERE.parent
 FAULTY = HERE / "faulty_controllers.py"
-TIMING = ("step_us", "run_compute_s", "wall_s", "solver_time")
+# how a run was executed, not what it computed: timings and whether its seeds ran as one batch
+TIMING = ("step_us", "run_compute_s", "wall_s", "solver_time", "batched")
 sys.path.insert(0, str(HERE))
 import faulty_controllers as fc  # noqa: E402
 
@@ -113,7 +114,8 @@ def test_healthy_cells_are_unchanged_by_faulty_neighbours(faulty: Path) -> None:
 
 # --- interruption, Ctrl-C, resume -----------------------------------------------------------------
 
-BIG = ["--quick", "--seeds", "12", "--only", "table5"]
+# per seed (--no-batch): many small runs, so an interruption lands mid-compare
+BIG = ["--quick", "--seeds", "12", "--only", "table5", "--no-batch"]
 
 
 def _start(out: Path) -> subprocess.Popen:

@@ -262,16 +262,20 @@ def test_sys_exit_and_keyboard_interrupt_in_step_fail_the_run_not_the_tool(
     assert rc == 1 and "Traceback" in err and "raise KeyboardInterrupt" in err
 
 
-def test_a_real_ctrl_c_still_interrupts_a_run(short_toml: Path) -> None:
+def test_a_real_ctrl_c_still_interrupts_a_run(short_toml: Path, tmp_path: Path) -> None:
     cmd = [sys.executable, "-m", "workbench", "run", "--scenario", str(short_toml)]
+    marker = tmp_path / "hanging"
     proc = subprocess.Popen(
         [*cmd, "--controller", f"{FAULTY}:HangStep"],
         cwd=ROOT,
         stdout=subprocess.PIPE,
         stderr=subprocess.PIPE,
+        env={**os.environ, "HANG_MARKER": str(marker)},
     )
-    time.sleep(3.0)  # importing and reaching the hanging step
-    assert proc.poll() is None
+    deadline = time.monotonic() + 120  # importing and reaching the hanging step, however slow
+    while not marker.exists() and proc.poll() is None and time.monotonic() < deadline:
+        time.sleep(0.05)
+    assert marker.exists() and proc.poll() is None
     proc.send_signal(signal.SIGINT)
     _, err = proc.communicate(timeout=30)
     assert proc.returncode == 130 and "interrupted" in err.decode()
