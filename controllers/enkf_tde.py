@@ -1,7 +1,7 @@
 """The paper's proposal: the TDC law of eq. (18) fed by the modified EnKF (section 3.3).
 
 Also `kf_tde`: the same law fed by the exact Kalman filter of the same forecast model, the
-optimal linear estimator the EnKF samples (issue "beyond the paper").
+optimal linear estimator the EnKF samples (a baseline beyond the paper).
 """
 
 from __future__ import annotations

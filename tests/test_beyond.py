@@ -1,4 +1,4 @@
-"""Issue 9: the classic model-based EnKF baseline, uncertainty, currents, and the beyond section.
+"""Beyond the paper: the classic model-based EnKF, uncertainty, currents, the beyond section.
 
 Closed-loop numbers asserted here were measured first (the comments give them) and are asserted
 with a margin; every run is deterministic for its seed (common random numbers).
@@ -184,7 +184,7 @@ def test_bad_options_name_the_field(options, text):
         ClassicEnKFEstimator(**options)
 
 
-# --- the issue's claims, closed loop ----------------------------------------------------------
+# --- the claims, closed loop ---------------------------------------------------------------------
 
 SEEDS = range(6)
 

@@ -1,4 +1,4 @@
-"""Issue 5: `compare` writes every table and figure as one reproducible HTML report."""
+"""`compare` writes every table and figure as one reproducible HTML report."""
 
 from __future__ import annotations
 

@@ -1,4 +1,4 @@
-"""The predictive controller (issue 4): backends agree, the input limit holds, tracking converges,
+"""The predictive controller: backends agree, the input limit holds, tracking converges,
 and the condensed QP equals independent ground truth (stepped model, expm, least squares)."""
 
 from __future__ import annotations

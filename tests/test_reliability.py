@@ -1,4 +1,4 @@
-"""Issue 7: bad input, failing controllers and interruptions never cost a result or a clear
+"""Bad input, failing controllers and interruptions never cost a result or a clear
 answer."""
 
 from __future__ import annotations

@@ -1,6 +1,6 @@
 """The batched Monte Carlo benchmark (part of `python -m workbench bench`).
 
-Targets (issue "batched Monte Carlo"; measured here, never in timed tests):
+Targets (measured here, never in timed tests):
   - 1000 seeds of a 100-s TDC run on paper-case1 in one batch: <= 3 s;
   - the same for EnKF-TDE (N = 100): <= 60 s; it draws 6 x 10^9 normals, so a routine bench
     runs fewer seeds (`--enkf-seeds`) and scales the time to 1000 seeds, saying so;

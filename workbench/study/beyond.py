@@ -135,7 +135,7 @@ def experiments(plan: Plan) -> list[Experiment]:
         Experiment(
             "beyond_uncertainty",
             "Hydrodynamic uncertainty: plant added mass, drag, buoyancy x0.5..x2 (case 1)",
-            "beyond the paper (issue 9)",
+            "beyond the paper",
             "rms",
             sweep,
             paper_rms="no paper values",
@@ -145,7 +145,7 @@ def experiments(plan: Plan) -> list[Experiment]:
         Experiment(
             "beyond_trusting",
             f"Filters that trust their forecast: every filter assumes Q x {LOW_Q:g} (case 1 R)",
-            "beyond the paper (issue 9)",
+            "beyond the paper",
             "rms",
             trusting,
             paper_rms="no paper values",
@@ -157,7 +157,7 @@ def experiments(plan: Plan) -> list[Experiment]:
             "beyond_disturbance",
             f"Disturbances: {CURRENT[0]:g} m/s current, a Gauss-Markov current, "
             f"|tau| <= {TAU_MAX:g} N",
-            "beyond the paper (issue 9)",
+            "beyond the paper",
             "rms",
             disturbance,
             paper_rms="no paper values",
