@@ -48,6 +48,8 @@ class Outcome:
     version: str = ""
     wall_s: float = 0.0  # the accuracy runs
     timing_s: float = 0.0  # the serial timing pass (0 when reused from --resume or skipped)
+    # commit and dirty flag as the runs started: the run itself rewrites tracked report files
+    provenance: dict[str, Any] = field(default_factory=dict)
 
     def ordered_rows(self) -> list[dict[str, Any]]:
         return [self.rows[t.run_id] for t in self.tasks if t.run_id in self.rows]
@@ -92,7 +94,7 @@ def run_cells(
         for s in studies
     ]
     tasks = plan_tasks(experiments, version, sources, step_budget_s, deadline_s)
-    out = Outcome(experiments, in_force, tasks, version=version)
+    out = Outcome(experiments, in_force, tasks, version=version, provenance=provenance())
     todo = []
     for task in tasks:
         cached = store.load_row(task.run_id) if resume else None
@@ -160,7 +162,7 @@ def write_results(
         "studies": [study_to_dict(s) for s in studies],
         "controllers": controllers_table(outcome.experiments, entries, outcome.in_force),
         "scenarios": scenarios_table(outcome.experiments),
-        "provenance": provenance(),
+        "provenance": outcome.provenance or provenance(),
         **extra,
     }
     store.write_runs_table(outcome.ordered_rows())
