@@ -36,6 +36,7 @@ FAULTY = HERE / "faulty_controllers.py"
 TIMING = ("step_us", "run_compute_s", "wall_s", "solver_time", "batched")
 sys.path.insert(0, str(HERE))
 import faulty_controllers as fc  # noqa: E402
+from processes import children  # noqa: E402
 
 
 def deterministic(frame: pd.DataFrame) -> pd.DataFrame:
@@ -184,18 +185,6 @@ def test_killed_pool_leaves_report_intact_and_resume_completes_identically(
     pd.testing.assert_frame_equal(t_a[cols], t_b[cols])
 
 
-def _children(pid: int) -> list[int]:
-    out = []
-    for stat in Path("/proc").glob("[0-9]*/stat"):
-        try:
-            fields = stat.read_text().rsplit(")", 1)[1].split()
-        except OSError:
-            continue
-        if int(fields[1]) == pid:
-            out.append(int(stat.parent.name))
-    return out
-
-
 def test_killed_workers_stop_the_compare_with_a_message_and_resume_finishes(
     previous: Path, tmp_path: Path
 ) -> None:
@@ -208,7 +197,7 @@ def test_killed_workers_stop_the_compare_with_a_message_and_resume_finishes(
     proc = _start(out)
     _wait_for_runs(proc, out / "data" / "runs", n_prev + 4)
     workers = [
-        p for p in _children(proc.pid) if "spawn_main" in Path(f"/proc/{p}/cmdline").read_text()
+        p for p in children(proc.pid) if "spawn_main" in Path(f"/proc/{p}/cmdline").read_text()
     ]
     assert workers, "no worker processes found"
     for pid in workers:

@@ -36,6 +36,7 @@ ROOT = HERE.parent
 FAULTY = HERE / "faulty_controllers.py"
 sys.path.insert(0, str(HERE))
 import faulty_controllers as fc  # noqa: E402
+from processes import children  # noqa: E402
 
 SHORT = builtin_scenario("paper-case1").with_(duration=1.0, steady_start=0.5)
 
@@ -343,18 +344,6 @@ def test_a_hanging_controller_cannot_hang_a_compare(extra_compare: Path) -> None
 # --- processes ------------------------------------------------------------------------------------
 
 
-def _children(pid: int) -> list[int]:
-    out = []
-    for stat in Path("/proc").glob("[0-9]*/stat"):
-        try:
-            fields = stat.read_text().rsplit(")", 1)[1].split()
-        except OSError:
-            continue
-        if int(fields[1]) == pid:
-            out.append(int(stat.parent.name))
-    return out
-
-
 @pytest.mark.skipif(not Path("/proc/self/stat").exists(), reason="needs /proc")
 def test_workers_exit_when_the_compare_is_killed(tmp_path: Path) -> None:
     cmd = [sys.executable, "-m", "workbench", "compare", "--quick", "--seeds", "12"]
@@ -364,7 +353,7 @@ def test_workers_exit_when_the_compare_is_killed(tmp_path: Path) -> None:
     runs = tmp_path / "r" / "data" / "runs"
     while time.monotonic() < deadline and len(list(runs.glob("*.json"))) < 2:
         time.sleep(0.1)
-    workers = _children(proc.pid)
+    workers = children(proc.pid)
     assert workers, "no worker processes"
     os.kill(proc.pid, signal.SIGKILL)  # only the compare: its workers must follow
     proc.wait(timeout=30)
