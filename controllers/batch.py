@@ -23,13 +23,7 @@ from typing import Any
 import numpy as np
 
 from controllers.base import ControlContext, ObservationBatch
-from controllers.estimators import (
-    EnKFEstimator,
-    KalmanEstimator,
-    RawEstimator,
-    gain_operands,
-    gains_3x3,
-)
+from controllers.estimators import EnKFEstimator, KalmanEstimator, RawEstimator
 
 # normals held at once by the batched EnKF (B x steps x 2N x 3); 8 M doubles = 64 MB
 ENKF_DRAW_BUDGET = 8_000_000
@@ -142,9 +136,12 @@ class BatchEnKF:
             mq = means[:, :, 0]
             second = members.transpose(0, 1, 3, 2) @ members
             cov = (second - n * mq[..., :, None] * mq[..., None, :]) / (n - 1)
-        # a noise-free axis: gain 1, and the gains by the serial filter's own arithmetic
-        p, s = gain_operands(cov * np.outer(self.sq, self.sq), self.R, self.exact_axes)
-        gain = gains_3x3(p, s)
+        p = cov * np.outer(self.sq, self.sq)
+        s = p + self.R
+        for i in self.exact_axes:  # a noise-free axis: gain 1, as the serial filter
+            p[..., i, i] = 1.0
+            s[..., i, i] = 1.0
+        gain = p @ np.linalg.inv(s)
         # step-major, seeds last: a step's rows are contiguous (B, 3) / (3, 3, B) blocks
         self._mean_q = np.ascontiguousarray((means[:, :, 0] * self.sq).transpose(1, 2, 0))
         self._mean_r = np.ascontiguousarray((means[:, :, 1] * self.sr).transpose(1, 2, 0))

@@ -86,56 +86,6 @@ def _forecast_base(
     return v_hat_prev + prediction  # "printed"
 
 
-def gain_operands(
-    p_minus: np.ndarray, r: np.ndarray, exact_axes: np.ndarray
-) -> tuple[np.ndarray, np.ndarray]:
-    """P^- and S = P^- + R for K = P^- S^-1, with gain 1 on noise-free axes (Q = R = 0: the
-    measurement is exact there, as the exact Kalman filter trusts it)."""
-    p = p_minus.copy()
-    s = p + r
-    for i in exact_axes:
-        p[..., i, i] = 1.0
-        s[..., i, i] = 1.0
-    return p, s
-
-
-# the 3x3 adjugate, row-major: adj[k] = a[X[k]] a[Y[k]] - a[U[k]] a[V[k]], as one gather of X,Y,U,V
-_ADJ = np.array(
-    [4, 2, 1, 5, 0, 2, 3, 1, 0] + [8, 7, 5, 6, 8, 3, 7, 6, 4]
-    + [5, 1, 2, 3, 2, 0, 4, 0, 1] + [7, 8, 4, 8, 6, 5, 6, 7, 3]
-)  # fmt: skip
-# (P S^-1)[3i + j] = sum_k P[3i + k] S^-1[3k + j], as one gather per factor (k-major)
-_ROW = np.array([3 * (e // 3) + k for k in range(3) for e in range(9)])
-_COL = np.array([3 * k + e % 3 for k in range(3) for e in range(9)])
-
-
-def gains_3x3(p: np.ndarray, s: np.ndarray) -> np.ndarray:
-    """K = P S^-1 for a stack (..., 3, 3) by the adjugate, in a dozen array operations for the
-    whole stack: np.linalg.inv pays LAPACK's per-matrix cost, which made the gains of a batch
-    of steps the EnKF's longest step. S is scaled by the power of two nearest its trace first:
-    no product under- or overflows, and the scaling is exact, so a noise-free axis keeps a gain
-    of exactly 1. A stack entry whose determinant still underflows (variances some 1e-100
-    apart across axes) is inverted by LAPACK instead.
-    """
-    shape = s.shape
-    lead = shape[:-2]
-    _, exponent = np.frexp(s[..., 0, 0] + s[..., 1, 1] + s[..., 2, 2])
-    scale = np.ldexp(1.0, -exponent)[..., None]
-    a = s.reshape(lead + (9,)) * scale
-    t = a.take(_ADJ, axis=-1).reshape(lead + (4, 9))
-    adj = t[..., 0, :] * t[..., 1, :] - t[..., 2, :] * t[..., 3, :]
-    det = a[..., 0:1] * adj[..., 0:1] + a[..., 1:2] * adj[..., 3:4] + a[..., 2:3] * adj[..., 6:7]
-    q = p.reshape(lead + (9,))
-    with np.errstate(all="ignore"):  # an underflowed determinant is caught below
-        inv = adj / det * scale
-        terms = (q.take(_ROW, axis=-1) * inv.take(_COL, axis=-1)).reshape(lead + (3, 9))
-        k = (terms[..., 0, :] + terms[..., 1, :] + terms[..., 2, :]).reshape(shape)
-    bad = ~(np.abs(det[..., 0]) >= np.finfo(float).tiny) | ~np.isfinite(k).all(axis=(-2, -1))
-    if bad.any():
-        k[bad] = p[bad] @ np.linalg.inv(s[bad])
-    return k
-
-
 @dataclass(frozen=True)
 class EnKFOptions:
     n_ensemble: int = 100
@@ -246,9 +196,12 @@ class EnKFEstimator:
         return analysed.mean(axis=0), gain  # eq. (47), the mean
 
     def _gain(self, p_minus: np.ndarray) -> np.ndarray:
-        """K = P^- (P^- + R)^-1 for one (3, 3) by LAPACK (the reference path), gain 1 on
-        noise-free axes."""
-        p, s = gain_operands(p_minus, self.R, self.exact_axes)
+        """K = P^- (P^- + R)^-1 (for one (3, 3) or a stack (b, 3, 3)), gain 1 on noise-free axes."""
+        p = p_minus.copy()
+        s = p + self.R
+        for i in self.exact_axes:
+            p[..., i, i] = 1.0
+            s[..., i, i] = 1.0
         return p @ np.linalg.inv(s)
 
     def _update_fast(self, z: np.ndarray, base: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -289,8 +242,8 @@ class EnKFEstimator:
             second = members.transpose(0, 2, 1) @ members
             cov = (second - n * mq[:, :, None] * mq[:, None, :]) / (n - 1)
         mean_q, mean_r = means[:, 0] * self.sq, means[:, 1] * self.sr
-        p, s = gain_operands(cov * np.outer(self.sq, self.sq), self.R, self.exact_axes)
-        gain = gains_3x3(p, s)
+        p_minus = cov * np.outer(self.sq, self.sq)
+        gain = self._gain(p_minus)
         self._block = (mean_q, mean_r, gain)
         self._rows = np.concatenate([mean_q, mean_r, gain.reshape(-1, 9)], axis=1)
         self._pos = 0

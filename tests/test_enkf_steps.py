@@ -11,10 +11,10 @@ from controllers.enkf_tde import EnKFTDEController
 from workbench.sim.runner import run
 from workbench.sim.scenario import builtin_scenario
 
-# Recorded from the code that drew 128 steps of normals at once and inverted each S by LAPACK
-# (seed 0, 100 s of paper-case1, N = 100): the last estimate, the last position and the sum of
-# all commands. The gains are now the adjugate's, which differ from LAPACK's in the last bits,
-# so the run agrees to 1e-12 (the same draws, the same filter), not bit for bit.
+# Recorded from the code that drew 128 steps of normals at once (seed 0, 100 s of paper-case1,
+# N = 100): the last estimate, the last position and the sum of all commands. Compared to
+# 1e-12, not bit for bit: BLAS picks its kernels by CPU, and an AMD EPYC gives other last bits
+# than the machine these were recorded on (the same draws, the same filter).
 GOLDEN = {
     "fast": (
         [-0.8366251066106861, 0.6388098215142469, -0.2529049085789626],
@@ -76,20 +76,3 @@ def test_batch_size_does_not_change_a_single_number(runs):
         for name in ("eta", "tau", "eta_hat", "v_hat"):
             np.testing.assert_array_equal(getattr(trace, name), getattr(runs["fast"], name))
 
-
-@pytest.mark.parametrize("scale", [1e-200, 1e-6, 1.0, 1e6, 1e200])
-def test_adjugate_gains_equal_lapack_on_stacks_at_any_scale(scale):
-    """The fast and batched filters' K = P S^-1 by the adjugate equals LAPACK's inverse."""
-    from controllers.estimators import gain_operands, gains_3x3
-
-    rng = np.random.default_rng(11)
-    a = rng.standard_normal((5, 64, 3, 3))
-    p_minus = a @ np.swapaxes(a, -1, -2) * (1e-3 * scale)
-    r = np.diag([1e-4, 2e-3, 0.0]) * scale
-    p_minus[..., 2, :] = p_minus[..., :, 2] = 0.0  # axis 2 noise-free: Q = R = 0, gain 1
-    p, s = gain_operands(p_minus, r, np.array([2]))
-    k = gains_3x3(p, s)
-    expected = p @ np.linalg.inv(s)
-    np.testing.assert_allclose(k, expected, rtol=0, atol=1e-12)
-    np.testing.assert_array_equal(k[..., 2, 2], 1.0)
-    np.testing.assert_allclose(gains_3x3(p[0, 0], s[0, 0]), expected[0, 0], rtol=0, atol=1e-12)
