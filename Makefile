@@ -8,10 +8,12 @@ JOBS ?=
 
 .PHONY: test test-slow test-explore test-browser compare quick report bench lint format clean
 
-$(STAMP): pyproject.toml
+# .ci/constraints.txt pins every package to the versions last tested, so a new machine
+# resolves the same set (the ranges in pyproject.toml alone let a newer patch release in)
+$(STAMP): pyproject.toml .ci/constraints.txt
 	test -x $(PY) || $(PYTHON) -m venv $(VENV)
 	$(PY) -m pip install --quiet --upgrade "pip>=24"
-	$(PY) -m pip install --quiet -e ".[dev]"
+	$(PY) -m pip install --quiet -c .ci/constraints.txt -e ".[dev]"
 	touch $(STAMP)
 
 # `ci` hypothesis profile: derandomized, no example database (the same examples on every run)
