@@ -75,4 +75,3 @@ def test_batch_size_does_not_change_a_single_number(runs):
         trace = run(sc, controller, seed=0)
         for name in ("eta", "tau", "eta_hat", "v_hat"):
             np.testing.assert_array_equal(getattr(trace, name), getattr(runs["fast"], name))
-
