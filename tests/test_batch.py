@@ -337,3 +337,30 @@ def test_compare_with_and_without_batches_gives_the_same_runs(tmp_path):
     assert a["batched"].all() and not b["batched"].any()
     keep = sorted(c for c in a.columns if not c.startswith(TIMING))
     pd.testing.assert_frame_equal(a[keep], b[keep])
+
+
+@pytest.mark.parametrize("substeps", [1, 3])
+def test_batched_plant_step_is_the_serial_step_bit_for_bit(substeps):
+    """The compiled batched RK4 against model.Plant per seed: heading, current, big and
+    non-finite states, a held command; every number equal, not merely close."""
+    from workbench.sim.batch_plant import BatchPlant
+    from workbench.sim.model import Plant
+
+    params = builtin_scenario("paper-case1").plant_vehicle()
+    rng = np.random.default_rng(5)
+    b = 40
+    pos, vel, cur = (rng.standard_normal((b, 3)) * 10 for _ in range(3))
+    tau = rng.standard_normal((b, 3)) * 300
+    vel[0, 1], tau[1, 0], pos[2, 2] = np.inf, np.nan, -np.inf
+    batch = BatchPlant(params, b, 0.7, 0.005)
+    batch.pos[:], batch.vel_rel[:], batch.cur = pos, vel, cur
+    for _ in range(4):
+        batch.advance(tau, substeps)
+    for j in range(b):
+        plant = Plant(params, psi_c=0.7, dt=0.005)
+        plant.pos, plant.vel_rel = pos[j].tolist(), vel[j].tolist()
+        plant.set_current(cur[j])
+        for _ in range(4):
+            plant.advance(tau[j], substeps)
+        np.testing.assert_array_equal(batch.pos[j], plant.pos)
+        np.testing.assert_array_equal(batch.vel_rel[j], plant.vel_rel)

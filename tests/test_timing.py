@@ -148,7 +148,7 @@ def test_timing_rejects_bad_repetitions(capsys) -> None:
 
 # --- fast start ---------------------------------------------------------------------------------
 
-HEAVY = ("pandas", "matplotlib", "scipy.stats")
+HEAVY = ("pandas", "matplotlib", "scipy.stats", "numba")  # numba: only when a batch runs
 PROBE = """
 import runpy, sys
 sys.argv = ["workbench", *sys.argv[1:]]
@@ -179,7 +179,7 @@ def heavy_modules(body: str, *args: str) -> list[str]:
         ("run", "--scenario", "noise-free", "--controller", "tdc"),
     ],
 )
-def test_the_command_line_starts_without_pandas_matplotlib_or_scipy_stats(args) -> None:
+def test_the_command_line_starts_without_pandas_matplotlib_scipy_stats_or_numba(args) -> None:
     if not args:
         assert heavy_modules("import workbench.cli") == []
     else:

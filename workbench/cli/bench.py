@@ -43,6 +43,8 @@ TARGETS_US = {
     "mpc_osqp_median": 30.0,
 }
 TARGET_RUN_S = 0.25
+TARGET_ENKF_MEAN_OVER_MEDIAN = 1.3  # no rare long steps: the mean step near the typical one
+TARGET_ENKF_MAX_US = 500.0
 TARGET_STARTUP_S = 0.6
 TARGET_STUDY_S = 120.0  # examples/studies/benchmark.toml: 3 scenarios x 6 controllers x 20 seeds
 SECTIONS = ("runs", "plant", "estimators", "mpc", "timing", "startup", "batch")
@@ -341,11 +343,17 @@ def check_targets(result: dict[str, Any]) -> list[dict[str, Any]]:
         out.append(_target("EnKF-TDE N=100 mean step (us)", enkf.get("mean_us"),
                            TARGETS_US["enkf_tde_mean"]))  # fmt: skip
     t_enkf = timed.get("enkf_tde (N=100, fast)")
+    draw = result.get("batch", {}).get("rng_floor", {}).get("step_draw_median_us")
     if t_enkf:
-        out.append(_target("EnKF-TDE N=100 timing-pass median step (us)",
-                           t_enkf["wall_median_us"], TARGETS_US["enkf_tde_median"]))  # fmt: skip
-        out.append(_target("EnKF-TDE N=100 timing-pass mean step (us)",
-                           t_enkf["wall_mean_us"], TARGETS_US["enkf_tde_mean"]))  # fmt: skip
+        median, mean = t_enkf["wall_median_us"], t_enkf["wall_mean_us"]
+        out.append(_target("EnKF-TDE N=100 timing-pass median step (us)", median,
+                           TARGETS_US["enkf_tde_median"], draw))  # fmt: skip
+        out.append(_target("EnKF-TDE N=100 timing-pass mean step (us)", mean,
+                           TARGETS_US["enkf_tde_mean"], draw))  # fmt: skip
+        out.append(_target("EnKF-TDE N=100 timing-pass mean / median",
+                           mean / median, TARGET_ENKF_MEAN_OVER_MEDIAN))  # fmt: skip
+        out.append(_target("EnKF-TDE N=100 timing-pass longest step after the first (us)",
+                           t_enkf.get("wall_max_after_first_us"), TARGET_ENKF_MAX_US))  # fmt: skip
     if enkf and result["run_duration_s"] == 100.0:
         out.append(_target("EnKF-TDE 100-s run wall (s)", enkf.get("run_wall_s"), TARGET_RUN_S))
         suff = runs.get("enkf_tde (N=100, sufficient)", {})
@@ -371,17 +379,20 @@ def check_targets(result: dict[str, Any]) -> list[dict[str, Any]]:
                            start.get("run_tdc_paper_case1_s"), TARGET_STARTUP_S))  # fmt: skip
         out.append(_target("whole-process run, TDC paper-case1, CPU (s)",
                            start.get("run_tdc_paper_case1_cpu_s"), TARGET_STARTUP_S))  # fmt: skip
-    for name, value, limit, at_most in batch_targets(result["batch"]) if "batch" in result else []:
-        row = _target(name, value, limit)
+    batch = result.get("batch")
+    for name, value, limit, at_most, floor in batch_targets(batch) if batch else []:
+        row = _target(name, value, limit, floor)
         if not at_most:  # a speed-up: at least the limit
             row["met"] = bool(value is not None and math.isfinite(value) and value >= limit)
         out.append(row)
     return out
 
 
-def _target(name: str, value: float | None, limit: float) -> dict[str, Any]:
+def _target(name: str, value: float | None, limit: float, floor: float | None = None) -> dict:
+    """A target row; `floor`, where known, is what no implementation can beat on this machine
+    (the random draws the streams fix), so a limit below it is out of reach here."""
     ok = value is not None and math.isfinite(value) and value <= limit
-    return {"target": name, "measured": value, "limit": limit, "met": bool(ok)}
+    return {"target": name, "measured": value, "limit": limit, "met": bool(ok), "floor": floor}
 
 
 def markdown(result: dict[str, Any]) -> str:
@@ -445,12 +456,14 @@ def markdown(result: dict[str, Any]) -> str:
     lines += bench_timing.markdown(result)
     if "batch" in result:
         lines += batch_markdown(result["batch"])
-    lines += ["", "## Targets", "", "| target | measured | limit | met |", "|---|---:|---:|---|"]
+    lines += ["", "## Targets", "", "| target | measured | limit | met | floor here |"]
+    lines += ["|---|---:|---:|---|---:|"]
     for t in result["targets"]:
         value = "n/a" if t["measured"] is None else f"{t['measured']:.3g}"
-        lines.append(
-            f"| {t['target']} | {value} | {t['limit']:g} | {'yes' if t['met'] else 'NO'} |"
-        )
+        floor = "" if t.get("floor") is None else f"{t['floor']:.3g}"
+        met = "yes" if t["met"] else "NO"
+        lines.append(f"| {t['target']} | {value} | {t['limit']:g} | {met} | {floor} |")
+    lines += ["", "Floor: the EnKF's own random draws alone, measured in this run (see above)."]
     lines += [
         "",
         f"Peak RSS {result['peak_rss_mb']:.0f} MB; bench wall {result['bench_wall_s']:.1f} s.",

@@ -17,6 +17,8 @@ import time
 from collections.abc import Callable
 from typing import Any
 
+import numpy as np
+
 from workbench.sim.batch import run_batch
 from workbench.sim.registry import ControllerSpec, make_controller
 from workbench.sim.runner import run
@@ -74,6 +76,35 @@ def _cell(spec: ControllerSpec, scenario, seeds: int, repeats: int) -> dict[str,
     }
 
 
+def rng_floor(n_ensemble: int = 100, calls: int = 2000) -> dict[str, Any]:
+    """What the EnKF's random numbers alone cost on this machine: a floor under any target.
+
+    Every step the filter draws 2 x N x 3 standard normals from its own stream (the streams are
+    fixed: the same seed must give the same numbers), so no implementation of those draws
+    steps faster than one such draw, nor runs 1000 seeds faster than 1000 x steps of them.
+    Median of `calls` draws into a reused buffer, as the filter draws them.
+    """
+    rng = np.random.default_rng(0)
+    per_step = np.empty((2, n_ensemble, 3))
+    times = []
+    for _ in range(calls):
+        t0 = time.perf_counter_ns()
+        rng.standard_normal(out=per_step)
+        times.append(time.perf_counter_ns() - t0)
+    bulk = np.empty((64, 2, n_ensemble, 3))
+    t0 = time.perf_counter_ns()
+    for _ in range(20):
+        rng.standard_normal(out=bulk)
+    ns_per_normal = (time.perf_counter_ns() - t0) / (20 * bulk.size)
+    normals_1000 = SEEDS * 10_000 * per_step.size  # 1000 seeds x 100 s at T = 0.01 s
+    return {
+        "normals_per_step": per_step.size,
+        "step_draw_median_us": statistics.median(times) / 1e3,
+        "ns_per_normal_bulk": ns_per_normal,
+        f"draws_{SEEDS}_seeds_100s_s": normals_1000 * ns_per_normal * 1e-9,
+    }
+
+
 def bench_batch(
     quick: bool = False, seeds: int = SEEDS, enkf_seeds: int = 100, repeats: int = 3
 ) -> dict[str, Any]:
@@ -84,6 +115,7 @@ def bench_batch(
         seeds, enkf_seeds, repeats = max(1, seeds // 10), max(1, enkf_seeds // 10), 1
     return {
         "duration_s": scenario.duration,
+        "rng_floor": rng_floor(),
         "many": [
             _many(ControllerSpec("tdc"), scenario, seeds),
             _many(ControllerSpec("enkf_tde", label="enkf_tde (N=100)"), scenario, enkf_seeds),
@@ -95,26 +127,34 @@ def bench_batch(
     }
 
 
-def batch_targets(batch: dict[str, Any]) -> list[dict[str, Any]]:
-    """(name, measured, limit, at most?) of each target, for 100-s runs only."""
+def batch_targets(batch: dict[str, Any]) -> list[tuple[str, float, float, bool, float | None]]:
+    """(name, measured, limit, at most?, floor or None) of each target, for 100-s runs only."""
     if batch["duration_s"] != 100.0:
         return []
     tdc, enkf = batch["many"]
+    enkf_floor = batch["rng_floor"][f"draws_{SEEDS}_seeds_100s_s"]
     out = []
-    for row, key in ((tdc, "tdc_1000_s"), (enkf, "enkf_1000_s")):
+    for row, key, floor in ((tdc, "tdc_1000_s", None), (enkf, "enkf_1000_s", enkf_floor)):
         how = f"scaled from {row['seeds']} seeds" if row["extrapolated"] else "measured"
         name = f"{row['controller']}: {SEEDS} seeds x 100 s batched, wall s ({how})"
-        out.append((name, row[f"wall_s_{SEEDS}_seeds"], TARGETS[key], True))
+        out.append((name, row[f"wall_s_{SEEDS}_seeds"], TARGETS[key], True, floor))
     for row in batch["cell"]:
         name = f"{row['controller']}: 20-seed cell, serial / batched wall"
-        out.append((name, row["speedup_wall"], TARGETS["cell20_speedup"], False))
+        out.append((name, row["speedup_wall"], TARGETS["cell20_speedup"], False, None))
     return out
 
 
 def batch_markdown(batch: dict[str, Any]) -> list[str]:
+    floor = batch["rng_floor"]
     lines = [
         "",
         f"## Batched Monte Carlo (paper-case1, {batch['duration_s']:g}-s runs)",
+        "",
+        f"The EnKF's own draws, {floor['normals_per_step']} standard normals per step: "
+        f"{floor['step_draw_median_us']:.2f} us per step (median), "
+        f"{floor['ns_per_normal_bulk']:.1f} ns per normal in bulk, so "
+        f"{floor[f'draws_{SEEDS}_seeds_100s_s']:.0f} s for {SEEDS} seeds x 100 s before any "
+        "filtering: a floor under the EnKF targets on this machine.",
         "",
         "| controller | seeds | wall s | CPU s | ms per seed | wall s for 1000 seeds |",
         "|---|---:|---:|---:|---:|---:|",

@@ -137,7 +137,6 @@ def _batch_loop(scenario: Scenario, controller: Any, seeds: list[int]) -> list[T
     plant = BatchPlant(scenario.plant_vehicle(), b, scenario.psi_c, scenario.dt)
     J = plant_rotation(scenario.psi_c)
     if noise.has_current:
-        plant.has_current = True
         plant.cur = noise.current_body(0, J)
     estimate = getattr(controller, "estimate_batch", None)
     lanes = _Lanes(b, n, estimate is not None)

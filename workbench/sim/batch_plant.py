@@ -1,7 +1,8 @@
 """The heading-hold plant and the noise streams of B seeds, as (B, 3) arrays.
 
 `BatchPlant` is `model.Plant` (heading held) with a leading seed axis: the same scalar RK4 of
-`model.axis_rk4`, operation for operation, so each seed's state is bit-for-bit the serial one.
+`model.axis_rk4`, operation for operation (compiled, in `batch_kernel`), so each seed's state
+is bit-for-bit the serial one.
 `SeedNoise` draws each seed's process, measurement and current noise from that seed's own
 streams (`runner.streams`), in the serial order and scaling, a chunk of steps at a time (a
 Generator gives the same numbers drawn in chunks or all at once), so memory stays bounded for
@@ -35,72 +36,23 @@ class BatchPlant:
         self.g = np.array([0.0, 0.0, -params.W])
         self.pos = seed_rows(b)
         self.vel_rel = seed_rows(b)
-        self.cur = seed_rows(b)
-        self.has_current = False  # set by the runner when the scenario has a current
-        self.inv_m = 1.0 / self.m  # as model.axis_rk4 computes it
-        self._work = [seed_rows(b) for _ in range(7)]  # RK4 stages, reused every step
+        self.cur = seed_rows(b)  # the current in the body frame, set by the runner (else 0)
+        # numba is imported (and the compiled step loaded) only when a batch runs
+        from workbench.sim.batch_kernel import advance_seeds
 
-    def _accel(self, v: np.ndarray, tn: np.ndarray, out: np.ndarray) -> np.ndarray:
-        """(tn - (k + kq |v|) v) / m into `out` (model.axis_rk4's stage)."""
-        np.abs(v, out=out)
-        out *= self.kq
-        out += self.k
-        out *= v
-        np.subtract(tn, out, out=out)
-        out *= self.inv_m
-        return out
+        self._advance = advance_seeds
 
     def velocity(self) -> np.ndarray:
         """Velocity over ground in the body frame (relative + current), (B, 3)."""
         return self.vel_rel + self.cur
 
     def advance(self, tau: np.ndarray, n_substeps: int) -> None:
-        """n_substeps RK4 steps of dt under the held command (B, 3): Plant.advance per seed.
-
-        Skipped terms (a zero current, a zero heading) are exact no-ops in the serial arithmetic
-        for finite numbers (and taken only then), so the result is bit for bit the serial one.
-        """
-        dt = self.dt
-        half, sixth = 0.5 * dt, dt / 6.0
-        tn = tau - self.g
-        v = self.vel_rel
-        d = None
-        a1, a2, a3, a4, v2, v3, v4 = self._work
-        # in place (out=): the same operations in the same order as model.axis_rk4, without a
-        # fresh temporary per operation (a fifth faster for 1000 seeds)
-        for _ in range(n_substeps):
-            self._accel(v, tn, a1)
-            np.add(v, np.multiply(a1, half, out=v2), out=v2)
-            self._accel(v2, tn, a2)
-            np.add(v, np.multiply(a2, half, out=v3), out=v3)
-            self._accel(v3, tn, a3)
-            np.add(v, np.multiply(a3, dt, out=v4), out=v4)
-            self._accel(v4, tn, a4)
-            # disp = dt/6 (v + 2 v2 + 2 v3 + v4), summed left to right
-            disp = np.add(v, np.multiply(v2, 2.0, out=v2), out=v2)
-            disp += np.multiply(v3, 2.0, out=v3)
-            disp += v4
-            disp *= sixth
-            # v + dt/6 (a1 + 2 a2 + 2 a3 + a4)
-            acc = np.add(a1, np.multiply(a2, 2.0, out=a2), out=a2)
-            acc += np.multiply(a3, 2.0, out=a3)
-            acc += a4
-            acc *= sixth
-            v = v + acc
-            d = disp.copy() if d is None else d + disp
-        if self.has_current:
-            d = d + self.cur * (n_substeps * dt)
-        if self.c == 1.0 and self.s == 0.0 and math.isfinite(d.sum()):
-            self.pos = self.pos + d  # J = I: the serial x + 1 dx - 0 dy (not so for inf/NaN)
-        else:
-            c, s = self.c, self.s
-            pos = self.pos
-            new = np.empty_like(pos)
-            new[:, 0] = pos[:, 0] + c * d[:, 0] - s * d[:, 1]
-            new[:, 1] = pos[:, 1] + s * d[:, 0] + c * d[:, 1]
-            new[:, 2] = pos[:, 2] + d[:, 2]
-            self.pos = new
-        self.vel_rel = v
+        """n_substeps RK4 steps of dt under the held command (B, 3): Plant.advance per seed,
+        bit for bit (the compiled loop of `batch_kernel`), updating pos and vel_rel in place."""
+        self._advance(
+            self.pos, self.vel_rel, tau - self.g, self.m, self.k, self.kq, self.dt,
+            int(n_substeps), self.cur, self.c, self.s,
+        )  # fmt: skip
 
 
 def seed_rows(b: int) -> np.ndarray:

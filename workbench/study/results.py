@@ -94,6 +94,7 @@ RESULT_PACKAGES = ("controllers", "workbench/sim", "workbench/study")
 # Distributions whose numbers enter a row: random streams (numpy), solvers and their front ends.
 RESULT_DISTRIBUTIONS = (
     "numpy",
+    "numba",
     "scipy",
     "casadi",
     "osqp",
