@@ -33,7 +33,6 @@ import time
 from pathlib import Path
 from typing import Any
 
-from controllers.base import ControllerError
 from workbench.cli import checks
 from workbench.cli.main import add_controller_arguments, entry_name, option_texts
 from workbench.errors import UserError, did_you_mean
@@ -41,6 +40,7 @@ from workbench.sim.registry import (
     ControllerSpec,
     controller_entries,
     make_controller,
+    option_error,
     options_from_text,
 )
 from workbench.study.batch_tasks import unit_size, unit_timed_out
@@ -247,13 +247,10 @@ def drop_duplicate_extras(studies: list, plan: Plan, entries: dict[str, Any]) ->
 
 
 def _check_options(spec: ControllerSpec, entries: dict[str, Any], where: str) -> None:
-    """Build the controller once so a bad option is a one-line user error before any run."""
-    try:
-        make_controller(spec, entries)
-    except ControllerError as exc:
-        raise UserError(f"{where}: {exc}") from None
-    except Exception:  # noqa: BLE001 - a crashing constructor is reported per run instead
-        return
+    """A bad option is a one-line user error before any run."""
+    error = option_error(spec, entries)
+    if error is not None:
+        raise UserError(f"{where}: {error}")
 
 
 # --- the model and assumptions in force -----------------------------------------------------------

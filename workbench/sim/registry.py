@@ -402,3 +402,15 @@ def make_controller(spec: ControllerSpec, entries: dict[str, ControllerEntry] | 
         raise
     except TypeError as exc:
         raise ControllerError(f"controller {spec.name}: bad options ({exc})") from None
+
+
+def option_error(spec: ControllerSpec, entries: dict[str, ControllerEntry]) -> str | None:
+    """Build the controller once, so a bad option is one line before any run: the error, or
+    None when it builds (a constructor that crashes otherwise is reported per run instead)."""
+    try:
+        make_controller(spec, entries)
+    except ControllerError as exc:
+        return str(exc)
+    except Exception:  # noqa: BLE001 - reported per run, with the step and the reason
+        return None
+    return None

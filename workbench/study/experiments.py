@@ -17,6 +17,7 @@ import math
 from dataclasses import dataclass, field
 from typing import Any
 
+from controllers.qp_backends import backend_names
 from workbench.sim.reference import PaperReference
 from workbench.sim.registry import ControllerSpec
 from workbench.sim.scenario import Scenario, builtin_scenario
@@ -25,7 +26,7 @@ CASES = (1, 2, 3)
 ENSEMBLES = (50, 100, 200)
 SAMPLING_TIMES = (0.01, 0.02, 0.05, 0.1)
 DEFAULT_MPC_BACKEND = "casadi"  # controllers.mpc's own default
-MPC_BACKENDS = ("casadi", "osqp", "qpsolvers", "cvxpy")  # "numpy" is a test helper, not an MPC
+MPC_BACKENDS = backend_names(for_control=True)  # "numpy" is a test helper, not an MPC
 QUICK_FACTOR = 0.1  # --quick: durations x 0.1 (100 s -> 10 s), steady window from half the run
 TIMING_SEEDS = 5  # seeds of the extra MPC backends in Table 8 (a timing, not an RMS)
 KINDS = ("rms", "run_time", "step_time", "tracking")

@@ -35,7 +35,7 @@ from typing import Any
 
 from controllers.base import ControllerError
 from workbench.errors import ScenarioError, UserError
-from workbench.sim.registry import ControllerSpec, controller_entries, make_controller
+from workbench.sim.registry import ControllerSpec, controller_entries, option_error
 from workbench.sim.scenario import (
     Scenario,
     builtin_scenario,
@@ -333,13 +333,10 @@ def _registry_name(text: str, path: Path, entries: dict[str, Any]) -> str:
 
 
 def _check_controller(spec: ControllerSpec, entries: dict[str, Any], where: str, fail: Any):
-    """Build the controller once: a bad option is a one-line error before anything runs."""
-    try:
-        make_controller(spec, entries)
-    except ControllerError as exc:
-        raise fail(f"{where}: {exc}") from None
-    except Exception:  # noqa: BLE001 - a crashing constructor is reported per run instead
-        return
+    """A bad option is a one-line error before anything runs."""
+    error = option_error(spec, entries)
+    if error is not None:
+        raise fail(f"{where}: {error}")
 
 
 # --- sweeps -----------------------------------------------------------------------------------
