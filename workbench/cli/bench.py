@@ -29,24 +29,14 @@ from typing import Any
 import numpy as np
 
 from controllers.base import ControlContext
-from workbench.cli.bench_batch import batch_markdown, batch_targets, bench_batch
+from workbench.cli.bench_batch import batch_markdown, bench_batch
+from workbench.cli.bench_targets import TARGET_STUDY_S, check_targets, target
 from workbench.sim.model import Plant, VehicleParams, rhs_4dof, rk4_step
 from workbench.sim.registry import ControllerSpec, make_controller
 from workbench.sim.runner import run
 from workbench.sim.scenario import builtin_scenario
 from workbench.study.results import atomic_write_text
 
-TARGETS_US = {
-    "enkf_tde_median": 8.0,
-    "enkf_tde_mean": 10.0,
-    "mpc_fastest_median": 12.0,
-    "mpc_osqp_median": 30.0,
-}
-TARGET_RUN_S = 0.25
-TARGET_ENKF_MEAN_OVER_MEDIAN = 1.3  # no rare long steps: the mean step near the typical one
-TARGET_ENKF_MAX_US = 500.0
-TARGET_STARTUP_S = 0.6
-TARGET_STUDY_S = 120.0  # examples/studies/benchmark.toml: 3 scenarios x 6 controllers x 20 seeds
 SECTIONS = ("runs", "plant", "estimators", "mpc", "timing", "startup", "batch")
 
 RUN_CONTROLLERS = [
@@ -104,7 +94,7 @@ def execute(args: argparse.Namespace) -> int:
         result["study"] = bench_study(args.study, args.quick)
         if not args.quick:
             wall = result["study"]["wall_s"]
-            result["targets"].append(_target("study file wall (s)", wall, TARGET_STUDY_S))
+            result["targets"].append(target("study file wall (s)", wall, TARGET_STUDY_S))
     out = Path(args.out)
     atomic_write_text(out, json.dumps(result, indent=2, default=float))
     atomic_write_text(out.with_suffix(".md"), markdown(result))
@@ -329,70 +319,6 @@ def benchmark(
     result["peak_rss_mb"] = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
     result["bench_wall_s"] = time.perf_counter() - t0
     return result
-
-
-def check_targets(result: dict[str, Any]) -> list[dict[str, Any]]:
-    """Each target with the measured value and whether it is met on this machine, this run."""
-    out = []
-    runs = {row["controller"]: row for row in result.get("runs", [])}
-    timed = {row["controller"]: row for row in result.get("timing", []) if "wall_mean_us" in row}
-    enkf = runs.get("enkf_tde (N=100, fast)")
-    if enkf:
-        out.append(_target("EnKF-TDE N=100 median step (us)", enkf.get("median_us"),
-                           TARGETS_US["enkf_tde_median"]))  # fmt: skip
-        out.append(_target("EnKF-TDE N=100 mean step (us)", enkf.get("mean_us"),
-                           TARGETS_US["enkf_tde_mean"]))  # fmt: skip
-    t_enkf = timed.get("enkf_tde (N=100, fast)")
-    draw = result.get("batch", {}).get("rng_floor", {}).get("step_draw_median_us")
-    if t_enkf:
-        median, mean = t_enkf["wall_median_us"], t_enkf["wall_mean_us"]
-        out.append(_target("EnKF-TDE N=100 timing-pass median step (us)", median,
-                           TARGETS_US["enkf_tde_median"], draw))  # fmt: skip
-        out.append(_target("EnKF-TDE N=100 timing-pass mean step (us)", mean,
-                           TARGETS_US["enkf_tde_mean"], draw))  # fmt: skip
-        out.append(_target("EnKF-TDE N=100 timing-pass mean / median",
-                           mean / median, TARGET_ENKF_MEAN_OVER_MEDIAN))  # fmt: skip
-        out.append(_target("EnKF-TDE N=100 timing-pass longest step after the first (us)",
-                           t_enkf.get("wall_max_after_first_us"), TARGET_ENKF_MAX_US))  # fmt: skip
-    if enkf and result["run_duration_s"] == 100.0:
-        out.append(_target("EnKF-TDE 100-s run wall (s)", enkf.get("run_wall_s"), TARGET_RUN_S))
-        suff = runs.get("enkf_tde (N=100, sufficient)", {})
-        out.append(
-            _target(
-                "EnKF-TDE (sufficient) 100-s run wall (s)", suff.get("run_wall_s"), TARGET_RUN_S
-            )
-        )
-    mpc = [row for row in result.get("mpc", []) if "step_median_us" in row]
-    if mpc:
-        fastest = min(mpc, key=lambda row: row["step_median_us"])
-        out.append(
-            _target(f"MPC fastest median step (us) [{fastest['name']}]", fastest["step_median_us"],
-                    TARGETS_US["mpc_fastest_median"])
-        )  # fmt: skip
-        osqp = [row for row in mpc if row["backend"] == "osqp"]
-        if osqp:
-            out.append(_target("MPC OSQP direct median step (us)", osqp[0]["step_median_us"],
-                               TARGETS_US["mpc_osqp_median"]))  # fmt: skip
-    start = result.get("startup")
-    if start:
-        out.append(_target("whole-process run, TDC paper-case1 (s)",
-                           start.get("run_tdc_paper_case1_s"), TARGET_STARTUP_S))  # fmt: skip
-        out.append(_target("whole-process run, TDC paper-case1, CPU (s)",
-                           start.get("run_tdc_paper_case1_cpu_s"), TARGET_STARTUP_S))  # fmt: skip
-    batch = result.get("batch")
-    for name, value, limit, at_most, floor in batch_targets(batch) if batch else []:
-        row = _target(name, value, limit, floor)
-        if not at_most:  # a speed-up: at least the limit
-            row["met"] = bool(value is not None and math.isfinite(value) and value >= limit)
-        out.append(row)
-    return out
-
-
-def _target(name: str, value: float | None, limit: float, floor: float | None = None) -> dict:
-    """A target row; `floor`, where known, is what no implementation can beat on this machine
-    (the random draws the streams fix), so a limit below it is out of reach here."""
-    ok = value is not None and math.isfinite(value) and value <= limit
-    return {"target": name, "measured": value, "limit": limit, "met": bool(ok), "floor": floor}
 
 
 def markdown(result: dict[str, Any]) -> str:
