@@ -186,3 +186,23 @@ class UnstoppableStep(_PD):
             while True:
                 time.sleep(0.05)
         return self.law(obs)
+
+
+class GatedStep(_PD):
+    """A plain PD law that, once GATE_RUNS_DIR holds GATE_RUNS finished runs, waits at
+    FAIL_STEP until the file GATE_OPEN exists (at most GATE_WAIT_S), touching GATE_WAITING
+    first. An interruption test then acts while the compare is certainly still running: its
+    remaining gated runs cannot finish. Without GATE_OPEN set it never waits."""
+
+    name = "gated_step"
+
+    def step(self, obs):
+        env = os.environ
+        if obs.k == FAIL_STEP and env.get("GATE_OPEN"):
+            done = len(list(Path(env["GATE_RUNS_DIR"]).glob("*.json")))
+            if done >= int(env["GATE_RUNS"]):
+                Path(env["GATE_WAITING"]).touch()
+                deadline = time.monotonic() + float(env.get("GATE_WAIT_S", "300"))
+                while not Path(env["GATE_OPEN"]).exists() and time.monotonic() < deadline:
+                    time.sleep(0.01)
+        return self.law(obs)

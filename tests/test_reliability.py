@@ -36,7 +36,7 @@ FAULTY = HERE / "faulty_controllers.py"
 TIMING = ("step_us", "run_compute_s", "wall_s", "solver_time", "batched")
 sys.path.insert(0, str(HERE))
 import faulty_controllers as fc  # noqa: E402
-from processes import children  # noqa: E402
+from processes import gate_env, pool_workers, stop_session, wait_until_gated  # noqa: E402
 
 
 def deterministic(frame: pd.DataFrame) -> pd.DataFrame:
@@ -115,25 +115,24 @@ def test_healthy_cells_are_unchanged_by_faulty_neighbours(faulty: Path) -> None:
 
 # --- interruption, Ctrl-C, resume -----------------------------------------------------------------
 
-# per seed (--no-batch): many small runs, so an interruption lands mid-compare
+# per seed (--no-batch): many small runs; the gated controller holds the compare open (see
+# _start), so an interruption always lands mid-compare, however loaded the machine
 BIG = ["--quick", "--seeds", "12", "--only", "table5", "--no-batch"]
+BIG += ["--controller", f"{FAULTY}:GatedStep"]
+BIG_RUNS = 3 * 4 * 12  # table5: 3 noise cases x (3 laws + the gated one) x 12 seeds
 
 
-def _start(out: Path) -> subprocess.Popen:
+def _start(out: Path, gate_after: int) -> subprocess.Popen:
+    """The compare in its own session, held open by the gate (see processes.gate_env)."""
     cmd = [sys.executable, "-m", "workbench", "compare", *BIG, "--out", str(out), "--jobs", "2"]
     return subprocess.Popen(
-        cmd, cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE, start_new_session=True
+        cmd,
+        cwd=ROOT,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        start_new_session=True,
+        env=gate_env(out, gate_after),
     )
-
-
-def _wait_for_runs(proc: subprocess.Popen, runs_dir: Path, more_than: int) -> None:
-    deadline = time.monotonic() + 120
-    while time.monotonic() < deadline:
-        if len(list(runs_dir.glob("*.json"))) > more_than:
-            return
-        assert proc.poll() is None, proc.stderr.read().decode()
-        time.sleep(0.05)
-    raise AssertionError("the compare made no progress")
 
 
 @pytest.fixture(scope="module")
@@ -159,11 +158,13 @@ def test_killed_pool_leaves_report_intact_and_resume_completes_identically(
     shutil.copytree(previous, out)
     before = _snapshot(out)
     n_prev = len(list((out / "data" / "runs").glob("*.json")))
-    proc = _start(out)
-    _wait_for_runs(proc, out / "data" / "runs", n_prev + 6)
-    assert proc.poll() is None, "finished before it could be interrupted"
-    os.killpg(proc.pid, signal.SIGKILL)  # the compare and its worker pool, at once
-    proc.wait(timeout=30)
+    proc = _start(out, gate_after=n_prev + 6)
+    try:
+        wait_until_gated(proc, out)
+        os.killpg(proc.pid, signal.SIGKILL)  # the compare and its worker pool, at once
+        proc.wait(timeout=30)
+    finally:
+        stop_session(proc)
     assert _snapshot(out) == before  # the previous report is untouched and readable
     assert "fig4" in (out / "index.html").read_text()
     leftovers = [p for p in (out / "data").rglob("*") if p.name.endswith(".tmp")]
@@ -172,7 +173,7 @@ def test_killed_pool_leaves_report_intact_and_resume_completes_identically(
     rc, _ = run_cli(["compare", *BIG, "--out", str(out), "--jobs", "2", "--resume"])
     assert rc == 0
     settings_ = json.loads((out / "data" / "manifest.json").read_text())["settings"]
-    assert settings_["reused"] >= 6 and settings_["runs"] == 108
+    assert settings_["reused"] >= 6 and settings_["runs"] == BIG_RUNS
     fresh = tmp_path / "fresh"
     rc, _ = run_cli(["compare", *BIG, "--out", str(fresh), "--jobs", "1"])
     assert rc == 0
@@ -194,15 +195,16 @@ def test_killed_workers_stop_the_compare_with_a_message_and_resume_finishes(
     shutil.copytree(previous, out)
     before = _snapshot(out)
     n_prev = len(list((out / "data" / "runs").glob("*.json")))
-    proc = _start(out)
-    _wait_for_runs(proc, out / "data" / "runs", n_prev + 4)
-    workers = [
-        p for p in children(proc.pid) if "spawn_main" in Path(f"/proc/{p}/cmdline").read_text()
-    ]
-    assert workers, "no worker processes found"
-    for pid in workers:
-        os.kill(pid, signal.SIGKILL)  # e.g. the out-of-memory killer
-    _, err = proc.communicate(timeout=60)
+    proc = _start(out, gate_after=n_prev + 4)
+    try:
+        wait_until_gated(proc, out)
+        workers = pool_workers(proc.pid)
+        assert workers, "no worker processes found"
+        for pid in workers:  # alive: one waits at the gate, and the compare is not done
+            os.kill(pid, signal.SIGKILL)  # e.g. the out-of-memory killer
+        _, err = proc.communicate(timeout=60)
+    finally:
+        stop_session(proc)
     err = err.decode()
     assert proc.returncode == 1, err
     assert "a worker process died" in err and "--resume" in err and "Traceback" not in err
@@ -219,10 +221,14 @@ def test_ctrl_c_stops_the_pool_cleanly(previous: Path, tmp_path: Path) -> None:
     shutil.copytree(previous, out)
     before = _snapshot(out)
     n_prev = len(list((out / "data" / "runs").glob("*.json")))
-    proc = _start(out)
-    _wait_for_runs(proc, out / "data" / "runs", n_prev + 2)
-    os.killpg(proc.pid, signal.SIGINT)  # what a terminal sends on Ctrl-C: every process
-    _, err = proc.communicate(timeout=60)
+    proc = _start(out, gate_after=n_prev + 2)
+    try:
+        wait_until_gated(proc, out)
+        os.killpg(proc.pid, signal.SIGINT)  # what a terminal sends on Ctrl-C: every process
+        _, err = proc.communicate(timeout=60)
+    except BaseException:
+        stop_session(proc)
+        raise
     err = err.decode()
     assert proc.returncode == 130, err
     assert "interrupted" in err and "Traceback" not in err

@@ -36,7 +36,7 @@ ROOT = HERE.parent
 FAULTY = HERE / "faulty_controllers.py"
 sys.path.insert(0, str(HERE))
 import faulty_controllers as fc  # noqa: E402
-from processes import children  # noqa: E402
+from processes import gate_env, pool_workers, stop_session, wait_until_gated  # noqa: E402
 
 SHORT = builtin_scenario("paper-case1").with_(duration=1.0, steady_start=0.5)
 
@@ -346,17 +346,23 @@ def test_a_hanging_controller_cannot_hang_a_compare(extra_compare: Path) -> None
 
 @pytest.mark.skipif(not Path("/proc/self/stat").exists(), reason="needs /proc")
 def test_workers_exit_when_the_compare_is_killed(tmp_path: Path) -> None:
-    cmd = [sys.executable, "-m", "workbench", "compare", "--quick", "--seeds", "12"]
-    cmd += ["--only", "table5", "--out", str(tmp_path / "r"), "--jobs", "2"]
-    proc = subprocess.Popen(cmd, cwd=ROOT, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
-    deadline = time.monotonic() + 120
-    runs = tmp_path / "r" / "data" / "runs"
-    while time.monotonic() < deadline and len(list(runs.glob("*.json"))) < 2:
-        time.sleep(0.1)
-    workers = children(proc.pid)
-    assert workers, "no worker processes"
-    os.kill(proc.pid, signal.SIGKILL)  # only the compare: its workers must follow
-    proc.wait(timeout=30)
+    out = tmp_path / "r"
+    cmd = [sys.executable, "-m", "workbench", "compare", "--quick", "--seeds", "12", "--no-batch"]
+    cmd += ["--only", "table5", "--controller", f"{FAULTY}:GatedStep"]
+    cmd += ["--out", str(out), "--jobs", "2"]
+    proc = subprocess.Popen(
+        cmd, cwd=ROOT, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE,
+        start_new_session=True, env=gate_env(out, 2),
+    )  # fmt: skip
+    try:
+        wait_until_gated(proc, out)  # held open: its workers are certainly alive
+        workers = pool_workers(proc.pid)
+        assert workers, "no worker processes"
+        os.kill(proc.pid, signal.SIGKILL)  # only the compare: its workers must follow
+        proc.wait(timeout=30)
+    except BaseException:
+        stop_session(proc)
+        raise
     deadline = time.monotonic() + 10
     alive = workers
     while alive and time.monotonic() < deadline:
