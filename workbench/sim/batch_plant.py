@@ -41,6 +41,7 @@ class BatchPlant:
         from workbench.sim.batch_kernel import advance_seeds
 
         self._advance = advance_seeds
+        self._moved = seed_rows(b)
 
     def velocity(self) -> np.ndarray:
         """Velocity over ground in the body frame (relative + current), (B, 3)."""
@@ -49,9 +50,12 @@ class BatchPlant:
     def advance(self, tau: np.ndarray, n_substeps: int) -> None:
         """n_substeps RK4 steps of dt under the held command (B, 3): Plant.advance per seed,
         bit for bit (the compiled loop of `batch_kernel`), updating pos and vel_rel in place."""
+        # column-major throughout (the compiled loop's layout: one compile, vectorised)
+        self.vel_rel = np.asfortranarray(self.vel_rel)
         self._advance(
-            self.pos, self.vel_rel, tau - self.g, self.m, self.k, self.kq, self.dt,
-            int(n_substeps), self.cur, self.c, self.s,
+            self.pos, self.vel_rel, np.subtract(tau, self.g, order="F"), self.m, self.k,
+            self.kq, self.dt, int(n_substeps), np.asfortranarray(self.cur), self.c, self.s,
+            self._moved,
         )  # fmt: skip
 
 
