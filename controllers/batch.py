@@ -1,12 +1,13 @@
 """Batch versions of the built-in laws and estimators: B seeds of one cell as (B, 3) arrays.
 
 Each is the same arithmetic as its per-seed original (controllers.tdc, controllers.linear,
-controllers.estimators) with a leading seed axis, in the same order of operations where that
-is cheap, so a seed's batched run equals its serial run to rounding (tested to 1e-9). The EnKF
-keeps every seed's ensemble in one array but draws it from that seed's own stream, in the
-serial order (per step: N process-noise members (N, 3), then N measurement perturbations
-(N, 3)); numpy's Generator gives the same numbers whether K steps are drawn at once or one by
-one, so only the per-seed sequence matters, not how many steps are drawn together.
+controllers.estimators, controllers.classic_enkf) with a leading seed axis, in the same order of
+operations where that is cheap, so a seed's batched run equals its serial run to rounding
+(tested to 1e-9). The EnKF keeps every seed's ensemble in one array but draws it from that
+seed's own stream, in the serial order (per step: N process-noise members (N, 3), then N
+measurement perturbations (N, 3)); numpy's Generator gives the same numbers whether K steps are
+drawn at once or one by one, so only the per-seed sequence matters, not how many steps are drawn
+together.
 
 `BatchMixin` gives a law class `reset_batch` / `step_batch` / `estimate_batch` by delegating to
 its `batch_law`. A subclass that overrides any method of the class declaring `batch_law` (a
@@ -23,6 +24,7 @@ from typing import Any
 import numpy as np
 
 from controllers.base import ControlContext, ObservationBatch
+from controllers.classic_enkf import MAX_SUBSTEP, ClassicEnKFEstimator, classic_gain, nominal_rk4
 from controllers.estimators import EnKFEstimator, KalmanEstimator, RawEstimator
 
 # normals held at once by the batched EnKF (B x steps x 2N x 3); 8 M doubles = 64 MB
@@ -161,6 +163,72 @@ class BatchEnKF:
         return means, a @ a.transpose(0, 1, 3, 2) / (n - 1)
 
 
+class BatchClassicEnKF:
+    """ClassicEnKFEstimator per seed: every seed's ensemble in one (B, N, 3) array, each seed's
+    draws from its own stream in the serial order, the same operations per member."""
+
+    def __init__(self, n_ensemble: int, q_scale: float) -> None:
+        self.n = n_ensemble
+        self.q_scale = q_scale
+
+    def reset(self, ctxs: Sequence[ControlContext]) -> None:
+        ctx = ctxs[0]  # one scenario per batch: the same nominal model and noise for every seed
+        nominal = ctx.nominal
+        if nominal is None:
+            raise TypeError("estimator enkf_classic: needs a nominal model (ctx.nominal)")
+        mass = np.asarray(nominal.mass, float)
+        self.inv_mass = 1.0 / mass
+        self.lin = np.asarray(nominal.linear_drag, float) / mass
+        self.quad = np.asarray(nominal.quadratic_drag, float) / mass
+        self.restoring = np.asarray(nominal.restoring, float)
+        self.n_sub = max(1, math.ceil(ctx.T / MAX_SUBSTEP - 1e-9))
+        self.h = ctx.T / self.n_sub
+        q = self.q_scale * np.asarray(ctx.q, float)
+        r = np.asarray(ctx.r, float)
+        self.sq, self.sr = np.sqrt(q), np.sqrt(r)
+        self.R = np.diag(r)
+        self.exact_axes = np.flatnonzero((q + r) == 0)
+        self.rngs = [c.rng for c in ctxs]
+        b = len(ctxs)
+        self.members = np.zeros((b, self.n, 3))
+        self.tau_prev = seed_rows(b)
+        self.v_hat = seed_rows(b)
+        self.first = True
+        self.steps = max(1, min(64, ENKF_DRAW_BUDGET // (b * 6 * self.n)))
+        self._pos = self.steps
+        self._buf: np.ndarray | None = None
+
+    def observe_command(self, tau: np.ndarray) -> None:
+        self.tau_prev = np.array(tau, dtype=float)
+
+    def update(self, z: np.ndarray, prediction: np.ndarray, oracle_v_prev=None) -> np.ndarray:
+        if self.first:
+            self.first = False
+            return self.v_hat
+        if self._pos == self.steps:
+            self._draw()
+        q_draw, r_draw = self._buf[:, self._pos, 0], self._buf[:, self._pos, 1]
+        self._pos += 1
+        n = self.n
+        forecast = nominal_rk4(self.members, self.tau_prev[:, None, :], self) + q_draw
+        dev = forecast - forecast.sum(axis=1, keepdims=True) * (1.0 / n)
+        gain = classic_gain(dev.transpose(0, 2, 1) @ dev * (1.0 / (n - 1)), self.R, self.exact_axes)
+        innovation = np.asarray(z, float)[:, None, :] + r_draw - forecast
+        self.members = forecast + innovation @ gain.transpose(0, 2, 1)
+        self.v_hat = self.members.sum(axis=1) * (1.0 / n)
+        return self.v_hat
+
+    def _draw(self) -> None:
+        """The next `steps` steps of every seed, from its own stream, scaled as the serial."""
+        if self._buf is None:
+            self._buf = np.empty((len(self.rngs), self.steps, 2, self.n, 3))
+        for j, rng in enumerate(self.rngs):
+            rng.standard_normal(out=self._buf[j])
+        self._buf[:, :, 0] *= self.sq
+        self._buf[:, :, 1] *= self.sr
+        self._pos = 0
+
+
 def batch_estimator(estimator: Any) -> Any | None:
     """The batch version of a built-in estimator object, or None if there is none."""
     kind = type(estimator)
@@ -171,6 +239,9 @@ def batch_estimator(estimator: Any) -> Any | None:
     if kind is EnKFEstimator and not estimator.record_gains:
         o = estimator.options
         return BatchEnKF(o.n_ensemble, o.forecast, o.implementation, o.block)
+    if kind is ClassicEnKFEstimator:
+        o = estimator.options
+        return BatchClassicEnKF(o.n_ensemble, o.q_scale)
     return None
 
 
@@ -197,6 +268,12 @@ class _Law:
 
     def estimate(self) -> tuple[np.ndarray, np.ndarray]:
         return self._estimate
+
+    def _observe(self, tau: np.ndarray) -> None:
+        """The applied command, for an estimator that forecasts through a model."""
+        observe = getattr(self.est, "observe_command", None)
+        if observe is not None:
+            observe(tau)
 
     def _rotate(self, v: np.ndarray) -> np.ndarray:
         """J v per seed, in the scalar order of the fast TDC path (J = I: v itself, which is
@@ -260,6 +337,7 @@ class BatchTDCLaw(_Law):
         self._estimate = (p, v)
         self.eta_hat = p + T * jv  # dead reckoning
         self.tau_prev, self.v_prev, self.prediction = tau, v, u
+        self._observe(tau)
         return tau
 
 
@@ -280,6 +358,7 @@ class BatchLinearLaw(_Law):
         self.prediction = v + self.T * tau / self.m_rb
         self._estimate = (p, v)
         self.eta_hat = p + self.T * jv
+        self._observe(tau)
         return tau
 
 

@@ -24,6 +24,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 
@@ -109,19 +110,7 @@ class ClassicEnKFEstimator:
 
     def propagate(self, v: np.ndarray, tau: np.ndarray) -> np.ndarray:
         """Every member (rows of v) through the nominal model over T with tau held (RK4)."""
-        net = (tau - self.restoring) * self.inv_mass
-        lin, quad, h = self.lin, self.quad, self.h
-        half = 0.5 * h
-        for _ in range(self.n_sub):
-            a1 = net - (lin + quad * np.abs(v)) * v
-            x = v + half * a1
-            a2 = net - (lin + quad * np.abs(x)) * x
-            x = v + half * a2
-            a3 = net - (lin + quad * np.abs(x)) * x
-            x = v + h * a3
-            a4 = net - (lin + quad * np.abs(x)) * x
-            v = v + (h / 6.0) * (a1 + a4 + 2.0 * (a2 + a3))
-        return v
+        return nominal_rk4(v, tau, self)
 
     def _next_draws(self) -> tuple[np.ndarray, np.ndarray]:
         """This step's process-noise members and measurement perturbations, (N, 3) each.
@@ -141,12 +130,36 @@ class ClassicEnKFEstimator:
         return step[0], step[1]
 
     def _gain(self, p_minus: np.ndarray) -> np.ndarray:
-        """K = P^- (P^- + R)^-1 with the full sample covariance; gain 1 on noise-free axes."""
-        p = p_minus
-        s = p + self.R
-        if len(self.exact_axes):
-            p = p.copy()
-            for i in self.exact_axes:
-                p[i, :] = p[:, i] = s[i, :] = s[:, i] = 0.0
-                p[i, i] = s[i, i] = 1.0
-        return np.linalg.solve(s, p).T  # P S^-1 = (S^-1 P)^T, both symmetric
+        return classic_gain(p_minus, self.R, self.exact_axes)
+
+
+def nominal_rk4(v: np.ndarray, tau: np.ndarray, model: Any) -> np.ndarray:
+    """Members v (..., N, 3) through the nominal per-axis model over T with tau held: RK4 in
+    `model.n_sub` steps of `model.h` (elementwise, so any leading seed axis gives each seed the
+    same numbers); `model` carries restoring, inv_mass, lin, quad."""
+    net = (tau - model.restoring) * model.inv_mass
+    lin, quad, h = model.lin, model.quad, model.h
+    half = 0.5 * h
+    for _ in range(model.n_sub):
+        a1 = net - (lin + quad * np.abs(v)) * v
+        x = v + half * a1
+        a2 = net - (lin + quad * np.abs(x)) * x
+        x = v + half * a2
+        a3 = net - (lin + quad * np.abs(x)) * x
+        x = v + h * a3
+        a4 = net - (lin + quad * np.abs(x)) * x
+        v = v + (h / 6.0) * (a1 + a4 + 2.0 * (a2 + a3))
+    return v
+
+
+def classic_gain(p_minus: np.ndarray, r: np.ndarray, exact_axes: np.ndarray) -> np.ndarray:
+    """K = P^- (P^- + R)^-1 with the full sample covariance, for one (3, 3) or a stack; gain 1
+    on noise-free axes."""
+    p = p_minus
+    s = p + r
+    if len(exact_axes):
+        p = p.copy()
+        for i in exact_axes:
+            p[..., i, :] = p[..., :, i] = s[..., i, :] = s[..., :, i] = 0.0
+            p[..., i, i] = s[..., i, i] = 1.0
+    return np.swapaxes(np.linalg.solve(s, p), -1, -2)  # P S^-1 = (S^-1 P)^T, both symmetric

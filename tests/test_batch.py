@@ -29,6 +29,8 @@ LAWS = [
     ("linear", {}),
     ("linear", {"form": "mrb", "estimator": "kf"}),
     ("linear", {"estimator": "enkf", "n_ensemble": 10}),
+    ("tdc", {"estimator": "enkf_classic", "n_ensemble": 20}),
+    ("linear", {"estimator": "enkf_classic", "n_ensemble": 10}),
 ]
 
 
@@ -72,12 +74,18 @@ def test_batched_equals_serial(case, law, options):
         {"process_noise": "force", "current": (0.1, -0.05, 0.0)},
         {"process_noise": "velocity", "current_sigma": 0.05, "current_tau": 5.0},
         {"T": 0.05},
+        {"drag_scale": 2.0, "added_mass_scale": 0.5},
     ],
-    ids=["heading-saturation", "force-current", "velocity-gauss-markov", "T=0.05"],
+    ids=["heading-saturation", "force-current", "velocity-gauss-markov", "T=0.05", "mismatch"],
 )
 @pytest.mark.parametrize(
     ("law", "options"),
-    [("tdc", {}), ("enkf_tde", {"n_ensemble": 10, "forecast": "oracle"}), ("linear", {})],
+    [
+        ("tdc", {}),
+        ("enkf_tde", {"n_ensemble": 10, "forecast": "oracle"}),
+        ("linear", {}),
+        ("tdc", {"estimator": "enkf_classic", "n_ensemble": 10}),
+    ],
     ids=str,
 )
 def test_batched_equals_serial_beyond_the_paper(changes, law, options):
@@ -226,7 +234,8 @@ def test_controllers_without_a_batch_run_per_seed_unchanged():
     scenario = short("paper-case1")
     assert not supports_batch(PlainLaw())
     assert not supports_batch(TweakedTDC())
-    assert not supports_batch(TDCController(estimator="enkf_classic"))
+    assert not supports_batch(make_controller(ControllerSpec("mpc")))
+    assert supports_batch(TDCController(estimator="enkf_classic"))
     assert supports_batch(TDCController()) and supports_batch(LinearController())
     for cls in (PlainLaw, TweakedTDC):
         traces = run_batch(scenario, cls, [0, 1])
@@ -261,7 +270,7 @@ def test_batched_trace_has_no_step_times_and_says_so(tmp_path):
 
 # --- in a study: batch tasks give run_task's rows -------------------------------------------------
 
-TIMING = ("step_us", "run_compute_s", "wall_s", "batched")
+TIMING = ("step_us", "run_compute_s", "wall_s", "batched", "info_solver_time")
 
 
 def _tasks(seeds, spec, scenario, traced_first=True, budget=None):
@@ -288,7 +297,7 @@ def test_batch_task_rows_equal_run_task_rows():
 
     scenario = drifting(4.0)  # some seeds diverge: their rows too
     tdc, lin = ControllerSpec("kf_tde", {}, "KF-TDE"), ControllerSpec("linear")
-    mpc_like = ControllerSpec("tdc", {"estimator": "enkf_classic"})  # no batch version
+    mpc_like = ControllerSpec("mpc")  # no batch version
     tasks = (
         _tasks(range(5), lin, scenario)
         + _tasks(range(3), tdc, scenario)
@@ -297,7 +306,7 @@ def test_batch_task_rows_equal_run_task_rows():
     )
     units = group_tasks(tasks, max_batch=4)
     kinds = [(type(u).__name__, len(u.tasks) if isinstance(u, BatchTask) else 1) for u in units]
-    # linear: 4 + 1 (cap), KF-TDE: 3 seeds + seed 7 (one group), enkf_classic: per seed
+    # linear: 4 + 1 (cap), KF-TDE: 3 seeds + seed 7 (one group), the MPC: per seed
     assert kinds == [
         ("BatchTask", 4),
         ("RunTask", 1),
