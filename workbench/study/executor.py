@@ -200,6 +200,12 @@ def _terminate(pool: ProcessPoolExecutor) -> None:
             proc.terminate()
     for proc in processes:
         proc.join(timeout=5)
+    # the pool's manager thread closes its wake-up pipe as it ends; left running, it races
+    # concurrent.futures' exit hook, which writes to that pipe (a stray "Bad file descriptor"
+    # traceback after the compare's own message): let it finish first
+    manager = getattr(pool, "_executor_manager_thread", None)
+    if manager is not None and manager.is_alive():
+        manager.join(timeout=10)
 
 
 class DaskExecutor:
