@@ -24,7 +24,7 @@ from typing import Any
 import numpy as np
 
 from controllers.base import ControlContext, ObservationBatch
-from controllers.classic_enkf import MAX_SUBSTEP, ClassicEnKFEstimator, classic_gain, nominal_rk4
+from controllers.classic_enkf import MAX_SUBSTEP, ClassicEnKFEstimator
 from controllers.estimators import EnKFEstimator, KalmanEstimator, RawEstimator
 
 # normals held at once by the batched EnKF (B x steps x 2N x 3); 8 M doubles = 64 MB
@@ -165,7 +165,8 @@ class BatchEnKF:
 
 class BatchClassicEnKF:
     """ClassicEnKFEstimator per seed: every seed's ensemble in one (B, N, 3) array, each seed's
-    draws from its own stream in the serial order, the same operations per member."""
+    draws from its own stream in the serial order, stepped by the serial filter's own compiled
+    step (`classic_enkf_kernel`), so each seed's numbers are its serial run's bit for bit."""
 
     def __init__(self, n_ensemble: int, q_scale: float) -> None:
         self.n = n_ensemble
@@ -184,22 +185,24 @@ class BatchClassicEnKF:
         self.n_sub = max(1, math.ceil(ctx.T / MAX_SUBSTEP - 1e-9))
         self.h = ctx.T / self.n_sub
         q = self.q_scale * np.asarray(ctx.q, float)
-        r = np.asarray(ctx.r, float)
-        self.sq, self.sr = np.sqrt(q), np.sqrt(r)
-        self.R = np.diag(r)
-        self.exact_axes = np.flatnonzero((q + r) == 0)
+        self.r = np.asarray(ctx.r, float)
+        self.sq, self.sr = np.sqrt(q), np.sqrt(self.r)
+        self.exact = (q + self.r) == 0
         self.rngs = [c.rng for c in ctxs]
         b = len(ctxs)
         self.members = np.zeros((b, self.n, 3))
-        self.tau_prev = seed_rows(b)
+        self.tau_prev = np.zeros((b, 3))
         self.v_hat = seed_rows(b)
         self.first = True
         self.steps = max(1, min(64, ENKF_DRAW_BUDGET // (b * 6 * self.n)))
         self._pos = self.steps
         self._buf: np.ndarray | None = None
+        from controllers.classic_enkf_kernel import classic_enkf_step
+
+        self._step = classic_enkf_step
 
     def observe_command(self, tau: np.ndarray) -> None:
-        self.tau_prev = np.array(tau, dtype=float)
+        self.tau_prev = np.array(tau, dtype=float, order="C")
 
     def update(self, z: np.ndarray, prediction: np.ndarray, oracle_v_prev=None) -> np.ndarray:
         if self.first:
@@ -207,25 +210,29 @@ class BatchClassicEnKF:
             return self.v_hat
         if self._pos == self.steps:
             self._draw()
-        q_draw, r_draw = self._buf[:, self._pos, 0], self._buf[:, self._pos, 1]
+        step = self._buf[self._pos]  # (2, B, N, 3): this step's draws of every seed
         self._pos += 1
-        n = self.n
-        forecast = nominal_rk4(self.members, self.tau_prev[:, None, :], self) + q_draw
-        dev = forecast - forecast.sum(axis=1, keepdims=True) * (1.0 / n)
-        gain = classic_gain(dev.transpose(0, 2, 1) @ dev * (1.0 / (n - 1)), self.R, self.exact_axes)
-        innovation = np.asarray(z, float)[:, None, :] + r_draw - forecast
-        self.members = forecast + innovation @ gain.transpose(0, 2, 1)
-        self.v_hat = self.members.sum(axis=1) * (1.0 / n)
-        return self.v_hat
+        v_hat = np.empty((len(self.rngs), 3))
+        self._step(
+            self.members, self.tau_prev, step[0], step[1], np.ascontiguousarray(z, float),
+            self.restoring, self.inv_mass, self.lin, self.quad, self.r, self.exact, self.h,
+            self.n_sub, v_hat,
+        )  # fmt: skip
+        self.v_hat = v_hat
+        return v_hat
 
     def _draw(self) -> None:
-        """The next `steps` steps of every seed, from its own stream, scaled as the serial."""
-        if self._buf is None:
-            self._buf = np.empty((len(self.rngs), self.steps, 2, self.n, 3))
+        """The next `steps` steps of every seed, from its own stream, scaled as the serial;
+        stored step-major (steps, 2, B, N, 3) so that a step's draws are contiguous."""
+        b, n = len(self.rngs), self.n
+        draws = np.empty((b, self.steps, 2, n, 3))
         for j, rng in enumerate(self.rngs):
-            rng.standard_normal(out=self._buf[j])
-        self._buf[:, :, 0] *= self.sq
-        self._buf[:, :, 1] *= self.sr
+            rng.standard_normal(out=draws[j])
+        draws[:, :, 0] *= self.sq
+        draws[:, :, 1] *= self.sr
+        if self._buf is None:
+            self._buf = np.empty((self.steps, 2, b, n, 3))
+        self._buf[...] = draws.transpose(1, 2, 0, 3, 4)
         self._pos = 0
 
 

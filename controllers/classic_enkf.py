@@ -18,6 +18,9 @@ Conventions shared with the paper's filters: v_hat(0) = 0 and the first measurem
 used (the filter starts at k = 1); an axis with Q = R = 0 is noise-free and takes the exact
 measurement (gain 1). Random draws per step from the controller's own stream: the N process
 noise members (N, 3), then the N measurement perturbations (N, 3).
+
+The step itself is compiled (`controllers.classic_enkf_kernel`), one function for this filter
+and its batch version, so a seed's numbers are the same alone and in a batch.
 """
 
 from __future__ import annotations
@@ -76,19 +79,23 @@ class ClassicEnKFEstimator:
         q = self.options.q_scale * np.asarray(ctx.q, float)
         r = np.asarray(ctx.r, float)
         self.sq, self.sr = np.sqrt(q), np.sqrt(r)
-        self.R = np.diag(r)
-        self.exact_axes = np.flatnonzero((q + r) == 0)
+        self.r = r
+        self.exact = (q + r) == 0  # noise-free axes: gain 1 on themselves
         self.rng = ctx.rng
-        self.members = np.zeros((self.options.n_ensemble, 3))
-        self.tau_prev = np.zeros(3)
+        self.members = np.zeros((1, self.options.n_ensemble, 3))  # one seed of the kernel's batch
+        self.tau_prev = np.zeros((1, 3))
         self.v_hat = np.zeros(3)
         self.first = True
         self._draws: np.ndarray | None = None
         self._pos = 0
+        # numba (and the compiled step, cached on disk) only once a classic filter is used
+        from controllers.classic_enkf_kernel import classic_enkf_step
+
+        self._step = classic_enkf_step
 
     def observe_command(self, tau: np.ndarray) -> None:
         """The command issued at this step, held over the next period (the forecast's input)."""
-        self.tau_prev = np.array(tau, dtype=float)
+        self.tau_prev = np.array(tau, dtype=float).reshape(1, 3)
 
     def update(self, z, prediction, oracle_v_prev=None) -> np.ndarray:
         """Forecast the ensemble through the model, assimilate z; `prediction` is ignored."""
@@ -96,12 +103,13 @@ class ClassicEnKFEstimator:
             self.first = False
             return self.v_hat
         q_draw, r_draw = self._next_draws()
-        n = self.options.n_ensemble
-        forecast = self.propagate(self.members, self.tau_prev) + q_draw
-        dev = forecast - forecast.sum(axis=0) * (1.0 / n)  # sum * 1/n: cheaper than mean()
-        gain = self._gain(dev.T @ dev * (1.0 / (n - 1)))
-        self.members = forecast + (np.asarray(z, float) + r_draw - forecast) @ gain.T
-        self.v_hat = self.members.sum(axis=0) * (1.0 / n)
+        v_hat = np.empty((1, 3))
+        self._step(
+            self.members, self.tau_prev, q_draw[None], r_draw[None],
+            np.asarray(z, float).reshape(1, 3), self.restoring, self.inv_mass, self.lin,
+            self.quad, self.r, self.exact, self.h, self.n_sub, v_hat,
+        )  # fmt: skip
+        self.v_hat = v_hat[0]
         return self.v_hat
 
     def update_floats(self, z: list[float], prediction: list[float], oracle_v_prev=None):
@@ -109,7 +117,8 @@ class ClassicEnKFEstimator:
         return self.update(np.asarray(z, float), prediction).tolist()
 
     def propagate(self, v: np.ndarray, tau: np.ndarray) -> np.ndarray:
-        """Every member (rows of v) through the nominal model over T with tau held (RK4)."""
+        """Every member (rows of v) through the nominal model over T with tau held (RK4): the
+        forecast of the compiled step, in numpy, operation for operation."""
         return nominal_rk4(v, tau, self)
 
     def _next_draws(self) -> tuple[np.ndarray, np.ndarray]:
@@ -129,9 +138,6 @@ class ClassicEnKFEstimator:
         self._pos += 1
         return step[0], step[1]
 
-    def _gain(self, p_minus: np.ndarray) -> np.ndarray:
-        return classic_gain(p_minus, self.R, self.exact_axes)
-
 
 def nominal_rk4(v: np.ndarray, tau: np.ndarray, model: Any) -> np.ndarray:
     """Members v (..., N, 3) through the nominal per-axis model over T with tau held: RK4 in
@@ -150,16 +156,3 @@ def nominal_rk4(v: np.ndarray, tau: np.ndarray, model: Any) -> np.ndarray:
         a4 = net - (lin + quad * np.abs(x)) * x
         v = v + (h / 6.0) * (a1 + a4 + 2.0 * (a2 + a3))
     return v
-
-
-def classic_gain(p_minus: np.ndarray, r: np.ndarray, exact_axes: np.ndarray) -> np.ndarray:
-    """K = P^- (P^- + R)^-1 with the full sample covariance, for one (3, 3) or a stack; gain 1
-    on noise-free axes."""
-    p = p_minus
-    s = p + r
-    if len(exact_axes):
-        p = p.copy()
-        for i in exact_axes:
-            p[..., i, :] = p[..., :, i] = s[..., i, :] = s[..., :, i] = 0.0
-            p[..., i, i] = s[..., i, i] = 1.0
-    return np.swapaxes(np.linalg.solve(s, p), -1, -2)  # P S^-1 = (S^-1 P)^T, both symmetric

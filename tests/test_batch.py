@@ -123,6 +123,49 @@ def test_seeds_that_diverge_mid_batch_end_like_their_serial_run(law):
         assert_same_run(b, s)
 
 
+PLANT_LAWS = [  # with a divergence bound that some seeds of the batch leave and some do not
+    ("tdc", {}, 0.3),
+    ("kf_tde", {}, 0.4),
+    ("enkf_tde", {"n_ensemble": 10}, 0.5),
+    ("linear", {}, 4.0),
+    ("linear", {"estimator": "enkf_classic", "n_ensemble": 10}, 4.0),
+]
+
+
+@pytest.mark.parametrize(("law", "options", "bound"), PLANT_LAWS, ids=str)
+def test_one_batch_of_different_plants_equals_each_plants_serial_run(law, options, bound):
+    """A sweep of the plant's scalings as one batch: every seed on its own plant, equal to its
+    serial run, including seeds that diverge mid-batch while the others go on."""
+    base = drifting(bound)
+    plants = [
+        base,
+        base.with_(name="drag x2", drag_scale=2.0),
+        base.with_(name="added mass x0.5", added_mass_scale=0.5),
+        base.with_(name="buoyancy x1.5", buoyancy_scale=1.5),
+    ]
+    lanes = [(sc, seed) for seed in (0, 1, 2) for sc in plants]
+    make = factory(law, options)
+    batched = run_batch([sc for sc, _ in lanes], make, [seed for _, seed in lanes])
+    statuses = set()
+    for (sc, seed), tr in zip(lanes, batched, strict=True):
+        serial = run(sc, make(), seed)
+        assert tr.scenario == sc.name
+        assert_same_run(tr, serial)
+        statuses.add(serial.status)
+    assert statuses == {"ok", "diverged"}, statuses  # the test needs both kinds
+
+
+def test_a_batch_refuses_scenarios_that_differ_in_more_than_the_plant():
+    from workbench.sim.batch import lane_key
+
+    base = short("paper-case1")
+    assert lane_key(base) == lane_key(base.with_(name="x", drag_scale=3.0))
+    for other in (short("paper-case2"), base.with_(tau_max=150.0), base.with_(psi_c=0.3)):
+        assert lane_key(other) != lane_key(base)
+        with pytest.raises(ValueError, match="plant scalings"):
+            run_batch([base, other], factory("tdc", {}), [0, 1])
+
+
 class GlitchyTDC:
     """TDC that returns a NaN command at step 250 for seeds whose surge measurement is
     positive then (or raises, with `raises`): a seed-dependent failure mid-run, the same
@@ -291,6 +334,19 @@ def _tasks(seeds, spec, scenario, traced_first=True, budget=None):
     ]
 
 
+def test_a_sweep_of_plant_scalings_is_one_batch_task_and_other_changes_are_not():
+    from workbench.study.batch_tasks import BatchTask, group_tasks
+
+    base = short("paper-case1")
+    spec = ControllerSpec("tdc")
+    swept = [base.with_(name=f"drag x{x}", drag_scale=x) for x in (0.5, 1.0, 2.0)]
+    tasks = [t for sc in swept for t in _tasks(range(2), spec, sc, traced_first=False)]
+    tasks += _tasks(range(2), spec, short("paper-case2"), traced_first=False)
+    units = group_tasks(tasks)
+    assert [len(u.tasks) for u in units if isinstance(u, BatchTask)] == [6, 2]
+    assert {t.scenario.name for t in units[0].tasks} == {s.name for s in swept}
+
+
 def test_batch_task_rows_equal_run_task_rows():
     from workbench.study.batch_tasks import BatchTask, group_tasks, run_unit
     from workbench.study.tasks import run_task
@@ -351,22 +407,26 @@ def test_compare_with_and_without_batches_gives_the_same_runs(tmp_path):
 @pytest.mark.parametrize("substeps", [1, 3])
 def test_batched_plant_step_is_the_serial_step_bit_for_bit(substeps):
     """The compiled batched RK4 against model.Plant per seed: heading, current, big and
-    non-finite states, a held command; every number equal, not merely close."""
+    non-finite states, a held command, each seed on its own plant (scaled added mass, drag,
+    buoyancy); every number equal, not merely close."""
     from workbench.sim.batch_plant import BatchPlant
     from workbench.sim.model import Plant
 
-    params = builtin_scenario("paper-case1").plant_vehicle()
     rng = np.random.default_rng(5)
     b = 40
+    base = builtin_scenario("paper-case1")
+    scales = rng.uniform(0.5, 2.0, (b, 3)).tolist()  # floats, as a scenario file gives them
+    plants = [base.with_(added_mass_scale=m, drag_scale=k, buoyancy_scale=w).plant_vehicle()
+              for m, k, w in scales]  # fmt: skip
     pos, vel, cur = (rng.standard_normal((b, 3)) * 10 for _ in range(3))
     tau = rng.standard_normal((b, 3)) * 300
     vel[0, 1], tau[1, 0], pos[2, 2] = np.inf, np.nan, -np.inf
-    batch = BatchPlant(params, b, 0.7, 0.005)
+    batch = BatchPlant(plants, b, 0.7, 0.005)
     batch.pos[:], batch.vel_rel[:], batch.cur = pos, vel, cur
     for _ in range(4):
         batch.advance(tau, substeps)
     for j in range(b):
-        plant = Plant(params, psi_c=0.7, dt=0.005)
+        plant = Plant(plants[j], psi_c=0.7, dt=0.005)
         plant.pos, plant.vel_rel = pos[j].tolist(), vel[j].tolist()
         plant.set_current(cur[j])
         for _ in range(4):

@@ -128,6 +128,25 @@ def test_equals_a_literal_textbook_enkf_whatever_the_draw_block():
         np.testing.assert_allclose(np.array(got), ref, atol=1e-10, err_msg=f"block={block}")
 
 
+def test_the_compiled_3x3_solve_equals_lapack_with_and_without_row_swaps():
+    """The classic EnKF's gain comes from a compiled elimination: against numpy's solve on
+    well-conditioned matrices, symmetric ones and ones whose first pivot is zero (a swap)."""
+    from controllers.classic_enkf_kernel import _solve3
+
+    rng = np.random.default_rng(11)
+    mats = [rng.standard_normal((3, 3)) + 3 * np.eye(3) for _ in range(50)]
+    mats += [a @ a.T + np.diag(rng.uniform(0.01, 1, 3)) for a in rng.standard_normal((50, 3, 3))]
+    mats += [np.array([[0.0, 2.0, 1.0], [1.0, 0.5, 0.0], [3.0, 1.0, 4.0]])]
+    for s in mats:
+        p = rng.standard_normal((3, 3))
+        x = np.empty((3, 3))
+        _solve3(s.copy(), p.copy(), x)
+        np.testing.assert_allclose(x, np.linalg.solve(s, p), rtol=1e-10, atol=1e-12)
+    x = np.empty((3, 3))
+    _solve3(np.zeros((3, 3)), np.eye(3), x)  # singular: no exception, non-finite gains
+    assert not np.isfinite(x).all()
+
+
 def test_noise_free_axis_takes_the_measurement_and_zero_q_follows_the_model():
     # heave noise-free (Q = R = 0): v_hat_z is the measurement exactly
     est = ClassicEnKFEstimator(n_ensemble=20)

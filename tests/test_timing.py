@@ -148,7 +148,7 @@ def test_timing_rejects_bad_repetitions(capsys) -> None:
 
 # --- fast start ---------------------------------------------------------------------------------
 
-HEAVY = ("pandas", "matplotlib", "scipy.stats", "numba")  # numba: only when a batch runs
+HEAVY = ("pandas", "matplotlib", "scipy.stats", "numba")  # numba: once a batch or classic EnKF runs
 PROBE = """
 import runpy, sys
 sys.argv = ["workbench", *sys.argv[1:]]

@@ -5,6 +5,10 @@ keeps its own `SeedSequence` streams (plant, sensor, controller, current), drawn
 order, and the plant and the built-in laws do the serial arithmetic with a leading seed axis,
 so a seed's trace does not depend on the batch it is in (tested to 1e-9 against `run`).
 
+The seeds of one batch may also have different plants (`lane_key`: scenarios that differ only in
+the plant's added mass, drag or buoyancy scalings), so a sweep of those runs as one batch: each
+seed's plant is integrated with its own parameters, and nothing else in the loop differs.
+
 Per seed, as in the serial loop: a non-finite command ends that seed as `failed` at that step,
 a position error beyond the divergence bound (or a non-finite state) ends it as `diverged`; the
 other seeds go on. A stopped seed's lane is still computed (its command zeroed, its state kept
@@ -57,26 +61,49 @@ def can_batch(scenario: Scenario, controller: Any, step_budget_s: float | None =
     )
 
 
+def lane_key(scenario: Scenario) -> str:
+    """Scenarios with the same key can share one batch: they differ at most in their name and
+    in the plant's scalings (added mass, drag, buoyancy). No controller is told those (its
+    context holds the nominal vehicle), so every seed's controller context, noise, reference
+    and limits are the same; only each seed's plant is its own."""
+    plain = scenario.with_(name="lane", added_mass_scale=1.0, drag_scale=1.0, buoyancy_scale=1.0)
+    return plain.digest()
+
+
 def run_batch(
-    scenario: Scenario,
+    scenario: Scenario | Sequence[Scenario],
     controller_factory: Callable[[], Any],
     seeds: Sequence[int],
     step_budget_s: float | None = None,
 ) -> list[Trace]:
     """One trace per seed, in order: `run(scenario, controller_factory(), seed)` for each.
 
-    `controller_factory()` builds a fresh controller; one instance steps the whole batch.
+    `scenario` is one for every seed or one per seed (all with the same `lane_key`: a sweep of
+    the plant's scalings runs as one batch). `controller_factory()` builds a fresh controller;
+    one instance steps the whole batch.
     """
     seeds = [int(s) for s in seeds]
+    if isinstance(scenario, Scenario):
+        scenarios = [scenario] * len(seeds)
+    else:
+        scenarios = list(scenario)
+        if len(scenarios) != len(seeds):
+            raise ValueError(f"{len(scenarios)} scenarios for {len(seeds)} seeds")
+        if len({lane_key(sc) for sc in scenarios}) > 1:
+            raise ValueError("a batch's scenarios may differ only in name and plant scalings")
     if not seeds:
         return []
     controller = controller_factory()
-    if not can_batch(scenario, controller, step_budget_s):
-        return [run(scenario, controller_factory(), s, step_budget_s) for s in seeds]
-    traces = _batch_loop(scenario, controller, seeds)
+    distinct = {sc.digest(): sc for sc in scenarios}.values()
+    if not all(can_batch(sc, controller, step_budget_s) for sc in distinct):
+        return [
+            run(sc, controller_factory(), s, step_budget_s)
+            for sc, s in zip(scenarios, seeds, strict=True)
+        ]
+    traces = _batch_loop(scenarios, controller, seeds)
     return [
-        tr if tr is not None else run(scenario, controller_factory(), s)
-        for tr, s in zip(traces, seeds, strict=True)
+        tr if tr is not None else run(sc, controller_factory(), s)
+        for tr, sc, s in zip(traces, scenarios, seeds, strict=True)
     ]
 
 
@@ -124,8 +151,10 @@ class _Lanes:
         )
 
 
-def _batch_loop(scenario: Scenario, controller: Any, seeds: list[int]) -> list[Trace | None]:
-    """The batched loop; None for every seed when the controller misbehaved as a batch."""
+def _batch_loop(scenarios: list[Scenario], controller: Any, seeds: list[int]) -> list[Trace | None]:
+    """The batched loop; None for every seed when the controller misbehaved as a batch.
+    `scenarios[j]` is seed j's (one `lane_key`: they differ only in the plant)."""
+    scenario = scenarios[0]  # everything but the plant is the same for every seed
     b = len(seeds)
     rngs = [streams(s) for s in seeds]
     n, T = scenario.n_steps, scenario.T
@@ -134,7 +163,7 @@ def _batch_loop(scenario: Scenario, controller: Any, seeds: list[int]) -> list[T
     for arr in (t, pos_r, vel_r, acc_r):  # shared by every seed's trace and observation
         arr.setflags(write=False)
     noise = SeedNoise(scenario, rngs)
-    plant = BatchPlant(scenario.plant_vehicle(), b, scenario.psi_c, scenario.dt)
+    plant = BatchPlant([sc.plant_vehicle() for sc in scenarios], b, scenario.psi_c, scenario.dt)
     J = plant_rotation(scenario.psi_c)
     if noise.has_current:
         plant.cur = noise.current_body(0, J)
@@ -145,7 +174,10 @@ def _batch_loop(scenario: Scenario, controller: Any, seeds: list[int]) -> list[T
     wants_oracle = bool(getattr(controller, "needs_oracle", False))
     try:
         controller.reset_batch(
-            [control_context(scenario, controller, r["controller"]) for r in rngs]
+            [
+                control_context(sc, controller, r["controller"])
+                for sc, r in zip(scenarios, rngs, strict=True)
+            ]
         )
     except Exception:  # noqa: BLE001 - per-seed runs give each seed its own failure
         return [None] * b
@@ -171,9 +203,9 @@ def _batch_loop(scenario: Scenario, controller: Any, seeds: list[int]) -> list[T
             try:
                 tau = np.asarray(controller.step_batch(obs), dtype=float)
             except Exception:  # noqa: BLE001
-                return _rerun_active(lanes, scenario, controller, seeds, (t, pos_r, vel_r))
+                return _rerun_active(lanes, scenarios, controller, seeds, (t, pos_r, vel_r))
             if tau.shape != (b, 3):
-                return _rerun_active(lanes, scenario, controller, seeds, (t, pos_r, vel_r))
+                return _rerun_active(lanes, scenarios, controller, seeds, (t, pos_r, vel_r))
             if not np.isfinite(tau).all():
                 bad = lanes.active & ~np.isfinite(tau).all(axis=1)
                 for j in np.flatnonzero(bad):
@@ -212,8 +244,8 @@ def _batch_loop(scenario: Scenario, controller: Any, seeds: list[int]) -> list[T
                 if not lanes.active.any():
                     break
     info = _batch_info(controller, b)
-    meta = _meta(scenario, controller)
-    return [_trace(meta, lanes, j, s, t, pos_r, vel_r, info[j]) for j, s in enumerate(seeds)]
+    metas = _metas(scenarios, controller)
+    return [_trace(metas[j], lanes, j, s, t, pos_r, vel_r, info[j]) for j, s in enumerate(seeds)]
 
 
 def _diverged(lanes: _Lanes, worst: np.ndarray, nu: np.ndarray, bound: float, step: int) -> None:
@@ -234,12 +266,12 @@ def _park(plant: BatchPlant, active: np.ndarray) -> None:
     plant.vel_rel[idle] = 0.0
 
 
-def _rerun_active(lanes, scenario, controller, seeds, grid) -> list[Trace | None]:
+def _rerun_active(lanes, scenarios, controller, seeds, grid) -> list[Trace | None]:
     """The batch misbehaved at this step: seeds already stopped keep their traces (they are
     the serial ones); the others (None) are re-run per seed by the caller."""
-    meta = _meta(scenario, controller)
+    metas = _metas(scenarios, controller)
     return [
-        None if lanes.active[j] else _trace(meta, lanes, j, s, *grid, {})
+        None if lanes.active[j] else _trace(metas[j], lanes, j, s, *grid, {})
         for j, s in enumerate(seeds)
     ]
 
@@ -253,6 +285,13 @@ def _batch_info(controller: Any, b: int) -> list[dict[str, float]]:
         return [{str(k): float(v) for k, v in dict(r).items()} for r in rows]
     except Exception:  # noqa: BLE001 - counters are optional; the runs stand
         return [{} for _ in range(b)]
+
+
+def _metas(scenarios: list[Scenario], controller: Any) -> list[dict[str, Any]]:
+    """Each seed's Trace fields common to its scenario (computed once per scenario)."""
+    by_scenario = {id(sc): sc for sc in scenarios}
+    meta = {key: _meta(sc, controller) for key, sc in by_scenario.items()}
+    return [meta[id(sc)] for sc in scenarios]
 
 
 def _meta(scenario: Scenario, controller: Any) -> dict[str, Any]:

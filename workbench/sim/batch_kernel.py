@@ -20,7 +20,7 @@ def advance_seeds(
     pos: np.ndarray,
     vel: np.ndarray,
     tau_net: np.ndarray,
-    m: np.ndarray,
+    inv_m: np.ndarray,
     k: np.ndarray,
     kq: np.ndarray,
     dt: float,
@@ -32,7 +32,8 @@ def advance_seeds(
 ) -> None:  # pragma: no cover - compiled; tested through the batched runs
     """n_substeps RK4 steps of dt per seed, in place (`model.Plant.advance` per seed): vel
     (B, 3) relative body velocity, pos (B, 3) earth position, tau_net = tau - g held, cur
-    (B, 3) the current in the body frame, moved (B, 3) scratch for the displacement.
+    (B, 3) the current in the body frame, moved (B, 3) scratch for the displacement; each seed's
+    own vehicle as inv_m = 1 / m, k, kq (B, 3) (seeds of one batch may have different plants).
 
     Every array is column-major, so one axis of all seeds is contiguous and the inner loop over
     seeds is vectorised (the same operations on each seed, so the same rounding as serial).
@@ -42,20 +43,20 @@ def advance_seeds(
     span = n_substeps * dt
     b = vel.shape[0]
     for a in range(3):  # model.axis_rk4, n_substeps times, for every seed at once
-        ka, kqa, inv_m = k[a], kq[a], 1.0 / m[a]
+        ka, kqa, ima = k[:, a], kq[:, a], inv_m[:, a]
         va, ta, da = vel[:, a], tau_net[:, a], moved[:, a]
         for j in range(b):
             da[j] = 0.0
         for _ in range(n_substeps):
             for j in range(b):
-                v, t = va[j], ta[j]
-                a1 = (t - (ka + kqa * abs(v)) * v) * inv_m
+                v, t, kj, kqj, imj = va[j], ta[j], ka[j], kqa[j], ima[j]
+                a1 = (t - (kj + kqj * abs(v)) * v) * imj
                 v2 = v + half * a1
-                a2 = (t - (ka + kqa * abs(v2)) * v2) * inv_m
+                a2 = (t - (kj + kqj * abs(v2)) * v2) * imj
                 v3 = v + half * a2
-                a3 = (t - (ka + kqa * abs(v3)) * v3) * inv_m
+                a3 = (t - (kj + kqj * abs(v3)) * v3) * imj
                 v4 = v + dt * a3
-                a4 = (t - (ka + kqa * abs(v4)) * v4) * inv_m
+                a4 = (t - (kj + kqj * abs(v4)) * v4) * imj
                 va[j] = v + sixth * (a1 + 2.0 * a2 + 2.0 * a3 + a4)
                 da[j] += sixth * (v + 2.0 * v2 + 2.0 * v3 + v4)
     for j in range(b):  # the current's drift, then J(psi_c) to the earth frame

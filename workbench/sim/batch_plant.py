@@ -12,6 +12,7 @@ any number of seeds.
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 
 import numpy as np
 
@@ -22,18 +23,30 @@ CHUNK = 512  # control steps of noise drawn at once per seed
 
 
 class BatchPlant:
-    """B true vehicles with heading held: earth position and relative body velocity (B, 3)."""
+    """B true vehicles with heading held: earth position and relative body velocity (B, 3).
 
-    def __init__(self, params: VehicleParams, b: int, psi_c: float, dt: float) -> None:
-        params.validate()
-        if params.has_yaw:
-            raise ValueError("the batched plant holds heading; a yaw model runs per seed")
+    `params` is one vehicle for every seed, or one per seed: seeds of one batch may have
+    different plants (a sweep of added mass, drag or buoyancy), each integrated as its own.
+    """
+
+    def __init__(
+        self, params: VehicleParams | Sequence[VehicleParams], b: int, psi_c: float, dt: float
+    ) -> None:
+        lanes = [params] * b if isinstance(params, VehicleParams) else list(params)
+        if len(lanes) != b:
+            raise ValueError(f"{len(lanes)} vehicles for a batch of {b} seeds")
+        for p in lanes:
+            p.validate()
+            if p.has_yaw:
+                raise ValueError("the batched plant holds heading; a yaw model runs per seed")
         self.dt = dt
         self.c, self.s = math.cos(psi_c), math.sin(psi_c)
-        self.m = np.array([params.m_u, params.m_v, params.m_w])
-        self.k = np.array([params.k_u, params.k_v, params.k_w])
-        self.kq = np.array([params.k_uu, params.k_vv, params.k_ww])
-        self.g = np.array([0.0, 0.0, -params.W])
+        # per seed, column-major (B, 3): the compiled loop's layout
+        m = _lane_rows(lanes, lambda p: (p.m_u, p.m_v, p.m_w))
+        self.inv_m = np.asfortranarray(1.0 / m)  # model.axis_rk4's 1.0 / m, seed by seed
+        self.k = _lane_rows(lanes, lambda p: (p.k_u, p.k_v, p.k_w))
+        self.kq = _lane_rows(lanes, lambda p: (p.k_uu, p.k_vv, p.k_ww))
+        self.g = _lane_rows(lanes, lambda p: (0.0, 0.0, -p.W))
         self.pos = seed_rows(b)
         self.vel_rel = seed_rows(b)
         self.cur = seed_rows(b)  # the current in the body frame, set by the runner (else 0)
@@ -53,10 +66,15 @@ class BatchPlant:
         # column-major throughout (the compiled loop's layout: one compile, vectorised)
         self.vel_rel = np.asfortranarray(self.vel_rel)
         self._advance(
-            self.pos, self.vel_rel, np.subtract(tau, self.g, order="F"), self.m, self.k,
+            self.pos, self.vel_rel, np.subtract(tau, self.g, order="F"), self.inv_m, self.k,
             self.kq, self.dt, int(n_substeps), np.asfortranarray(self.cur), self.c, self.s,
             self._moved,
         )  # fmt: skip
+
+
+def _lane_rows(lanes: Sequence[VehicleParams], row) -> np.ndarray:
+    """One row of three parameters per seed, column-major (B, 3)."""
+    return np.asfortranarray(np.array([row(p) for p in lanes], dtype=float).reshape(-1, 3))
 
 
 def seed_rows(b: int) -> np.ndarray:

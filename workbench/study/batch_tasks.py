@@ -1,8 +1,10 @@
 """Batched Monte Carlo in a study: the seeds of one cell run as one batch task.
 
 `group_tasks` turns the unique runs of a study into units: a `BatchTask` holds up to
-`MAX_BATCH` tasks of the same scenario (digest) and controller spec whose controller supports
-the batch protocol (`workbench.sim.batch.can_batch`); every other task stays a `RunTask`.
+`MAX_BATCH` tasks of one controller spec whose controller supports the batch protocol
+(`workbench.sim.batch.can_batch`) on scenarios that can share a batch (the same scenario, or
+scenarios that differ only in the plant's scalings: `workbench.sim.batch.lane_key`, so the
+cells of an added-mass or drag sweep are one batch); every other task stays a `RunTask`.
 `run_unit` runs either and returns the per-task results `run_task` would return (row + small
 trace), so run ids, the results cache and the report do not change. A seed's numbers do not
 depend on its batch (workbench.sim.batch), so batching is only a matter of speed.
@@ -18,7 +20,7 @@ from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import Any
 
-from workbench.sim.batch import can_batch, run_batch
+from workbench.sim.batch import can_batch, lane_key, run_batch
 from workbench.sim.registry import controller_entries, make_controller
 from workbench.study.tasks import RunTask, deadline_failure, run_task, task_result
 
@@ -43,17 +45,22 @@ def _batchable(task: RunTask) -> bool:
 
 
 def group_tasks(tasks: Sequence[RunTask], max_batch: int = MAX_BATCH) -> list[RunTask | BatchTask]:
-    """Units in first-mention order: batches of one (scenario, spec), the rest as they are."""
+    """Units in first-mention order: batches of one (lane key, spec), the rest as they are."""
     groups: dict[tuple, list[RunTask]] = {}
     units: list[Any] = []
     verdict: dict[tuple, bool] = {}
+    lanes: dict[str, str] = {}  # scenario digest -> lane key
     for task in tasks:
-        key = (task.scenario.digest(), task.spec.key(), task.sources, task.step_budget_s)
-        if key not in verdict:
-            verdict[key] = _batchable(task)
-        if not verdict[key]:
+        digest = task.scenario.digest()
+        cell = (digest, task.spec.key(), task.sources, task.step_budget_s)
+        if cell not in verdict:
+            verdict[cell] = _batchable(task)
+        if not verdict[cell]:
             units.append(task)
             continue
+        if digest not in lanes:
+            lanes[digest] = lane_key(task.scenario)
+        key = (lanes[digest], *cell[1:])
         if key not in groups:
             groups[key] = []
             units.append(key)  # placeholder: the group's batches go where it first appears
@@ -78,7 +85,7 @@ def run_unit(unit: RunTask | BatchTask) -> list[dict[str, Any]]:
     try:
         entries = controller_entries(list(first.sources))
         traces = run_batch(
-            first.scenario,
+            [t.scenario for t in unit.tasks],
             lambda: make_controller(first.spec, entries),
             [t.seed for t in unit.tasks],
         )
