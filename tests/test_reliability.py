@@ -200,8 +200,12 @@ def test_killed_workers_stop_the_compare_with_a_message_and_resume_finishes(
         wait_until_gated(proc, out)
         workers = pool_workers(proc.pid)
         assert workers, "no worker processes found"
-        for pid in workers:  # alive: one waits at the gate, and the compare is not done
-            os.kill(pid, signal.SIGKILL)  # e.g. the out-of-memory killer
+        # the first is alive (the compare waits at the gate, it cannot be done); once it is
+        # killed the compare stops its pool, which may reap the others before this loop does
+        os.kill(workers[0], signal.SIGKILL)  # e.g. the out-of-memory killer
+        for pid in workers[1:]:
+            with contextlib.suppress(ProcessLookupError):
+                os.kill(pid, signal.SIGKILL)
         _, err = proc.communicate(timeout=60)
     finally:
         stop_session(proc)
