@@ -83,18 +83,15 @@ def run_batch(
     one instance steps the whole batch.
     """
     seeds = [int(s) for s in seeds]
-    if isinstance(scenario, Scenario):
-        scenarios = [scenario] * len(seeds)
-    else:
-        scenarios = list(scenario)
-        if len(scenarios) != len(seeds):
-            raise ValueError(f"{len(scenarios)} scenarios for {len(seeds)} seeds")
-        if len({lane_key(sc) for sc in scenarios}) > 1:
-            raise ValueError("a batch's scenarios may differ only in name and plant scalings")
+    scenarios = [scenario] * len(seeds) if isinstance(scenario, Scenario) else list(scenario)
+    if len(scenarios) != len(seeds):
+        raise ValueError(f"{len(scenarios)} scenarios for {len(seeds)} seeds")
+    distinct = list({id(sc): sc for sc in scenarios}.values())  # a digest per object, not seed
+    if len({lane_key(sc) for sc in distinct}) > 1:
+        raise ValueError("a batch's scenarios may differ only in name and plant scalings")
     if not seeds:
         return []
     controller = controller_factory()
-    distinct = {sc.digest(): sc for sc in scenarios}.values()
     if not all(can_batch(sc, controller, step_budget_s) for sc in distinct):
         return [
             run(sc, controller_factory(), s, step_budget_s)
@@ -163,7 +160,8 @@ def _batch_loop(scenarios: list[Scenario], controller: Any, seeds: list[int]) ->
     for arr in (t, pos_r, vel_r, acc_r):  # shared by every seed's trace and observation
         arr.setflags(write=False)
     noise = SeedNoise(scenario, rngs)
-    plant = BatchPlant([sc.plant_vehicle() for sc in scenarios], b, scenario.psi_c, scenario.dt)
+    vehicles = {id(sc): sc.plant_vehicle() for sc in scenarios}  # one per scenario, not seed
+    plant = BatchPlant([vehicles[id(sc)] for sc in scenarios], b, scenario.psi_c, scenario.dt)
     J = plant_rotation(scenario.psi_c)
     if noise.has_current:
         plant.cur = noise.current_body(0, J)

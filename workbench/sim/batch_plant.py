@@ -35,7 +35,7 @@ class BatchPlant:
         lanes = [params] * b if isinstance(params, VehicleParams) else list(params)
         if len(lanes) != b:
             raise ValueError(f"{len(lanes)} vehicles for a batch of {b} seeds")
-        for p in lanes:
+        for p in {id(p): p for p in lanes}.values():
             p.validate()
             if p.has_yaw:
                 raise ValueError("the batched plant holds heading; a yaw model runs per seed")
