@@ -269,8 +269,9 @@ def test_dask_executor_gives_identical_results(serial: Path, tmp_path: Path) -> 
     from distributed import LocalCluster
 
     out = tmp_path / "r"
+    # its HTTP server on any free port: two suites at once must not both ask for 8787
     with LocalCluster(
-        processes=False, n_workers=1, threads_per_worker=2, dashboard_address=None
+        processes=False, n_workers=1, threads_per_worker=2, dashboard_address=":0"
     ) as cluster:
         rc = main(
             ["compare", *SMALL, "--out", str(out), "--executor", "dask"]
