@@ -36,3 +36,29 @@ def test_submit_on_a_broken_pool_is_an_executor_error(monkeypatch) -> None:
 def test_pool_delivers_every_result() -> None:
     out = dict(ProcessExecutor(2).imap(_square, list(range(7))))
     assert out == {i: i * i for i in range(7)}
+
+
+def test_stopping_a_pool_waits_for_its_manager_thread() -> None:
+    """concurrent.futures' exit hook writes to the pool manager thread's wake-up pipe, which
+    that thread closes as it ends: stopping a pool (a worker died, Ctrl-C, a deadline) must
+    wait for the thread, or the exit can print an 'OSError: Bad file descriptor' traceback
+    after the tool's message. shutdown(wait=False) drops the pool's reference to the thread,
+    so it has to be taken before."""
+    import multiprocessing
+
+    from workbench.study.executor import _terminate
+
+    pool = ProcessPoolExecutor(2, mp_context=multiprocessing.get_context("spawn"))
+    assert pool.submit(_square, 3).result() == 9
+    manager = pool._executor_manager_thread
+    joined = []
+    real_join = manager.join
+
+    def join(timeout=None):
+        joined.append(timeout)
+        real_join(timeout)
+
+    manager.join = join
+    _terminate(pool)
+    assert joined, "the manager thread was not waited for"
+    assert not manager.is_alive()

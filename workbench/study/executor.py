@@ -193,17 +193,18 @@ class ProcessExecutor:
 
 def _terminate(pool: ProcessPoolExecutor) -> None:
     """Stop now: cancel queued work and end the worker processes (3.11 has no public API)."""
-    processes = list(getattr(pool, "_processes", {}).values())
+    processes = list((getattr(pool, "_processes", None) or {}).values())
+    # the pool's manager thread closes its wake-up pipe as it ends; left running, it races
+    # concurrent.futures' exit hook, which writes to that pipe (a stray "Bad file descriptor"
+    # traceback after the compare's own message), so it is waited for below. Taken before
+    # shutdown(wait=False), which drops the pool's reference to it.
+    manager = getattr(pool, "_executor_manager_thread", None)
     pool.shutdown(wait=False, cancel_futures=True)
     for proc in processes:
         if proc.is_alive():
             proc.terminate()
     for proc in processes:
         proc.join(timeout=5)
-    # the pool's manager thread closes its wake-up pipe as it ends; left running, it races
-    # concurrent.futures' exit hook, which writes to that pipe (a stray "Bad file descriptor"
-    # traceback after the compare's own message): let it finish first
-    manager = getattr(pool, "_executor_manager_thread", None)
     if manager is not None and manager.is_alive():
         manager.join(timeout=10)
 
