@@ -205,7 +205,7 @@ def _terminate(pool: ProcessPoolExecutor) -> None:
             proc.terminate()
     for proc in processes:
         proc.join(timeout=5)
-    if manager is not None and manager.is_alive():
+    if manager is not None:  # (a thread that has already ended returns at once)
         manager.join(timeout=10)
 
 
