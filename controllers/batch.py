@@ -24,7 +24,7 @@ from typing import Any
 import numpy as np
 
 from controllers.base import ControlContext, ObservationBatch
-from controllers.classic_enkf import MAX_SUBSTEP, ClassicEnKFEstimator
+from controllers.classic_enkf import ClassicEnKFEstimator, ClassicModel
 from controllers.estimators import EnKFEstimator, KalmanEstimator, RawEstimator
 
 # normals held at once by the batched EnKF (B x steps x 2N x 3); 8 M doubles = 64 MB
@@ -173,21 +173,8 @@ class BatchClassicEnKF:
         self.q_scale = q_scale
 
     def reset(self, ctxs: Sequence[ControlContext]) -> None:
-        ctx = ctxs[0]  # one scenario per batch: the same nominal model and noise for every seed
-        nominal = ctx.nominal
-        if nominal is None:
-            raise TypeError("estimator enkf_classic: needs a nominal model (ctx.nominal)")
-        mass = np.asarray(nominal.mass, float)
-        self.inv_mass = 1.0 / mass
-        self.lin = np.asarray(nominal.linear_drag, float) / mass
-        self.quad = np.asarray(nominal.quadratic_drag, float) / mass
-        self.restoring = np.asarray(nominal.restoring, float)
-        self.n_sub = max(1, math.ceil(ctx.T / MAX_SUBSTEP - 1e-9))
-        self.h = ctx.T / self.n_sub
-        q = self.q_scale * np.asarray(ctx.q, float)
-        self.r = np.asarray(ctx.r, float)
-        self.sq, self.sr = np.sqrt(q), np.sqrt(self.r)
-        self.exact = (q + self.r) == 0
+        # one scenario per batch: the same nominal model and noise for every seed
+        self.model = ClassicModel.from_context(ctxs[0], self.q_scale)
         self.rngs = [c.rng for c in ctxs]
         b = len(ctxs)
         self.members = np.zeros((b, self.n, 3))
@@ -197,9 +184,6 @@ class BatchClassicEnKF:
         self.steps = max(1, min(64, ENKF_DRAW_BUDGET // (b * 6 * self.n)))
         self._pos = self.steps
         self._buf: np.ndarray | None = None
-        from controllers.classic_enkf_kernel import classic_enkf_step
-
-        self._step = classic_enkf_step
 
     def observe_command(self, tau: np.ndarray) -> None:
         self.tau_prev = np.array(tau, dtype=float, order="C")
@@ -212,14 +196,9 @@ class BatchClassicEnKF:
             self._draw()
         step = self._buf[self._pos]  # (2, B, N, 3): this step's draws of every seed
         self._pos += 1
-        v_hat = np.empty((len(self.rngs), 3))
-        self._step(
-            self.members, self.tau_prev, step[0], step[1], np.ascontiguousarray(z, float),
-            self.restoring, self.inv_mass, self.lin, self.quad, self.r, self.exact, self.h,
-            self.n_sub, v_hat,
-        )  # fmt: skip
-        self.v_hat = v_hat
-        return v_hat
+        z_rows = np.ascontiguousarray(z, float)
+        self.v_hat = self.model.step(self.members, self.tau_prev, step[0], step[1], z_rows)
+        return self.v_hat
 
     def _draw(self) -> None:
         """The next `steps` steps of every seed, from its own stream, scaled as the serial;
@@ -228,8 +207,8 @@ class BatchClassicEnKF:
         draws = np.empty((b, self.steps, 2, n, 3))
         for j, rng in enumerate(self.rngs):
             rng.standard_normal(out=draws[j])
-        draws[:, :, 0] *= self.sq
-        draws[:, :, 1] *= self.sr
+        draws[:, :, 0] *= self.model.sq
+        draws[:, :, 1] *= self.model.sr
         if self._buf is None:
             self._buf = np.empty((self.steps, 2, b, n, 3))
         self._buf[...] = draws.transpose(1, 2, 0, 3, 4)

@@ -48,6 +48,74 @@ class ClassicEnKFOptions:
         require(1 <= self.block <= 100_000, owner, "block", self.block, "1..100000")
 
 
+@dataclass(frozen=True)
+class ClassicModel:
+    """What the filter knows, worked out once per run: the nominal per-axis model (per unit mass,
+    which saves operations in the forecast), the RK4 sub-steps and the noise it assumes.
+
+    The serial filter and its batch version both build it here and step through `step`, so the
+    two cannot disagree on a constant.
+    """
+
+    inv_mass: np.ndarray  # (3,) 1 / M_i
+    lin: np.ndarray  # (3,) k_i / M_i
+    quad: np.ndarray  # (3,) kq_i / M_i
+    restoring: np.ndarray  # (3,) g_i, N
+    n_sub: int  # RK4 sub-steps per control period
+    h: float  # s, one sub-step
+    r: np.ndarray  # (3,) measurement noise variance R
+    sq: np.ndarray  # (3,) sqrt(q_scale * Q): process-noise scale
+    sr: np.ndarray  # (3,) sqrt(R): measurement-perturbation scale
+    exact: np.ndarray  # (3,) bool, Q = R = 0: noise-free axes, gain 1 on themselves
+    kernel: Any  # the compiled step (`classic_enkf_kernel.classic_enkf_step`)
+
+    @classmethod
+    def from_context(cls, ctx: ControlContext, q_scale: float) -> ClassicModel:
+        nominal = ctx.nominal
+        if nominal is None:
+            raise ControllerError(
+                "estimator enkf_classic: needs a nominal model (ctx.nominal is None); "
+                "its law must forward needs_nominal_model = True"
+            )
+        mass = np.asarray(nominal.mass, float)
+        n_sub = max(1, math.ceil(ctx.T / MAX_SUBSTEP - 1e-9))
+        q = q_scale * np.asarray(ctx.q, float)
+        r = np.asarray(ctx.r, float)
+        # numba (and the compiled step, cached on disk) only once a classic filter is used
+        from controllers.classic_enkf_kernel import classic_enkf_step
+
+        return cls(
+            inv_mass=1.0 / mass,
+            lin=np.asarray(nominal.linear_drag, float) / mass,
+            quad=np.asarray(nominal.quadratic_drag, float) / mass,
+            restoring=np.asarray(nominal.restoring, float),
+            n_sub=n_sub,
+            h=ctx.T / n_sub,
+            r=r,
+            sq=np.sqrt(q),
+            sr=np.sqrt(r),
+            exact=(q + r) == 0,
+            kernel=classic_enkf_step,
+        )
+
+    def step(
+        self,
+        members: np.ndarray,
+        tau_prev: np.ndarray,
+        q_draw: np.ndarray,
+        r_draw: np.ndarray,
+        z: np.ndarray,
+    ) -> np.ndarray:
+        """One forecast and analysis of B seeds' ensembles, in place: members (B, N, 3), tau_prev
+        and z (B, 3), scaled draws (B, N, 3) each. Returns the new estimates (B, 3)."""
+        v_hat = np.empty((members.shape[0], 3))
+        self.kernel(
+            members, tau_prev, q_draw, r_draw, z, self.restoring, self.inv_mass, self.lin,
+            self.quad, self.r, self.exact, self.h, self.n_sub, v_hat,
+        )  # fmt: skip
+        return v_hat
+
+
 class ClassicEnKFEstimator:
     """Stochastic EnKF whose forecast is the nominal per-axis vehicle model (no TDE)."""
 
@@ -63,24 +131,7 @@ class ClassicEnKFEstimator:
         )
 
     def reset(self, ctx: ControlContext) -> None:
-        nominal = ctx.nominal
-        if nominal is None:
-            raise ControllerError(
-                "estimator enkf_classic: needs a nominal model (ctx.nominal is None); "
-                "its law must forward needs_nominal_model = True"
-            )
-        mass = np.asarray(nominal.mass, float)
-        self.inv_mass = 1.0 / mass
-        self.lin = np.asarray(nominal.linear_drag, float) / mass  # per unit mass: fewer ops
-        self.quad = np.asarray(nominal.quadratic_drag, float) / mass
-        self.restoring = np.asarray(nominal.restoring, float)
-        self.n_sub = max(1, math.ceil(ctx.T / MAX_SUBSTEP - 1e-9))
-        self.h = ctx.T / self.n_sub
-        q = self.options.q_scale * np.asarray(ctx.q, float)
-        r = np.asarray(ctx.r, float)
-        self.sq, self.sr = np.sqrt(q), np.sqrt(r)
-        self.r = r
-        self.exact = (q + r) == 0  # noise-free axes: gain 1 on themselves
+        self.model = ClassicModel.from_context(ctx, self.options.q_scale)
         self.rng = ctx.rng
         self.members = np.zeros((1, self.options.n_ensemble, 3))  # one seed of the kernel's batch
         self.tau_prev = np.zeros((1, 3))
@@ -88,10 +139,6 @@ class ClassicEnKFEstimator:
         self.first = True
         self._draws: np.ndarray | None = None
         self._pos = 0
-        # numba (and the compiled step, cached on disk) only once a classic filter is used
-        from controllers.classic_enkf_kernel import classic_enkf_step
-
-        self._step = classic_enkf_step
 
     def observe_command(self, tau: np.ndarray) -> None:
         """The command issued at this step, held over the next period (the forecast's input)."""
@@ -103,12 +150,8 @@ class ClassicEnKFEstimator:
             self.first = False
             return self.v_hat
         q_draw, r_draw = self._next_draws()
-        v_hat = np.empty((1, 3))
-        self._step(
-            self.members, self.tau_prev, q_draw[None], r_draw[None],
-            np.asarray(z, float).reshape(1, 3), self.restoring, self.inv_mass, self.lin,
-            self.quad, self.r, self.exact, self.h, self.n_sub, v_hat,
-        )  # fmt: skip
+        z_row = np.asarray(z, float).reshape(1, 3)
+        v_hat = self.model.step(self.members, self.tau_prev, q_draw[None], r_draw[None], z_row)
         self.v_hat = v_hat[0]
         return self.v_hat
 
@@ -119,7 +162,7 @@ class ClassicEnKFEstimator:
     def propagate(self, v: np.ndarray, tau: np.ndarray) -> np.ndarray:
         """Every member (rows of v) through the nominal model over T with tau held (RK4): the
         forecast of the compiled step, in numpy, operation for operation."""
-        return nominal_rk4(v, tau, self)
+        return nominal_rk4(v, tau, self.model)
 
     def _next_draws(self) -> tuple[np.ndarray, np.ndarray]:
         """This step's process-noise members and measurement perturbations, (N, 3) each.
@@ -131,8 +174,8 @@ class ClassicEnKFEstimator:
         if self._draws is None or self._pos == len(self._draws):
             n, b = self.options.n_ensemble, self.options.block
             draws = self.rng.standard_normal((b, 2, n, 3))
-            draws[:, 0] *= self.sq
-            draws[:, 1] *= self.sr
+            draws[:, 0] *= self.model.sq
+            draws[:, 1] *= self.model.sr
             self._draws, self._pos = draws, 0
         step = self._draws[self._pos]
         self._pos += 1

@@ -18,6 +18,7 @@ import workbench.report.beyond_stats as BS
 import workbench.report.beyond_text as BT
 import workbench.study.beyond as B
 from controllers.base import ControlContext, ControllerError
+from controllers.batch import batch_estimator
 from controllers.classic_enkf import ClassicEnKFEstimator
 from controllers.enkf_tde import EnKFTDEController, KFTDEController
 from controllers.estimators import EnKFEstimator, KalmanEstimator
@@ -176,6 +177,8 @@ def test_needs_the_nominal_model_and_the_laws_forward_that():
     est = ClassicEnKFEstimator()
     with pytest.raises(ControllerError, match="nominal"):
         est.reset(context([0.1] * 3, [0.1] * 3, nominal=False))
+    with pytest.raises(ControllerError, match="enkf_classic: needs a nominal model"):
+        batch_estimator(est).reset([context([0.1] * 3, [0.1] * 3, nominal=False)] * 2)
     # the runner hands the *nominal* model even when the plant is scaled
     trace = run(SHORT.with_(duration=1.0, steady_start=0.5, drag_scale=2.0), classic_tdc(), 0)
     assert trace.status == "ok"
