@@ -98,6 +98,19 @@ class ClassicModel:
             kernel=classic_enkf_step,
         )
 
+    def forecast(self, v: np.ndarray, tau: np.ndarray) -> np.ndarray:
+        """Rows of v (M, 3) through the nominal model over T with tau held: the compiled
+        forecast that `step` runs, before the process noise is added."""
+        from controllers.classic_enkf_kernel import nominal_forecast
+
+        v = np.ascontiguousarray(v, dtype=float)
+        out = np.empty_like(v)
+        nominal_forecast(
+            v, np.asarray(tau, float), self.restoring, self.inv_mass, self.lin, self.quad,
+            self.h, self.n_sub, out,
+        )  # fmt: skip
+        return out
+
     def step(
         self,
         members: np.ndarray,
@@ -161,8 +174,8 @@ class ClassicEnKFEstimator:
 
     def propagate(self, v: np.ndarray, tau: np.ndarray) -> np.ndarray:
         """Every member (rows of v) through the nominal model over T with tau held (RK4): the
-        forecast of the compiled step, in numpy, operation for operation."""
-        return nominal_rk4(v, tau, self.model)
+        compiled step's own forecast, before the process noise."""
+        return self.model.forecast(v, tau)
 
     def _next_draws(self) -> tuple[np.ndarray, np.ndarray]:
         """This step's process-noise members and measurement perturbations, (N, 3) each.
@@ -180,22 +193,3 @@ class ClassicEnKFEstimator:
         step = self._draws[self._pos]
         self._pos += 1
         return step[0], step[1]
-
-
-def nominal_rk4(v: np.ndarray, tau: np.ndarray, model: Any) -> np.ndarray:
-    """Members v (..., N, 3) through the nominal per-axis model over T with tau held: RK4 in
-    `model.n_sub` steps of `model.h` (elementwise, so any leading seed axis gives each seed the
-    same numbers); `model` carries restoring, inv_mass, lin, quad."""
-    net = (tau - model.restoring) * model.inv_mass
-    lin, quad, h = model.lin, model.quad, model.h
-    half = 0.5 * h
-    for _ in range(model.n_sub):
-        a1 = net - (lin + quad * np.abs(v)) * v
-        x = v + half * a1
-        a2 = net - (lin + quad * np.abs(x)) * x
-        x = v + half * a2
-        a3 = net - (lin + quad * np.abs(x)) * x
-        x = v + h * a3
-        a4 = net - (lin + quad * np.abs(x)) * x
-        v = v + (h / 6.0) * (a1 + a4 + 2.0 * (a2 + a3))
-    return v

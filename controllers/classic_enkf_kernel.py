@@ -47,6 +47,40 @@ def _solve3(s: np.ndarray, p: np.ndarray, x: np.ndarray) -> None:  # pragma: no 
 
 
 @numba.njit(cache=True, error_model="numpy")
+def nominal_forecast(
+    v: np.ndarray,
+    tau: np.ndarray,
+    net_offset: np.ndarray,
+    inv_mass: np.ndarray,
+    lin: np.ndarray,
+    quad: np.ndarray,
+    h: float,
+    n_sub: int,
+    out: np.ndarray,
+) -> None:  # pragma: no cover - compiled; tested through the filter
+    """Rows of v (M, 3) through the nominal per-axis model over one control period with tau
+    (3,) held: RK4 in n_sub steps of h, net = (tau - restoring) / mass, written to out (M, 3).
+    The filter's forecast (before the process noise), and what `propagate` shows of it."""
+    half = 0.5 * h
+    sixth = h / 6.0
+    for a in range(3):
+        net = (tau[a] - net_offset[a]) * inv_mass[a]
+        la, qa = lin[a], quad[a]
+        for i in range(v.shape[0]):
+            x = v[i, a]
+            for _ in range(n_sub):
+                a1 = net - (la + qa * abs(x)) * x
+                w = x + half * a1
+                a2 = net - (la + qa * abs(w)) * w
+                w = x + half * a2
+                a3 = net - (la + qa * abs(w)) * w
+                w = x + h * a3
+                a4 = net - (la + qa * abs(w)) * w
+                x = x + sixth * (a1 + a4 + 2.0 * (a2 + a3))
+            out[i, a] = x
+
+
+@numba.njit(cache=True, error_model="numpy")
 def classic_enkf_step(
     members: np.ndarray,
     tau: np.ndarray,
@@ -72,8 +106,6 @@ def classic_enkf_step(
     gain 1 on itself and 0 elsewhere; members += (z[j] + r_draw[j] - forecast) K^T.
     """
     b, n = members.shape[0], members.shape[1]
-    half = 0.5 * h
-    sixth = h / 6.0
     inv_n = 1.0 / n
     inv_n1 = 1.0 / (n - 1)
     f = np.empty((n, 3))
@@ -82,21 +114,10 @@ def classic_enkf_step(
     s = np.empty((3, 3))
     x = np.empty((3, 3))
     for j in range(b):
-        for a in range(3):
-            net = (tau[j, a] - net_offset[a]) * inv_mass[a]
-            la, qa = lin[a], quad[a]
-            for i in range(n):
-                v = members[j, i, a]
-                for _ in range(n_sub):
-                    a1 = net - (la + qa * abs(v)) * v
-                    w = v + half * a1
-                    a2 = net - (la + qa * abs(w)) * w
-                    w = v + half * a2
-                    a3 = net - (la + qa * abs(w)) * w
-                    w = v + h * a3
-                    a4 = net - (la + qa * abs(w)) * w
-                    v = v + sixth * (a1 + a4 + 2.0 * (a2 + a3))
-                f[i, a] = v + q_draw[j, i, a]
+        nominal_forecast(members[j], tau[j], net_offset, inv_mass, lin, quad, h, n_sub, f)
+        for i in range(n):
+            for a in range(3):
+                f[i, a] += q_draw[j, i, a]
         for a in range(3):
             acc = 0.0
             for i in range(n):
