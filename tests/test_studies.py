@@ -163,6 +163,13 @@ values = [10, 20, 40]
     assert cell.spec.options == {"n_ensemble": 40}
     tdc = [c for c in cells if c.labels["controller"] == "TDC" and c.labels["T"] == 0.01]
     assert len({(c.scenario.digest(), c.spec.key()) for c in tdc}) == 2  # one run per scenario
+    # the hidden zero-force reference: its own experiment, one cell per sweep point and
+    # scenario, one run per distinct scenario (the n_ensemble sweep leaves it unchanged)
+    built = to_study(study)
+    refs = built.experiments[1].cells
+    assert [r["cell"] for r in built.meta["references"]] == list(range(2 * 3 * 2))
+    assert len(refs) == 2 * 3 * 2 and {c.spec.name for c in refs} == {"zero_force"}
+    assert len({(c.scenario.digest(), c.spec.key()) for c in refs}) == 2 * 2
 
 
 def test_sub_table_sweeps_keep_the_other_fields(tmp_path):
@@ -311,10 +318,12 @@ def test_resume_reuses_every_run_and_bench_times_a_study(tmp_path, capsys):
     first = pd.read_csv(out / "data" / "runs.csv")
     capsys.readouterr()
     assert main(["study", str(path), "--jobs", "1", "--out", str(out), "--resume"]) == 0
-    assert "(4 reused," in capsys.readouterr().out
+    # 2 controllers x 2 seeds, and the hidden zero-force reference's 2 runs
+    assert "(6 reused," in capsys.readouterr().out
     pd.testing.assert_frame_equal(first, pd.read_csv(out / "data" / "runs.csv"))
+    assert (first["controller"] == "zero_force").sum() == 2
     timed = bench_study(str(path), quick=True)
-    assert timed["runs"] == 4 and timed["cells"] == 2 and timed["wall_s"] > 0
+    assert timed["runs"] == 6 and timed["cells"] == 2 and timed["wall_s"] > 0
 
 
 def test_sweeps_of_one_sub_table_combine(tmp_path):

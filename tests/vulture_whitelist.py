@@ -7,8 +7,9 @@ from html.parser import HTMLParser
 from filterpy.kalman import EnsembleKalmanFilter
 
 import workbench
-from controllers import base, estimators, qp_backends
+from controllers import base, estimators, qp_backends, zero_force
 from tests import conftest, test_browser, test_estimator_options, test_hangs
+from tests.helpers import verdict_controllers
 from workbench import gym
 from workbench.report import experiment_figures
 from workbench.sim import step_core
@@ -28,6 +29,8 @@ HTMLParser.handle_starttag  # parser callbacks that HTMLParser.feed calls in the
 HTMLParser.handle_endtag
 HTMLParser.handle_data
 estimators.RawEstimator  # built by name from estimator_registry.BUILTINS
+zero_force.ZeroForceController  # built by name from the controller registry's BUILTINS
+verdict_controllers.PushAway  # loaded by path from a study file in tests/test_verdict.py
 test_estimator_options.lone  # a pytest fixture, used by naming it as a test's argument
 # drawings registered by @drawer and called through experiment_figures.DRAWERS by name
 experiment_figures.tracking_per_cell

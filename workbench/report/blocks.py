@@ -60,6 +60,35 @@ class FigureBlock(TypedDict):
     kind: Literal["figure"]
     src: str
     caption: str
+    id: NotRequired[str]  # the <figure> element's id (the forest plot: "forest-plot")
+
+
+class VerdictGroup(TypedDict):
+    """One metric's ranking table and its sentences."""
+
+    title: str
+    columns: list[str]
+    rows: list[list[str]]
+    items: list[str]
+
+
+class VerdictBlock(TypedDict):
+    """A study's verdict: per metric the ranking and one sentence per comparison, the lines on
+    where a sweep changes the ranking, and the method in words."""
+
+    kind: Literal["verdict"]
+    id: str
+    groups: list[VerdictGroup]
+    lines: list[str]
+    method: str
+
+
+class WarningsBlock(TypedDict):
+    """Warnings computed from the runs, each saying what to change."""
+
+    kind: Literal["warnings"]
+    id: str
+    items: list[str]
 
 
 class GlanceBlock(TypedDict):
@@ -80,8 +109,21 @@ Block = (
     | TableBlock
     | FigureBlock
     | GlanceBlock
+    | VerdictBlock
+    | WarningsBlock
 )
-BLOCK_KINDS = ("heading", "subheading", "para", "pre", "list", "table", "figure", "glance")
+BLOCK_KINDS = (
+    "heading",
+    "subheading",
+    "para",
+    "pre",
+    "list",
+    "table",
+    "figure",
+    "glance",
+    "verdict",
+    "warnings",
+)
 
 
 def check_blocks(blocks: list[Any]) -> None:
@@ -185,10 +227,13 @@ class Writer:
             "md": f"tables/{name}.md",
         }
 
-    def figure(self, name: str, fig: Any, caption: str) -> FigureBlock:
+    def figure(self, name: str, fig: Any, caption: str, anchor: str | None = None) -> FigureBlock:
         figures.save_svg(fig, self.out / "figures" / f"{name}.svg")
         self.figures.append(name)
-        return {"kind": "figure", "src": f"figures/{name}.svg", "caption": caption}
+        block: FigureBlock = {"kind": "figure", "src": f"figures/{name}.svg", "caption": caption}
+        if anchor is not None:
+            block["id"] = anchor
+        return block
 
 
 def para(text: str) -> ParaBlock:

@@ -57,6 +57,7 @@ BUILTINS: dict[str, tuple[str, str]] = {
     "enkf_tde": ("controllers.enkf_tde", "EnKFTDEController"),
     "kf_tde": ("controllers.enkf_tde", "KFTDEController"),
     "mpc": ("controllers.mpc", "MPCController"),
+    "zero_force": ("controllers.zero_force", "ZeroForceController"),
 }
 
 # a name must work as a CLI word, a table label and a bare TOML key ([controllers.NAME])

@@ -70,6 +70,8 @@ METRICS: dict[str, tuple[str, bool, str, str]] = {
 }
 DEFAULT_METRICS = ("rms_whole", "rms_steady")
 MAX_SEEDS = 100_000
+REFERENCE = "zero_force"  # the hidden reference every study runs once per scenario
+REFERENCE_LABEL = "zero force (reference)"
 MAX_CELLS = 20000
 
 TOP_KEYS = {
@@ -474,7 +476,10 @@ def points(study: StudyFile) -> list[dict[str, Any]]:
 def to_study(
     study: StudyFile, *, quick: bool = False, seeds: tuple[int, ...] | None = None
 ) -> Study:
-    """The study's cells: sweep point x scenario x controller, every cell traced (seed 0).
+    """The study's cells: sweep point x scenario x controller, every cell traced (seed 0),
+    and a second experiment, the hidden reference: per sweep point and scenario one untraced
+    cell holding zero force on the same seeds (`meta.references`; no table or figure of the
+    study's controllers shows it, only the warnings read it).
 
     Labels are for display only; the report pairs cells by their grid position (meta.grid) and
     finds runs by scenario digest + controller spec key."""
@@ -482,6 +487,8 @@ def to_study(
         seeds = study.seeds[:2] if quick else study.seeds
     cells: list[Cell] = []
     grid: list[dict[str, int]] = []
+    references: list[dict[str, int]] = []
+    ref_cells: list[Cell] = []
     for p, point in enumerate(points(study)):
         for j, entry in enumerate(study.scenarios):
             sc = entry.scenario
@@ -503,6 +510,12 @@ def to_study(
                 labels = {"scenario": entry.label, **point, "controller": ctrl.label}
                 grid.append({"cell": len(cells), "point": p, "scenario": j, "controller": k})
                 cells.append(Cell(labels, sc, spec, tuple(seeds), traced=True))
+            # the hidden reference: holding zero force on the same scenario and seeds (its runs
+            # are shared between sweep points that leave the scenario unchanged)
+            labels = {"scenario": entry.label, **point, "controller": REFERENCE_LABEL}
+            references.append({"cell": len(ref_cells), "point": p, "scenario": j})
+            spec = ControllerSpec(REFERENCE, {}, REFERENCE_LABEL)
+            ref_cells.append(Cell(labels, sc, spec, tuple(seeds)))
     exp = Experiment(
         name=f"study_{study.name}",
         title=study.title,
@@ -512,6 +525,15 @@ def to_study(
         part="study",
         verdict=False,
         timed="step_time" in study.metrics,
+    )
+    reference = Experiment(
+        name=f"study_{study.name}_reference",
+        title=f"{study.title}: holding zero force (the hidden reference)",
+        paper_ref="",
+        kind="study",
+        cells=tuple(ref_cells),
+        part="study",
+        verdict=False,
     )
     meta = {
         "file": study.path.name,
@@ -524,6 +546,8 @@ def to_study(
         "controllers": [c.label for c in study.controllers],
         "sweeps": [{"field": s.field, "values": list(s.values)} for s in study.sweeps],
         "grid": grid,
+        "references": references,
+        "reference_experiment": reference.name,
         "quick": quick,
     }
-    return Study(study.name, study.title, "study", (exp,), study.description, meta)
+    return Study(study.name, study.title, "study", (exp, reference), study.description, meta)

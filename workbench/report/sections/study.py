@@ -12,6 +12,7 @@ from workbench.report import figures, study_tables, timing
 from workbench.report.blocks import Writer, ci, fmt, para
 from workbench.report.study_figures import fig_sweep
 from workbench.report.tables import Results
+from workbench.report.verdict_blocks import verdict_blocks
 
 
 def timing_table(res: Results, study: dict[str, Any]) -> pd.DataFrame:
@@ -139,6 +140,7 @@ def render(res: Results, w: Writer, study: dict[str, Any]) -> list[dict[str, Any
     else:
         comparison.append(para("Only the baseline ran: nothing to compare."))
     return [
+        {"id": "study_verdict", "title": "Verdict", "blocks": verdict_blocks(res, w, study)},
         {"id": "study_setup", "title": study["title"], "blocks": setup},
         {"id": "study_results", "title": "Results", "blocks": results},
         {"id": "study_comparison", "title": "Comparison with the baseline", "blocks": comparison},

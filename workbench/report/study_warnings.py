@@ -1,0 +1,211 @@
+"""Warnings at the top of a study report, computed from its runs, each saying what to change:
+a controller at the thrust limit on more than half the steps, runs that diverged or failed,
+a controller no better than holding zero force, intervals too wide to rank, and errors at the
+noise floor (every controller within the others' intervals)."""
+
+from __future__ import annotations
+
+import math
+from typing import Any
+
+import numpy as np
+import pandas as pd
+
+from workbench.report import verdict as vd
+from workbench.report import verdict_stats as vs
+from workbench.report.intervals import log_t_interval
+from workbench.report.tables import Results
+
+SATURATED = 0.5  # share of steps at the limit above which a controller is "saturated"
+MATTERS = math.log(1.05)  # a ratio 5 % or more from 1 is a difference worth resolving
+POSITION_METRICS = ("rms_whole", "rms_steady", "max_err")
+ZERO_FORCE_METRIC = "rms_whole"
+
+
+def _where(study: dict[str, Any], g: dict[str, int]) -> str:
+    meta = study["meta"]
+    parts = [meta["scenarios"][g["scenario"]]] if len(meta["scenarios"]) > 1 else []
+    point = vd.point_text(study, g["point"])
+    if point:
+        parts.append(point)
+    return ", ".join(parts)
+
+
+def _cell_runs(res: Results, study: dict[str, Any]) -> list[tuple[dict, dict, pd.DataFrame]]:
+    from workbench.report.study_tables import study_cells
+
+    return [(c, g, res.cell_runs(c)) for c, g in study_cells(res, study)]
+
+
+def saturation(res: Results, study: dict[str, Any]) -> list[str]:
+    """Per controller whose runs sat at the limit on more than half the steps in some cell."""
+    meta = study["meta"]
+    per: dict[int, list[tuple[float, str]]] = {}
+    n_cells: dict[int, int] = {}
+    for _cell, g, runs in _cell_runs(res, study):
+        n_cells[g["controller"]] = n_cells.get(g["controller"], 0) + 1
+        if not len(runs) or "saturation" not in runs:
+            continue
+        share = runs["saturation"].to_numpy(float)
+        share = share[np.isfinite(share)]
+        if len(share) and share.mean() > SATURATED:
+            per.setdefault(g["controller"], []).append((float(share.mean()), _where(study, g)))
+    out = []
+    for k, hits in sorted(per.items()):
+        shares = [s for s, _ in hits]
+        span = f"{min(shares):.0%}" if len(hits) == 1 else f"{min(shares):.0%}-{max(shares):.0%}"
+        places = [w for _, w in hits if w]
+        where = f" ({'; '.join(places[:4])}{'; ...' if len(places) > 4 else ''})" if places else ""
+        out.append(
+            f"{meta['controllers'][k]} was at the thrust limit on {span} of the steps (mean over "
+            f"the seeds) in {len(hits)} of {n_cells[k]} cells{where}: the study measures "
+            "saturation more than the law. Lower the noise or the reference speed, or raise "
+            "tau_max."
+        )
+    return out
+
+
+def unfinished(res: Results, study: dict[str, Any]) -> list[str]:
+    """How many runs diverged or failed, and where (controller, cell, seeds)."""
+    meta = study["meta"]
+    out = []
+    for status, change in (
+        ("diverged", "a smaller sampling time T, less noise, a lower reference speed or a "
+                     "shorter run; or check its gains"),
+        ("failed", "the reasons in the Failures section; check the controller with "
+                   "python -m workbench check-controller"),
+    ):  # fmt: skip
+        places, total = [], 0
+        for _cell, g, runs in _cell_runs(res, study):
+            if not len(runs):
+                continue
+            bad = runs[runs["status"] == status]
+            if len(bad):
+                total += len(bad)
+                seeds = ", ".join(map(str, bad["seed"].astype(int).tolist()[:6]))
+                more = ", ..." if len(bad) > 6 else ""
+                at = _where(study, g)
+                places.append(
+                    f"{meta['controllers'][g['controller']]}{' at ' + at if at else ''} "
+                    f"(seeds {seeds}{more})"
+                )
+        if total:
+            listed = "; ".join(places[:5]) + ("; ..." if len(places) > 5 else "")
+            out.append(f"{total} runs {status}: {listed}. See {change}.")
+    return out
+
+
+def too_wide(table: pd.DataFrame, seeds: int) -> list[str]:
+    """Per metric: comparisons whose ratio is 5 % or more from 1 yet not clear."""
+    if seeds < 2:
+        return [
+            "One seed per cell: no interval and no test, nothing can be ranked. Run at least "
+            "5 seeds (seeds = 5 in the study file)."
+        ]
+    if table.empty:
+        return []
+    out = []
+    for metric, g in table.groupby("metric", sort=False):
+        open_ = g[(g["verdict"] == "no clear difference") & (g["mean_log"].abs() >= MATTERS)]
+        if not len(open_):
+            continue
+        need = open_["seeds_needed"].dropna()
+        if len(need) and int(need.max()) > vs.MAX_SEEDS_NEEDED:
+            more = f"more than {vs.MAX_SEEDS_NEEDED} seeds by the power estimate"
+        elif len(need):
+            more = f"about {int(need.max())} seeds by the power estimate"
+        else:
+            more = "more seeds"
+        widest = open_.loc[(np.log(open_["ratio_hi"]) - np.log(open_["ratio_lo"])).idxmax()]
+        out.append(
+            f"Intervals too wide to rank on {vd.metric_title(metric)}: {len(open_)} of {len(g)} "
+            f"comparisons differ from the baseline by 5 % or more without a clear verdict "
+            f"(widest: {widest['controller']} {vd.ratio_text(widest)}). Run {more}, or "
+            "lower the noise."
+        )
+    return out
+
+
+def noise_floor(res: Results, study: dict[str, Any]) -> list[str]:
+    """Per position metric: the cells (scenario, sweep point) where every controller's 95 %
+    interval overlaps every other's (max of the lower bounds <= min of the upper bounds)."""
+    meta = study["meta"]
+    groups: dict[tuple[int, int], list[pd.DataFrame]] = {}
+    for _cell, g, runs in _cell_runs(res, study):
+        ok = runs[runs["status"] == "ok"] if len(runs) else runs
+        groups.setdefault((g["point"], g["scenario"]), []).append(ok)
+    out = []
+    if len(meta["controllers"]) < 2:
+        return out
+    for metric in [m for m in vd.verdict_metrics(meta) if m in POSITION_METRICS]:
+        hits, judged = [], 0
+        for (point, scen), cells in groups.items():
+            bounds = [log_t_interval(vd.metric_values(c, metric))[1:] for c in cells]
+            if len(bounds) < 2 or not all(math.isfinite(lo) for lo, _ in bounds):
+                continue
+            judged += 1
+            if max(lo for lo, _ in bounds) <= min(hi for _, hi in bounds):
+                hits.append(_where(study, {"point": point, "scenario": scen}))
+        if hits:
+            places = [h for h in hits if h]
+            where = f" ({'; '.join(places[:4])}{'; ...' if len(places) > 4 else ''})"
+            out.append(
+                f"Errors at the noise floor on {vd.metric_title(metric)}: in {len(hits)} of "
+                f"{judged} cells every controller is within the others' 95 % intervals"
+                f"{where if places else ''}: the noise, not the law, sets the error. Lower the "
+                "measurement noise, run longer, or track a more demanding reference."
+            )
+    return out
+
+
+def zero_force(res: Results, study: dict[str, Any]) -> list[str]:
+    """Controllers whose RMS error is not clearly below holding zero force (the hidden
+    reference runs, `meta.references`), per cell: the paired ratio's upper bound >= 1 (or the
+    ratio itself with one seed)."""
+    from workbench.report.study_tables import study_cells
+
+    meta = study["meta"]
+    refs = {(r["point"], r["scenario"]): r["cell"] for r in meta.get("references", [])}
+    exp = res.experiment(meta.get("reference_experiment", ""))
+    if not refs or exp is None:
+        return []
+    hits: dict[int, list[str]] = {}
+    for cell, g in study_cells(res, study):
+        ref_cell = refs.get((g["point"], g["scenario"]))
+        if ref_cell is None:
+            continue
+        mine, theirs = vd._ok_by_seed(res, cell), vd._ok_by_seed(res, exp["cells"][ref_cell])
+        seeds = [s for s in mine.index if s in theirs.index] if len(theirs) else []
+        if not seeds:
+            continue
+        p = vs.paired(
+            vd.metric_values(mine.loc[seeds], ZERO_FORCE_METRIC),
+            vd.metric_values(theirs.loc[seeds], ZERO_FORCE_METRIC),
+        )
+        worst = p.hi if math.isfinite(p.hi) else p.ratio
+        if math.isfinite(worst) and worst >= 1.0:
+            hits.setdefault(g["controller"], []).append(
+                f"{_where(study, g) or 'its cell'}: ratio {vd.ratio_text(_row(p))}"
+            )
+    return [
+        f"{meta['controllers'][k]} is no better than holding zero force on "
+        f"{vd.metric_title(ZERO_FORCE_METRIC)} ({'; '.join(w[:4])}): check its gains and signs "
+        "(python -m workbench check-controller), its thrust limit, or whether the scenario "
+        "needs control at all."
+        for k, w in sorted(hits.items())
+    ]
+
+
+def _row(p: vs.Paired) -> pd.Series:
+    return pd.Series({"ratio": p.ratio, "ratio_lo": p.lo, "ratio_hi": p.hi})
+
+
+def study_warnings(res: Results, study: dict[str, Any], table: pd.DataFrame) -> list[str]:
+    """Every warning of the study, in a fixed order (the most basic first)."""
+    return [
+        *unfinished(res, study),
+        *saturation(res, study),
+        *zero_force(res, study),
+        *too_wide(table, len(study["meta"]["seeds"])),
+        *noise_floor(res, study),
+    ]

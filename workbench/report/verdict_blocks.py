@@ -1,0 +1,131 @@
+"""The top of a study report: the warnings computed from the runs, the verdict block (id
+"verdict") and the forest plot (figure id "forest-plot", figures/forest.svg), then the
+verdict's numbers as a folded table (tables/study_verdict.csv)."""
+
+from __future__ import annotations
+
+from typing import Any
+
+import pandas as pd
+
+from workbench.report import verdict as vd
+from workbench.report import verdict_stats as vs
+from workbench.report.blocks import VerdictBlock, VerdictGroup, WarningsBlock, Writer, fmt, para
+from workbench.report.forest import fig_forest
+from workbench.report.study_warnings import study_warnings
+from workbench.report.tables import Results
+
+NUMERIC = [
+    "metric", "scenario", "sweep_point", "controller", "baseline", "rank", "pairs", "ratio",
+    "ratio_lo", "ratio_hi", "wins", "ties", "mean_log", "sd_log", "p", "p_holm", "family",
+    "seeds_needed", "verdict", "sentence", "point", "scenario_index", "controller_index",
+    "scenario_digest", "spec_key", "baseline_spec_key",
+]  # fmt: skip
+
+
+def method_text(baseline: str) -> str:
+    return (
+        f"Ratio = the controller's value / {baseline}'s on the same seed (common random "
+        "numbers), the geometric mean over the seeds where both finished ok, with its 95 % "
+        f"t-interval on the log scale; clear = {vs.METHOD}. Seeds needed: the seed count at "
+        f"which that test (at level {vs.ALPHA:g} / the number of comparisons) has "
+        f"{vs.POWER:.0%} power if the observed mean log ratio and spread are the true ones. "
+        "Per-axis metrics are judged in 3-D (RMS of the position error norm; max_err: the "
+        "largest axis); lower is better for every metric."
+    )
+
+
+def verdict_groups(table: pd.DataFrame, study: dict[str, Any]) -> list[VerdictGroup]:
+    meta = study["meta"]
+    many = len(meta["scenarios"]) > 1
+    sweeps = bool(meta["sweeps"])
+    out: list[VerdictGroup] = []
+    for metric, g in table.groupby("metric", sort=False):
+        head = [*(["scenario"] if many else []), *(["sweep point"] if sweeps else [])]
+        head += ["rank", "controller", f"ratio to {meta['baseline']} [95% CI]",
+                 f"seeds lower than {meta['baseline']}", "Holm-adjusted p", "verdict"]  # fmt: skip
+        rows = []
+        for (_pt, _sc), h in g.groupby(["point", "scenario_index"], sort=False):
+            where = [*([h["scenario"].iloc[0]] if many else [])]
+            where += [h["sweep_point"].iloc[0]] if sweeps else []
+            rank = vd._ranks(h)
+            base_row = [*where, str(rank[meta["baseline"]]), meta["baseline"], "1 (baseline)"]
+            entries = [(rank[meta["baseline"]], base_row + ["", "", ""])]
+            for _, r in h.iterrows():
+                row = [*where, str(int(r["rank"])), r["controller"], vd.ratio_text(r)]
+                row += [f"{r['wins']}/{r['pairs']}", fmt(r["p_holm"], 2), r["verdict"]]
+                entries.append((int(r["rank"]), row))
+            rows += [row for _, row in sorted(entries, key=lambda e: e[0])]
+        out.append(
+            {
+                "title": f"{vd.metric_title(metric)}: ranked by the paired ratio to "
+                f"{meta['baseline']} (lower is better)",
+                "columns": head,
+                "rows": rows,
+                "items": g["sentence"].tolist(),
+            }
+        )
+    return out
+
+
+def with_keys(table: pd.DataFrame, res: Results, study: dict[str, Any]) -> pd.DataFrame:
+    """The run identities of each comparison (scenario digest, both spec keys), so a reader
+    finds its runs in data/runs.csv."""
+    from workbench.report.study_tables import study_cells
+
+    meta = study["meta"]
+    cells = {(g["point"], g["scenario"], g["controller"]): c for c, g in study_cells(res, study)}
+    keys = [
+        (
+            cells[(p, s, k)]["scenario_digest"],
+            cells[(p, s, k)]["spec_key"],
+            cells[(p, s, meta["baseline_index"])]["spec_key"],
+        )
+        for p, s, k in zip(
+            table["point"], table["scenario_index"], table["controller_index"], strict=True
+        )
+    ]
+    digest, spec, base = zip(*keys, strict=True) if keys else ((), (), ())
+    return table.assign(scenario_digest=digest, spec_key=spec, baseline_spec_key=base)
+
+
+def verdict_blocks(res: Results, w: Writer, study: dict[str, Any]) -> list[dict[str, Any]]:
+    """Warnings, verdict, forest plot and the verdict's numbers, for the top of the report."""
+    meta = study["meta"]
+    table = vd.verdict_table(res, study)
+    blocks: list[dict[str, Any]] = []
+    warnings = study_warnings(res, study, table)
+    if warnings:
+        block: WarningsBlock = {"kind": "warnings", "id": "warnings", "items": warnings}
+        blocks.append(dict(block))
+    if table.empty:
+        blocks.append(para("No verdict: no controller ran beside the baseline on a paired seed."))
+        return blocks
+    verdict: VerdictBlock = {
+        "kind": "verdict",
+        "id": "verdict",
+        "groups": verdict_groups(table, study),
+        "lines": vd.ranking_lines(table, study),
+        "method": method_text(meta["baseline"]),
+    }
+    blocks.append(dict(verdict))
+    metrics = list(dict.fromkeys(table["metric"]))
+    titles = {m: vd.metric_title(m) for m in metrics}
+    fig = fig_forest(table, metrics, titles, meta["baseline"], len(meta["scenarios"]))
+    caption = (
+        f"Forest plot: each controller's paired ratio to {meta['baseline']} with its 95 % "
+        "interval (log axis; left of the dashed line at 1 is better; green: clearly lower, "
+        "red: clearly higher, grey: no clear difference)"
+    )
+    blocks.append(w.figure("forest", fig, caption, anchor="forest-plot"))
+    numbers = with_keys(table, res, study)[NUMERIC]
+    head = ["metric", "scenario", "sweep point", "controller", "ratio [95% CI]", "pairs", "p",
+            "Holm-adjusted p", "seeds needed", "verdict"]  # fmt: skip
+    rows = [
+        [r["metric"], r["scenario"], r["sweep_point"] or "-", r["controller"], vd.ratio_text(r),
+         fmt(r["pairs"]), fmt(r["p"], 3), fmt(r["p_holm"], 3),
+         "-" if pd.isna(r["seeds_needed"]) else str(int(r["seeds_needed"])), r["verdict"]]
+        for _, r in numbers.iterrows()
+    ]  # fmt: skip
+    blocks.append(w.table("study_verdict", "Verdict numbers", head, rows, numbers, fold=True))
+    return blocks
