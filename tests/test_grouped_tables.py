@@ -1,6 +1,6 @@
-"""The study report's tables in one grouped pass give the numbers the per-cell loops gave, bit
+"""The study report's tables in one grouped pass give the numbers the per-cell loops give, bit
 for bit: the t-interval of every cell at once, the run counts and status lines, the summary
-and the paired comparison (on a study with diverged runs, an unsorted seed list, several
+(`mean_interval`) and the paired comparison (`paired`) (on a study with diverged runs, an unsorted seed list, several
 controllers and a sweep)."""
 
 from __future__ import annotations
@@ -17,6 +17,7 @@ from hypothesis import strategies as st
 
 from workbench.report import study_tables as ST
 from workbench.report.grouped import cell_statuses, grouped_t_interval
+from workbench.report.intervals import mean_interval, paired
 from workbench.report.tables import Results, cell_status, t_interval
 from workbench.study.api import execute_study
 from workbench.study.settings import run_settings
@@ -121,7 +122,7 @@ def _equal(a: pd.DataFrame, b: pd.DataFrame) -> None:
 
 
 def summary_per_cell(res: Results, study: dict) -> pd.DataFrame:
-    cols = ST.accuracy_columns(study["meta"])
+    data = ST.study_data(res, study)
     rows = []
     for cell, _ in ST.study_cells(res, study):
         runs = res.cell_runs(cell)
@@ -134,9 +135,10 @@ def summary_per_cell(res: Results, study: dict) -> pd.DataFrame:
             ok=len(ok),
             status=cell_status(cell, runs)["summary"],
         )
-        for c in cols:
+        for m, c in data.columns():
             vals = ok[c].astype(float) if len(ok) and c in ok else []
-            row[f"{c}_mean"], row[f"{c}_lo"], row[f"{c}_hi"] = t_interval(vals)
+            row[f"{c}_mean"], row[f"{c}_lo"], row[f"{c}_hi"] = mean_interval(vals, m.positive)
+            row[f"{c}_reason"] = ""
         rows.append(row)
     return pd.DataFrame(rows)
 
@@ -146,14 +148,13 @@ def paired_values(a: pd.DataFrame, b: pd.DataFrame, col: str):
         return np.array([]), np.array([])
     left = ST._ok(a).set_index("seed")[col].astype(float)
     right = ST._ok(b).set_index("seed")[col].astype(float)
-    both = left.to_frame("a").join(right.to_frame("b"), how="inner").dropna()
-    both = both[np.isfinite(both["a"]) & np.isfinite(both["b"])]
+    both = left.to_frame("a").join(right.to_frame("b"), how="inner")
     return both["a"].to_numpy(), both["b"].to_numpy()
 
 
 def paired_per_cell(res: Results, study: dict) -> pd.DataFrame:
     meta = study["meta"]
-    cols = ST.accuracy_columns(meta)
+    data = ST.study_data(res, study)
     cells = ST.study_cells(res, study)
     base = {(g["point"], g["scenario"]): c for c, g in cells if ST._is_base(g, meta)}
     rows = []
@@ -162,16 +163,19 @@ def paired_per_cell(res: Results, study: dict) -> pd.DataFrame:
             continue
         partner = base[(g["point"], g["scenario"])]
         a_runs, b_runs = res.cell_runs(cell), res.cell_runs(partner)
-        for c in cols:
+        for m, c in data.columns():
             a, b = paired_values(a_runs, b_runs, c)
-            keep = b != 0
-            d = t_interval(a - b)
-            r = t_interval(a[keep] / b[keep]) if keep.any() else (math.nan,) * 3
+            p = paired(a, b, m.positive, m.lower_is_better)
+            nan3 = (math.nan,) * 3
+            r = (p.estimate, p.lo, p.hi) if m.positive else nan3
+            d = nan3 if m.positive else (p.estimate, p.lo, p.hi)
             row = {k: ST._plain(cell["labels"][k]) for k in ST.label_names(study)}
             row.update(
-                metric=c, baseline=meta["baseline"], pairs=len(a),
+                metric=c, metric_name=m.name, positive=m.positive,
+                lower_is_better=m.lower_is_better, baseline=meta["baseline"], pairs=p.n,
+                n_better=p.n_better, p_value=p.p_value,
                 diff_mean=d[0], diff_lo=d[1], diff_hi=d[2],
-                ratio_mean=r[0], ratio_lo=r[1], ratio_hi=r[2],
+                ratio_mean=r[0], ratio_lo=r[1], ratio_hi=r[2], reason="",
                 scenario_digest=cell["scenario_digest"], spec_key=cell["spec_key"],
                 baseline_spec_key=partner["spec_key"],
             )  # fmt: skip

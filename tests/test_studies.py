@@ -395,4 +395,5 @@ def test_schema_matches_the_parser_and_the_examples():
         for key, fields in entry.items():
             for item in data.get(key, []):
                 assert set(item) <= set(fields), (path.name, key, item)
-        assert set(data.get("metrics", [])) <= set(props["metrics"]["items"]["enum"])
+        builtin = set(props["metrics"]["items"]["anyOf"][0]["enum"])
+        assert {m for m in data.get("metrics", []) if ".py:" not in m} <= builtin

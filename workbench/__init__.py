@@ -10,6 +10,7 @@ stays light (no pandas, matplotlib or solvers until a function needs them):
     run_seeds(scenario, controller, seeds=range(20), jobs=1) -> pandas.DataFrame
     run_study(path_or_dict, *, seeds=None, quick=False, jobs=1, out=None) -> pandas.DataFrame
     load_results(out_dir) -> pandas.DataFrame (the runs of a compare or study output directory)
+    metric(unit=..., lower_is_better=...) -> a decorator declaring a study metric (docs/studies.md)
 
 The gymnasium environment is imported by name (it needs the optional extra `[gym]`):
 `import workbench.gym` -> `AUVEnv`, `PolicyController`. Plug-in controllers import from
@@ -27,6 +28,7 @@ __all__ = [
     "load_results",
     "load_scenario",
     "make_controller",
+    "metric",
     "plot_trace",
     "run",
     "run_seeds",
@@ -42,6 +44,7 @@ _WHERE = {
     "plot_trace": "workbench.api",
     "run_study": "workbench.study.api",
     "load_results": "workbench.study.store.frames",
+    "metric": "workbench.study.metric_registry",
     "Scenario": "workbench.sim.scenario",
     "Trace": "workbench.sim.trace",
 }

@@ -50,15 +50,16 @@ def rows_of(results: Any, experiment: str) -> pd.DataFrame:
 
 
 def summarize(rows: pd.DataFrame, by: list[str], metric: str = "rms_steady_3d") -> pd.DataFrame:
-    """Mean, 95% interval (`log_t_interval`: an RMS cannot go below zero) and run counts of
-    `metric` per group; failed or diverged runs are counted, never averaged."""
-    from workbench.report.intervals import log_t_interval
+    """Mean, 95% interval (`intervals.mean_interval`, on the log scale: an RMS cannot go below
+    zero) and run counts of `metric` per group; failed or diverged runs are counted, never
+    averaged."""
+    from workbench.report.intervals import mean_interval
 
     out = []
     for key, g in rows.groupby(by, sort=False):
         key = key if isinstance(key, tuple) else (key,)
         ok = g[g["status"] == "ok"]
-        mean, lo, hi = log_t_interval(ok[metric]) if len(ok) else (math.nan,) * 3
+        mean, lo, hi = mean_interval(ok[metric]) if len(ok) else (math.nan,) * 3
         out.append(
             {
                 **dict(zip(by, key, strict=True)),
@@ -75,10 +76,11 @@ def summarize(rows: pd.DataFrame, by: list[str], metric: str = "rms_steady_3d") 
 def paired_ratio(
     rows: pd.DataFrame, a: dict[str, Any], b: dict[str, Any], metric: str = "rms_steady_3d"
 ) -> tuple[float, float, float, int]:
-    """Mean over seeds of metric(a) / metric(b), with its 95% t-interval and the number of
-    pairs: the seeds where both runs are ok (common random numbers make them pairs, so the
-    noise realisation both share cancels). NaN and 0 pairs if there are none."""
-    from workbench.report.tables import t_interval
+    """Geometric mean over seeds of metric(a) / metric(b), with its 95% interval on the log
+    scale (`intervals.paired_log_ratio`, the method of every report) and the number of pairs:
+    the seeds where both runs are ok (common random numbers make them pairs, so the noise
+    realisation both share cancels). NaN and 0 pairs if there are none."""
+    from workbench.report.intervals import paired_log_ratio
 
     def pick(sel: dict[str, Any]) -> pd.Series:
         m = rows["status"] == "ok"
@@ -91,8 +93,8 @@ def paired_ratio(
     seeds = sorted(set(x.index) & set(y.index))
     if not seeds:
         return math.nan, math.nan, math.nan, 0
-    mean, lo, hi = t_interval(x.loc[seeds].to_numpy() / y.loc[seeds].to_numpy())
-    return mean, lo, hi, len(seeds)
+    r = paired_log_ratio(x.loc[seeds].to_numpy(), y.loc[seeds].to_numpy())
+    return r.estimate, r.lo, r.hi, r.n
 
 
 def ratio_to_nominal(rows: pd.DataFrame, metric: str = "rms_steady_3d") -> pd.DataFrame:

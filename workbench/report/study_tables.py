@@ -1,5 +1,6 @@
 """Numeric tables of a researcher's study, from its runs: mean [95% CI] per cell and metric, and
-the paired comparison of every controller with the baseline on common random numbers.
+the paired comparison of every controller with the baseline on common random numbers. Every
+interval is `workbench.report.intervals`' (one statistic per quantity across the reports).
 
 Cells are addressed by their position in the study grid (`meta.grid`: sweep point, scenario,
 controller) and their runs by run id (scenario digest + spec key + seed), never by labels.
@@ -8,26 +9,32 @@ controller) and their runs by run id (scenario digest + spec key + seed), never 
 from __future__ import annotations
 
 import math
+from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
 import pandas as pd
 
-from workbench.report.grouped import cell_statuses, grouped_t_interval
-from workbench.report.tables import AXES, Results
-from workbench.study.studyfile import METRICS
+from workbench.report import intervals
+from workbench.report.grouped import cell_statuses
+from workbench.report.tables import Results
+from workbench.study import metric_registry as MR
+from workbench.study import metric_values as MV
 
 
-def metric_columns(metric: str) -> list[str]:
-    """The run-row columns of a metric: per axis (rms_steady_x, ...) or one (effort)."""
-    stem, per_axis, _, _ = METRICS[metric]
-    return [f"{stem}_{a}" for a in AXES] if per_axis else [stem]
+def metric_columns(metric: str, metrics: list[MR.Metric] | None = None) -> list[str]:
+    """The run-table columns of a metric: per axis (rms_steady_x, ...) or one (effort)."""
+    for m in metrics or []:
+        if m.name == metric:
+            return m.columns()
+    return MR.BUILTINS[metric].columns()
 
 
-def unit(column: str) -> str:
-    for stem, _, u, _ in METRICS.values():
-        if column == stem or column.rsplit("_", 1)[0] == stem:
-            return u
+def unit(column: str, metrics: list[MR.Metric] | None = None) -> str:
+    """The unit of a run-table column of a metric ("" if no metric has it)."""
+    for m in [*(metrics or []), *MR.BUILTINS.values()]:
+        if column in m.columns():
+            return m.unit
     return ""
 
 
@@ -51,21 +58,130 @@ def _ok(runs: pd.DataFrame) -> pd.DataFrame:
 TIMED_METRICS = ("step_time",)  # from the serial timing pass, never from the accuracy runs
 
 
+@dataclass
+class StudyData:
+    """A study's accuracy metrics (their shapes known) and its runs with every metric's
+    columns: row columns as stored, derived ones computed from them, and a researcher's
+    metrics computed from the stored traces; `<column>__reason` says why a run has no value."""
+
+    metrics: list[MR.Metric]
+    runs: pd.DataFrame
+    cells: list[dict[str, Any]]
+
+    def columns(self) -> list[tuple[MR.Metric, str]]:
+        return [(m, c) for m in self.metrics for c in m.columns()]
+
+
+def reason_column(column: str) -> str:
+    return f"{column}__reason"
+
+
+def study_data(res: Results, study: dict[str, Any]) -> StudyData:
+    """`StudyData` of one study of the report, computed once per `Results` (the summary and
+    paired tables, the figures and the verdict all read the same values)."""
+    cache = res.__dict__.setdefault("_study_data", {})
+    key = study.get("name") or study["title"]
+    if key not in cache:
+        cache[key] = _study_data(res, study)
+    return cache[key]
+
+
+def _study_data(res: Results, study: dict[str, Any]) -> StudyData:
+    meta = study["meta"]
+    cells = [cell for cell, _ in study_cells(res, study)]
+    runs = res.runs_of_cells(cells).copy()
+    loaded, broken = MR.study_metrics(meta)
+    metrics: list[MR.Metric] = []
+    for m in loaded:
+        if m.source == "timing":
+            continue
+        if m.name in broken:
+            for c in m.columns():
+                runs[c] = math.nan
+                runs[reason_column(c)] = broken[m.name]
+            metrics.append(m)
+            continue
+        if m.source == "derived":
+            runs[m.columns()[0]] = MR.derived_values(m, runs) if len(runs) else []
+        elif m.source == "trace":
+            m = _trace_metric(res, m, runs, cells)
+        for c in m.columns():
+            if c not in runs:
+                runs[c] = math.nan  # a row written before the metric existed
+                why = f"{m.name}: not in this run's row (written by older code; re-run it)"
+                runs[reason_column(c)] = why
+            elif reason_column(c) not in runs:
+                runs[reason_column(c)] = ""
+        metrics.append(m)
+    return StudyData(metrics, runs, cells)
+
+
+def _trace_metric(
+    res: Results, m: MR.Metric, runs: pd.DataFrame, cells: list[dict[str, Any]]
+) -> MR.Metric:
+    """Fill the columns of a metric of the stored traces (ok runs only: no other is averaged)."""
+    refs = []
+    if len(runs):
+        ok = runs[runs["status"] == "ok"].drop_duplicates("run_id")
+        for _, r in ok.iterrows():
+            cell = cells[int(r["cell"])]
+            refs.append(
+                MV.RunRef(
+                    str(r["run_id"]),
+                    str(r.get("scenario", "")),
+                    str(r.get("label", cell["labels"].get("controller", ""))),
+                    int(r["seed"]),
+                    float(cell.get("steady_start", math.nan)),
+                )
+            )
+    store = res.store
+    load = store.load_trace if store is not None else (lambda _rid: None)
+    m, values = MV.compute(m, refs, load)
+    cols = m.columns()
+    table = {c: [] for c in cols}
+    reasons = []
+    for rid in runs["run_id"] if len(runs) else []:
+        got, why = values.get(rid, (None, ""))
+        for i, c in enumerate(cols):
+            table[c].append(math.nan if got is None else float(got[i]))
+        reasons.append(why)
+    for c in cols:
+        runs[c] = table[c]
+        runs[reason_column(c)] = reasons
+    return m
+
+
 def accuracy_columns(meta: dict[str, Any]) -> list[str]:
-    """The run-row columns of the study's metrics that the accuracy runs measure."""
-    return [c for m in meta["metrics"] if m not in TIMED_METRICS for c in metric_columns(m)]
+    """The run-row columns of the study's metrics that the accuracy runs measure, as declared
+    (a researcher's metric that declares no shape counts as one column here; `study_data`
+    knows its shape from its values)."""
+    loaded, _ = MR.study_metrics(meta)
+    return [c for m in loaded if m.source != "timing" for c in m.columns()]
+
+
+def _cell_reason(runs: pd.DataFrame, column: str) -> str:
+    """Why a cell has no value of a column: the first run's reason and how many runs have one."""
+    col = reason_column(column)
+    if not len(runs) or col not in runs:
+        return ""
+    why = [w for w in runs[col].astype(str) if w]
+    if not why:
+        return ""
+    return why[0] if len(why) == len(runs) else f"{why[0]} ({len(why)} of {len(runs)} runs)"
 
 
 def summary_table(res: Results, study: dict[str, Any]) -> pd.DataFrame:
     """One row per cell: labels, identity, run counts, and mean/lo/hi of every metric column
-    (one grouped pass over the runs: `t_interval` of each cell, the same numbers)."""
-    cols = accuracy_columns(study["meta"])
-    cells = [cell for cell, _ in study_cells(res, study)]
-    runs = res.runs_of_cells(cells)
+    over the ok runs (`intervals.mean_interval`: on the log scale for a positive metric, the
+    same function as the compare report's), and `<column>_reason` when a run of the cell has
+    no value (its reason; the cell then shows it instead of a mean)."""
+    data = study_data(res, study)
+    cells, runs = data.cells, data.runs
     ok = runs[runs["status"] == "ok"] if len(runs) else runs
     statuses = cell_statuses(cells, runs)
+    by_cell = dict(tuple(ok.groupby("cell", sort=False))) if len(ok) else {}
     rows = []
-    for cell, st in zip(cells, statuses, strict=True):
+    for i, (cell, st) in enumerate(zip(cells, statuses, strict=True)):
         row: dict[str, Any] = {k: _plain(cell["labels"][k]) for k in label_names(study)}
         row.update(
             scenario_digest=cell["scenario_digest"],
@@ -74,73 +190,76 @@ def summary_table(res: Results, study: dict[str, Any]) -> pd.DataFrame:
             ok=st["ok"],
             status=st["summary"],
         )
+        mine = by_cell.get(i, ok.iloc[:0])
+        for m, c in data.columns():
+            why = _cell_reason(mine, c)
+            if why or not len(mine):
+                mean = lo = hi = math.nan
+            else:
+                mean, lo, hi = intervals.mean_interval(mine[c].astype(float), m.positive)
+            row[f"{c}_mean"], row[f"{c}_lo"], row[f"{c}_hi"] = mean, lo, hi
+            row[f"{c}_reason"] = why
         rows.append(row)
-    for c in cols:
-        if len(ok) and c in ok:
-            mean, lo, hi = grouped_t_interval(ok["cell"], ok[c].astype(float), len(cells))
-        else:
-            mean = lo = hi = np.full(len(cells), math.nan)
-        for row, m, a, b in zip(rows, mean.tolist(), lo.tolist(), hi.tolist(), strict=True):
-            row[f"{c}_mean"], row[f"{c}_lo"], row[f"{c}_hi"] = m, a, b
     return pd.DataFrame(rows)
 
 
 def paired_table(res: Results, study: dict[str, Any]) -> pd.DataFrame:
-    """Per non-baseline cell and metric column: mean paired difference (cell - baseline) and
-    mean per-seed ratio (cell / baseline), each with its 95% t-interval over the seeds. One
-    merge of every cell's ok runs with its baseline's on the seed, in the cell's seed order
-    (an inner join keeps the cell's order), then one grouped interval per column."""
+    """Per non-baseline cell and metric column, over the seeds where both it and the baseline
+    finished ok (common random numbers): for a positive metric the geometric mean of the
+    per-seed ratios cell / baseline with its 95% interval on the log scale
+    (`intervals.paired_log_ratio`, the method of every report), for a signed one the mean
+    difference cell - baseline (`intervals.paired_difference`); the pairs, how many seeds the
+    cell beat the baseline on, and the paired t-test's two-sided p-value."""
     meta = study["meta"]
-    cols = accuracy_columns(meta)
+    data = study_data(res, study)
     cells = study_cells(res, study)
-    base = {(g["point"], g["scenario"]): cell for cell, g in cells if _is_base(g, meta)}
+    base = {(g["point"], g["scenario"]): i for i, (_, g) in enumerate(cells) if _is_base(g, meta)}
     pairs = [
-        (cell, base[(g["point"], g["scenario"])])
-        for cell, g in cells
+        (i, base[(g["point"], g["scenario"])])
+        for i, (_, g) in enumerate(cells)
         if not _is_base(g, meta) and (g["point"], g["scenario"]) in base
     ]
-    mine = _ok(res.runs_of_cells([c for c, _ in pairs]))
-    theirs = _ok(res.runs_of_cells([b for _, b in pairs]))
-    stats = {c: _paired_stats(mine, theirs, c, len(pairs)) for c in cols}
+    runs = _ok(data.runs)
+    by_cell = (
+        {int(k): g.drop_duplicates("seed") for k, g in runs.groupby("cell")} if len(runs) else {}
+    )
+    empty = runs.iloc[:0]
     rows = []
-    for i, (cell, partner) in enumerate(pairs):
-        for c in cols:
-            n, d, r = (v[i] for v in stats[c])
+    for i, j in pairs:
+        cell, partner = cells[i][0], cells[j][0]
+        mine, theirs = by_cell.get(i, empty), by_cell.get(j, empty)
+        both = mine.merge(theirs, on="seed", how="inner", sort=False, suffixes=("", "__b"))
+        for m, c in data.columns():
+            why = _cell_reason(mine, c) or _cell_reason(theirs, c)
+            a = both[c].to_numpy(float) if len(both) else np.zeros(0)
+            b = both[f"{c}__b"].to_numpy(float) if len(both) else np.zeros(0)
+            p = intervals.paired(a, b, m.positive, m.lower_is_better)
+            nan3 = (math.nan,) * 3
+            ratio = (p.estimate, p.lo, p.hi) if m.positive else nan3
+            diff = nan3 if m.positive else (p.estimate, p.lo, p.hi)
             row = {k: _plain(cell["labels"][k]) for k in label_names(study)}
             row.update(
                 metric=c,
+                metric_name=m.name,
+                positive=m.positive,
+                lower_is_better=m.lower_is_better,
                 baseline=meta["baseline"],
-                pairs=n,
-                diff_mean=d[0],
-                diff_lo=d[1],
-                diff_hi=d[2],
-                ratio_mean=r[0],
-                ratio_lo=r[1],
-                ratio_hi=r[2],
+                pairs=p.n,
+                n_better=p.n_better,
+                p_value=p.p_value,
+                diff_mean=diff[0],
+                diff_lo=diff[1],
+                diff_hi=diff[2],
+                ratio_mean=ratio[0],
+                ratio_lo=ratio[1],
+                ratio_hi=ratio[2],
+                reason=why,
                 scenario_digest=cell["scenario_digest"],
                 spec_key=cell["spec_key"],
                 baseline_spec_key=partner["spec_key"],
             )
             rows.append(row)
     return pd.DataFrame(rows)
-
-
-def _paired_stats(mine: pd.DataFrame, theirs: pd.DataFrame, col: str, n: int) -> tuple:
-    """Per pair i: (pairs, difference interval, ratio interval) of column `col`."""
-    nan3 = (math.nan, math.nan, math.nan)
-    if not len(mine) or not len(theirs) or col not in mine or col not in theirs:
-        return [0] * n, [nan3] * n, [nan3] * n
-    left = mine[["cell", "seed"]].assign(a=mine[col].astype(float))
-    right = theirs[["cell", "seed"]].assign(b=theirs[col].astype(float))
-    both = left.merge(right, on=["cell", "seed"], how="inner", sort=False)
-    a, b = both["a"].to_numpy(float), both["b"].to_numpy(float)
-    keep = np.isfinite(a) & np.isfinite(b)
-    owner, a, b = both["cell"].to_numpy(int)[keep], a[keep], b[keep]
-    count = np.bincount(owner, minlength=n).tolist()
-    d = zip(*(v.tolist() for v in grouped_t_interval(owner, a - b, n)), strict=True)
-    nz = b != 0
-    r = zip(*(v.tolist() for v in grouped_t_interval(owner[nz], a[nz] / b[nz], n)), strict=True)
-    return count, list(d), list(r)
 
 
 def _is_base(g: dict[str, int], meta: dict[str, Any]) -> bool:

@@ -18,7 +18,7 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
-from workbench.report.intervals import log_t_interval, t_quantile
+from workbench.report import intervals
 from workbench.study.results import ResultStore
 
 AXES = ("x", "y", "z")
@@ -39,15 +39,7 @@ def paper_claims() -> pd.DataFrame:
 
 def t_interval(values: Any, level: float = 0.95) -> tuple[float, float, float]:
     """Mean and the two-sided t-interval of the mean (NaN bounds for fewer than 2 values)."""
-    x = np.asarray(values, float)
-    x = x[np.isfinite(x)]
-    if len(x) == 0:
-        return math.nan, math.nan, math.nan
-    mean = float(x.mean())
-    if len(x) < 2:
-        return mean, math.nan, math.nan
-    half = float(t_quantile(0.5 + level / 2, len(x) - 1) * x.std(ddof=1) / math.sqrt(len(x)))
-    return mean, mean - half, mean + half
+    return intervals.linear_t_interval(values, level)
 
 
 def agrees(paper: float, mean: float) -> bool | None:
@@ -215,7 +207,7 @@ def rms_table(res: Results, exp: dict[str, Any]) -> pd.DataFrame:
             paper = paper_value(res.paper, cell["paper"], axis)
             for kind in ("whole", "steady"):
                 col = f"rms_{kind}_{axis}"
-                mean, lo, hi = log_t_interval(ok[col]) if len(ok) else (math.nan,) * 3
+                mean, lo, hi = intervals.mean_interval(ok[col]) if len(ok) else (math.nan,) * 3
                 row.update({f"{kind}_mean": mean, f"{kind}_lo": lo, f"{kind}_hi": hi})
                 values = ok[col].astype(float) if len(ok) else pd.Series([], dtype=float)
                 row[f"{kind}_min"] = float(values.min()) if values.notna().any() else math.nan

@@ -48,13 +48,20 @@ def cell_timing(res: Results, cell: dict[str, Any]) -> tuple[dict[str, Any] | No
     return row, ""
 
 
+def report_kind(res: Results) -> str:
+    """'study' for a researcher's study report, 'compare' for the paper's."""
+    sections = {s.get("section") for s in res.manifest.get("studies", [])}
+    return "study" if sections == {"study"} else "compare"
+
+
 def method_text(res: Results) -> str:
     """How every compute time in the report was measured (one paragraph)."""
     doc = res.timing
+    kind = report_kind(res)
     if doc is None:
         asked = str(res.manifest.get("settings", {}).get("timing", ""))
         why = (
-            "the compare ran with --no-timing"
+            f"the {kind} ran with --no-timing"
             if "no-timing" in asked
             else "no data/timing.json of this code version"
         )
@@ -64,6 +71,11 @@ def method_text(res: Results) -> str:
         )
     m = doc["meta"]
     if not m.get("cells"):
+        if kind == "study":
+            return (
+                "Compute times: not measured (the study's metrics do not list step_time; add "
+                "it to time each cell in the serial timing pass)."
+            )
         return "Compute times: no experiment of this compare quotes one (no timed cells)."
     shared = {True: "yes", False: "no", None: "unknown"}[m.get("machine_looked_shared")]
     before, after = m.get("activity_before", {}), m.get("activity_after", {})

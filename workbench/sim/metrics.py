@@ -2,7 +2,8 @@
 
 Position error e(k) = eta_r(kT) - eta(kT) (true position), sampled at the control instants
 k = 0..n (the start-up error at t = 0 included). RMS per axis over the whole run and over the
-steady-state window t >= steady_start. Compute time uses only the controller's decision steps
+steady-state window t >= steady_start; the integrals, settling times, overshoot, energy and
+chattering of `workbench.sim.metric_defs`. Compute time uses only the controller's decision steps
 (every step, or every `decision_period` steps for an MPC that re-plans every Ts).
 """
 
@@ -13,6 +14,8 @@ from collections.abc import Sequence
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
+
+from workbench.sim.metric_defs import trace_metrics
 
 if TYPE_CHECKING:  # only a type: `Trace.metrics()` imports this module
     from workbench.sim.trace import Trace
@@ -109,6 +112,7 @@ def run_metrics(trace: Trace, saturation_limit: float | None = None) -> dict[str
     else:
         row["saturation"] = 0.0
         row["max_abs_tau"] = float(np.max(np.abs(tau))) if len(tau) else math.nan
+    row.update(trace_metrics(trace))
     stats = compute_stats(decision_compute_ns(trace))
     for key, value in stats.items():
         row[f"step_us_{key}"] = value
@@ -213,6 +217,7 @@ def _group_metrics(group: Sequence[Trace]) -> list[dict[str, Any]]:
         }
         for name in order:
             row[name] = per_seed[name][j]
+        row.update(trace_metrics(tr))
         row.update(stats)
         row["run_compute_s"] = math.nan if tr.batched else float(tr.compute_ns.sum() / 1e9)
         row["wall_s"] = tr.wall_s

@@ -39,7 +39,8 @@ class Cell:
     `labels` are the row labels in order (e.g. {"controller": "TDC", "case": 1});
     `paper` filters `paper_tables.csv` (table, controller, noise_case, ensemble_N, sampling_T_s)
     to the paper's value(s) for this cell, or is None; `traced` asks for the first seed's
-    downsampled trace (figures); `unavailable` is a reason when the cell cannot run at all.
+    downsampled trace (figures), `trace_all` for every seed's; `unavailable` is a reason when
+    the cell cannot run at all.
     """
 
     labels: dict[str, Any]
@@ -49,6 +50,7 @@ class Cell:
     paper: dict[str, Any] | None = None
     traced: bool = False
     unavailable: str = ""
+    trace_all: bool = False  # with `traced`: keep every seed's trace (metrics from traces)
 
 
 @dataclass(frozen=True)

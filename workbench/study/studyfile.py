@@ -9,7 +9,7 @@ file, the key, the value and what is allowed; the scenario and controller valida
     description = "..."                     # optional
     seeds = 20                              # a count (seeds 0..n-1) or a list of seeds
     baseline = "TDC"                        # a controller label (default: the first controller)
-    metrics = ["rms_whole", "rms_steady"]   # see METRICS
+    metrics = ["rms_whole", "rms_steady"]   # see METRICS, or "my_metrics.py:function"
     steady_start = 20.0                     # optional: every scenario's steady window, s
     tau_max = 300.0                         # optional: one thrust limit (N) for plant and laws
     [[scenario]]
@@ -49,6 +49,14 @@ from workbench.sim.scenario import (
 )
 from workbench.study.base import Study
 from workbench.study.experiments import Cell, Experiment, shortened
+from workbench.study.metric_registry import (
+    BUILTINS,
+    DEFAULT_METRICS,
+    Metric,
+    is_file_spec,
+    load_metric,
+    resolve_spec,
+)
 from workbench.study.sweeps import (
     ESTIMATOR_OPTIONS,
     Sweep,
@@ -59,16 +67,9 @@ from workbench.study.sweeps import (
     with_option,
 )
 
-# metric name -> (row columns, per axis?, unit, description)
-METRICS: dict[str, tuple[str, bool, str, str]] = {
-    "rms_whole": ("rms_whole", True, "m", "RMS position error over the whole run"),
-    "rms_steady": ("rms_steady", True, "m", "RMS position error over the steady window"),
-    "max_err": ("max_err", True, "m", "largest absolute position error"),
-    "effort": ("effort", False, "N", "RMS of |tau| over the run"),
-    "saturation": ("saturation", False, "share", "share of steps with an axis at the limit"),
-    "step_time": ("step_us_mean", False, "us", "mean per-step controller compute time"),
-}
-DEFAULT_METRICS = ("rms_whole", "rms_steady")
+# the built-in metrics (workbench.study.metric_registry: unit, direction, per axis, source);
+# a study may also name path.py:function or an installed metric (entry points)
+METRICS: dict[str, Metric] = BUILTINS
 MAX_SEEDS = 100_000
 MAX_CELLS = 20000
 
@@ -77,7 +78,8 @@ TOP_KEYS = {
     "description": "a paragraph shown under the title (text)",
     "seeds": f"a count 1..{MAX_SEEDS} (seeds 0..n-1) or a list of distinct seeds >= 0",
     "baseline": "the controller label every other controller is compared with, per seed",
-    "metrics": f"list of: {', '.join(METRICS)} (default: {', '.join(DEFAULT_METRICS)})",
+    "metrics": f"list of: {', '.join(METRICS)}, path.py:function or an installed metric "
+    f"(default: {', '.join(DEFAULT_METRICS)})",
     "steady_start": "start of the steady-state RMS window in s, for every scenario",
     "tau_max": "one thrust limit in N for the plant and every controller: each scenario's "
     "tau_max and the tau_limit option of a controller that has one (the MPC)",
@@ -117,12 +119,15 @@ class StudyFile:
     description: str
     seeds: tuple[int, ...]
     baseline: str
-    metrics: tuple[str, ...]
+    metrics: tuple[str, ...]  # metric names, in the file's order
     steady_start: float | None
     scenarios: tuple[ScenarioEntry, ...]
     controllers: tuple[ControllerEntry, ...]
     sweeps: tuple[Sweep, ...]
     sources: tuple[str, ...]  # controller files (absolute path:Class), for the registry
+    # (name, spec) of each metric that is not built-in: an absolute path.py:function or an
+    # entry point name, so a report re-rendered later loads the same function
+    metric_specs: tuple[tuple[str, str], ...] = ()
 
     @property
     def name(self) -> str:
@@ -161,14 +166,7 @@ def parse_study(data: dict[str, Any], path: Path) -> StudyFile:
     if not isinstance(description, str):
         raise fail(f"description = {description!r}: expected a string")
     seeds = parse_seeds(data.get("seeds", 20), "seeds", fail)
-    metrics = data.get("metrics", list(DEFAULT_METRICS))
-    if not isinstance(metrics, list) or not metrics:
-        raise fail(f"metrics = {metrics!r}: expected a non-empty list of {', '.join(METRICS)}")
-    for m in metrics:
-        if m not in METRICS:
-            raise fail(f"metrics: {m!r}: unknown metric; allowed: {', '.join(METRICS)}")
-    if len(set(metrics)) != len(metrics):
-        raise fail(f"metrics = {metrics!r}: a metric is listed twice")
+    metrics, metric_specs = _metrics(data.get("metrics", list(DEFAULT_METRICS)), path, fail)
     steady = data.get("steady_start")
     if steady is not None and (isinstance(steady, bool) or not isinstance(steady, int | float)):
         raise fail(f"steady_start = {steady!r}: expected a number of seconds")
@@ -198,7 +196,33 @@ def parse_study(data: dict[str, Any], path: Path) -> StudyFile:
         controllers=tuple(controllers),
         sweeps=tuple(sweeps),
         sources=tuple(sources),
+        metric_specs=metric_specs,
     )
+
+
+def _metrics(value: Any, path: Path, fail: Any) -> tuple[list[str], tuple[tuple[str, str], ...]]:
+    """The metric names of the file, and the spec of each that is not built-in (loaded here,
+    so a missing file or a function without a unit is an error before anything runs)."""
+    if not isinstance(value, list) or not value or not all(isinstance(m, str) for m in value):
+        raise fail(
+            f"metrics = {value!r}: expected a non-empty list of {', '.join(METRICS)} or "
+            "path.py:function"
+        )
+    names: list[str] = []
+    specs: list[tuple[str, str]] = []
+    for m in value:
+        spec = resolve_spec(m, path.parent) if is_file_spec(m) else m
+        try:
+            loaded = load_metric(spec)
+        except UserError as exc:
+            text = str(exc).replace(f"metric {spec!r}", f"metrics: {m!r}")
+            raise fail(text) from None
+        if loaded.name in names:
+            raise fail(f"metrics = {value!r}: the metric {loaded.name!r} is listed twice")
+        names.append(loaded.name)
+        if loaded.origin != "built-in":
+            specs.append((loaded.name, spec))
+    return names, tuple(specs)
 
 
 def parse_seeds(value: Any, key: str, fail: Any) -> tuple[int, ...]:
@@ -327,17 +351,21 @@ def _controllers(value: Any, path: Path, fail: Any, limit: float | None = None):
     tau_max, a controller whose options have a `tau_limit` (its own thrust limit) gets it."""
     raw = _entries(value, "controller", fail)
     sources: list[str] = []
+    where_of: dict[str, str] = {}  # source -> "[[controller]] i ('label')"
     for i, entry in enumerate(raw, 1):
         name = entry.get("name")
         if not isinstance(name, str) or not name:
             raise fail(f"[[controller]] {i} name = {name!r}: expected a name or path.py:Class")
         file, sep, cls = name.rpartition(":")
         if sep and file.endswith(".py"):
-            sources.append(f"{(path.parent / file).resolve()}:{cls}")
+            source = f"{(path.parent / file).resolve()}:{cls}"
+            sources.append(source)
+            label = entry.get("label")
+            where_of.setdefault(source, f"[[controller]] {i}" + (f" ({label!r})" if label else ""))
     try:
         entries = controller_entries(sources)
     except ControllerError as exc:
-        raise fail(f"[[controller]]: {exc}") from None
+        raise fail(f"{_failing_source(sources, where_of)} name: {exc}") from None
     out: list[ControllerEntry] = []
     seen: set[str] = set()
     for i, entry in enumerate(raw, 1):
@@ -362,6 +390,17 @@ def _controllers(value: Any, path: Path, fail: Any, limit: float | None = None):
         _check_controller(spec, entries, f"{where} ({label!r}) options", fail)
         out.append(ControllerEntry(label, spec))
     return entries, sources, out
+
+
+def _failing_source(sources: list[str], where_of: dict[str, str]) -> str:
+    """Which [[controller]] entry's file does not load (index and label), found by loading
+    each file alone; '[[controller]]' if each loads alone (two files clash)."""
+    for source in sources:
+        try:
+            controller_entries([source])
+        except ControllerError:
+            return where_of[source]
+    return "[[controller]]"
 
 
 def _with_estimator_options(entry: dict[str, Any], options: dict, where: str, fail: Any) -> dict:
@@ -474,7 +513,8 @@ def points(study: StudyFile) -> list[dict[str, Any]]:
 def to_study(
     study: StudyFile, *, quick: bool = False, seeds: tuple[int, ...] | None = None
 ) -> Study:
-    """The study's cells: sweep point x scenario x controller, every cell traced (seed 0).
+    """The study's cells: sweep point x scenario x controller, every run of every cell traced
+    (figures draw seed 0; a metric computed from traces reads every seed).
 
     Labels are for display only; the report pairs cells by their grid position (meta.grid) and
     finds runs by scenario digest + controller spec key."""
@@ -502,7 +542,7 @@ def to_study(
                 spec = ControllerSpec(ctrl.spec.name, opts, ctrl.label)
                 labels = {"scenario": entry.label, **point, "controller": ctrl.label}
                 grid.append({"cell": len(cells), "point": p, "scenario": j, "controller": k})
-                cells.append(Cell(labels, sc, spec, tuple(seeds), traced=True))
+                cells.append(Cell(labels, sc, spec, tuple(seeds), traced=True, trace_all=True))
     exp = Experiment(
         name=f"study_{study.name}",
         title=study.title,
@@ -518,6 +558,7 @@ def to_study(
         "baseline": study.baseline,
         "baseline_index": [c.label for c in study.controllers].index(study.baseline),
         "metrics": list(study.metrics),
+        "metric_specs": dict(study.metric_specs),
         "steady_start": study.steady_start,
         "seeds": list(seeds),
         "scenarios": [e.label for e in study.scenarios],

@@ -125,7 +125,13 @@ def study_schema() -> dict[str, Any]:
                 "metrics",
                 {
                     "type": "array",
-                    "items": {"enum": list(METRICS)},
+                    "items": {
+                        "anyOf": [
+                            {"enum": list(METRICS)},
+                            {"type": "string", "pattern": r"\.py:[A-Za-z_][A-Za-z0-9_]*$"},
+                            {"type": "string", "description": "an installed metric"},
+                        ]
+                    },
                     "minItems": 1,
                     "uniqueItems": True,
                     "default": list(DEFAULT_METRICS),

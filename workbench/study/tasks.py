@@ -109,7 +109,7 @@ def plan_tasks(
             for i, (seed, rid) in enumerate(
                 zip(cell.seeds, cell_run_ids(cell, version), strict=True)
             ):
-                traced = cell.traced and i == 0
+                traced = cell.traced and (i == 0 or cell.trace_all)
                 old = tasks.get(rid)
                 if old is None or (traced and not old.traced):
                     tasks[rid] = RunTask(

@@ -348,7 +348,7 @@ def timing_pass(
         "meta": {
             "code_version": version,
             "machine": machine_id(),
-            "process": f"the compare's main process (pid {os.getpid()}), serially, after the "
+            "process": f"the main process (pid {os.getpid()}), serially, after the "
             "accuracy runs (no worker of ours running)",
             "pid": os.getpid(),
             "python_executable": sys.executable,

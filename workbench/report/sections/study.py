@@ -8,7 +8,7 @@ from typing import Any
 
 import pandas as pd
 
-from workbench.report import figures, study_tables, timing
+from workbench.report import figures, intervals, study_tables, timing
 from workbench.report.blocks import Writer, ci, fmt, para
 from workbench.report.study_figures import fig_sweep
 from workbench.report.tables import Results
@@ -92,21 +92,31 @@ def render(res: Results, w: Writer, study: dict[str, Any]) -> list[dict[str, Any
     meta = study["meta"]
     table = study_tables.summary_table(res, study)
     paired = study_tables.paired_table(res, study)
+    data = study_tables.study_data(res, study)
     labels = study_tables.label_names(study)
-    cols = study_tables.accuracy_columns(meta)
+    cols = [c for _, c in data.columns()]
+    one_seed = len(meta["seeds"]) < 2
     setup = [para(study["description"])] if study.get("description") else []
     setup.append({"kind": "list", "items": _setup_items(meta)})
     results: list[dict[str, Any]] = [
         para(
-            "Mean over the seeds that finished ok, with the 95% t-interval of the mean; failed "
-            "or diverged runs are never averaged (the runs column counts them)."
+            "Mean over the seeds that finished ok; failed or diverged runs are never averaged "
+            "(the runs column counts them). "
+            + (
+                ONE_SEED_NOTE
+                if one_seed
+                else f"95% interval of the mean: {intervals.METHOD} for a positive metric, "
+                "the t-interval for a signed one."
+            )
         )
     ]
+    ci_head = "" if one_seed else " [95% CI]"
     if not table.empty:
-        head = [*labels, *(f"{c} ({study_tables.unit(c)}) [95% CI]" for c in cols), "runs"]
+        units = {c: study_tables.unit(c, data.metrics) for c in cols}
+        head = [*labels, *(f"{c} ({units[c]}){ci_head}" for c in cols), "runs"]
         rows = [
             [fmt(r[c]) for c in labels]
-            + [ci(r[f"{c}_mean"], r[f"{c}_lo"], r[f"{c}_hi"]) for c in cols]
+            + [r[f"{c}_reason"] or ci(r[f"{c}_mean"], r[f"{c}_lo"], r[f"{c}_hi"]) for c in cols]
             + [r["status"]]
             for _, r in table.iterrows()
         ]
@@ -116,21 +126,34 @@ def render(res: Results, w: Writer, study: dict[str, Any]) -> list[dict[str, Any
     comparison = [
         para(
             f"Every controller against the baseline {meta['baseline']} on the same scenario, "
-            "sweep point and seeds (common random numbers: the same noise realisation). "
-            "Difference = controller - baseline and ratio = controller / baseline, per seed; "
-            "mean over the seeds where both runs finished ok, with the 95% t-interval."
+            "sweep point and seeds (common random numbers: the same noise realisation), over "
+            "the seeds where both runs finished ok. A positive metric is compared by its ratio "
+            f"controller / baseline: {intervals.RATIO_METHOD}; a signed one by its difference "
+            f"controller - baseline: {intervals.DIFFERENCE_METHOD}."
+            + (f" {ONE_SEED_NOTE}" if one_seed else "")
         )
     ]
     if not paired.empty:
-        head = [*labels, "metric", "difference [95% CI]", "ratio [95% CI]", "paired seeds"]
+        head = [
+            *labels,
+            "metric",
+            f"ratio{ci_head}",
+            f"difference{ci_head}",
+            "better on seeds",
+            "p",
+        ]
         rows = [
             [fmt(r[c]) for c in labels]
-            + [
-                r["metric"],
-                ci(r["diff_mean"], r["diff_lo"], r["diff_hi"]),
-                ci(r["ratio_mean"], r["ratio_lo"], r["ratio_hi"]),
-                fmt(r["pairs"]),
-            ]
+            + [r["metric"]]
+            + (
+                [r["reason"], r["reason"]]
+                if r["reason"]
+                else [
+                    ci(r["ratio_mean"], r["ratio_lo"], r["ratio_hi"]),
+                    ci(r["diff_mean"], r["diff_lo"], r["diff_hi"]),
+                ]
+            )
+            + [f"{r['n_better']}/{r['pairs']}", fmt(r["p_value"])]
             for _, r in paired.iterrows()
         ]
         comparison.append(
@@ -144,6 +167,11 @@ def render(res: Results, w: Writer, study: dict[str, Any]) -> list[dict[str, Any
         {"id": "study_comparison", "title": "Comparison with the baseline", "blocks": comparison},
         {"id": "study_figures", "title": "Figures", "blocks": _figures(res, w, study, table)},
     ]
+
+
+ONE_SEED_NOTE = (
+    "One seed per cell: no 95% interval (it needs at least 2 seeds; give the study more seeds)."
+)
 
 
 def _setup_items(meta: dict[str, Any]) -> list[str]:
@@ -173,13 +201,14 @@ def _seeds(seeds: list[int]) -> str:
 def _figures(res: Results, w: Writer, study: dict[str, Any], table: pd.DataFrame) -> list:
     meta = study["meta"]
     blocks: list[dict[str, Any]] = []
-    metric = "rms_steady" if "rms_steady" in meta["metrics"] else meta["metrics"][0]
-    if not table.empty:
+    data = study_tables.study_data(res, study)
+    shown = [m.name for m in data.metrics]
+    metric = "rms_steady" if "rms_steady" in shown else (shown[0] if shown else "")
+    if not table.empty and metric:
         for i, s in enumerate(meta["sweeps"]):
             title = f"{metric} vs {s['field']}: mean, 95% CI"
-            fig = fig_sweep(
-                table, s["field"], s["values"], study_tables.metric_columns(metric), title
-            )
+            columns = study_tables.metric_columns(metric, data.metrics)
+            fig = fig_sweep(table, s["field"], s["values"], columns, title)
             blocks.append(w.figure(f"study_sweep_{i + 1}", fig, title))
     cells = study_tables.study_cells(res, study)
     first = [(c, g) for c, g in cells if g["point"] == 0]
