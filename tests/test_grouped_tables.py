@@ -1,7 +1,7 @@
 """The study report's tables in one grouped pass give the numbers the per-cell loops give, bit
 for bit: the t-interval of every cell at once, the run counts and status lines, the summary
-(`mean_interval`) and the paired comparison (`paired`) (on a study with diverged runs, an unsorted seed list, several
-controllers and a sweep)."""
+(`mean_interval`) and the paired comparison (`paired`), on a study with diverged runs, an
+unsorted seed list, several controllers and a sweep."""
 
 from __future__ import annotations
 

@@ -198,7 +198,7 @@ def test_a_metric_from_a_file_is_computed_from_the_stored_traces(finished) -> No
     length = next(m for m in data.metrics if m.name == "path_length")
     assert not length.per_axis
     runs = data.runs
-    for i, (cell, _) in enumerate(ST.study_cells(res, study)):
+    for i in range(len(ST.study_cells(res, study))):
         mine = runs[runs["cell"] == i]
         want = []
         for rid in mine["run_id"]:
