@@ -15,6 +15,7 @@ import pytest
 from scipy import stats
 
 from workbench.cli.main import main
+from workbench.report import intervals
 from workbench.report import verdict as vd
 from workbench.report import verdict_stats as vs
 from workbench.report.tables import Results
@@ -148,17 +149,17 @@ def test_ratios_counts_and_tests_equal_an_independent_computation(which, request
     for _, row in table.iterrows():
         a, b = independent(runs, row)
         assert row["pairs"] == len(a) > 1
-        assert row["wins"] == int(np.sum(a < b))
+        assert row["wins"] == int(np.sum(a < b)) and row["scale"] == "ratio"
         logs = np.log(a) - np.log(b)
-        assert row["ratio"] == pytest.approx(math.exp(logs.mean()), rel=1e-12)
+        assert row["estimate"] == pytest.approx(math.exp(logs.mean()), rel=1e-12)
         half = stats.t.ppf(0.975, len(a) - 1) * logs.std(ddof=1) / math.sqrt(len(a))
         if logs.std() > 0:
-            assert row["ratio_lo"] == pytest.approx(math.exp(logs.mean() - half), rel=1e-9)
-            assert row["ratio_hi"] == pytest.approx(math.exp(logs.mean() + half), rel=1e-9)
+            assert row["lo"] == pytest.approx(math.exp(logs.mean() - half), rel=1e-9)
+            assert row["hi"] == pytest.approx(math.exp(logs.mean() + half), rel=1e-9)
             expected = stats.ttest_rel(np.log(a), np.log(b)).pvalue
             assert row["p"] == pytest.approx(expected, rel=1e-9)
         else:
-            assert row["p"] == 1.0 and row["ratio"] == 1.0  # the copy: identical runs
+            assert row["p"] == 1.0 and row["estimate"] == 1.0  # the copy: identical runs
     for _, group in table.groupby("metric"):
         assert group["p_holm"].to_numpy() == pytest.approx(hand_holm(group["p"].to_numpy()))
 
@@ -187,9 +188,11 @@ def test_the_paired_test_equals_scipy_on_noisy_pairs():
     rng = np.random.default_rng(7)
     b = rng.uniform(0.5, 2.0, 9)
     a = b * rng.lognormal(-0.05, 0.1, 9)
-    got = vs.paired(a, b)
-    assert got.p == pytest.approx(stats.ttest_rel(np.log(a), np.log(b)).pvalue, rel=1e-10)
-    assert got.n == 9 and got.wins == int(np.sum(a < b))
+    got = intervals.paired(a, b, positive=True)
+    assert got.p_value == pytest.approx(stats.ttest_rel(np.log(a), np.log(b)).pvalue, rel=1e-10)
+    assert got.n == 9 and got.n_better == int(np.sum(a < b))
+    mean, sd = vd.effect(a, b, positive=True)
+    assert (mean, sd) == pytest.approx((np.log(a / b).mean(), np.log(a / b).std(ddof=1)))
 
 
 def test_seeds_needed_reaches_the_power_and_one_less_does_not():
@@ -241,7 +244,7 @@ def test_a_controller_ten_percent_better_on_every_seed_is_clearly_better():
     for label in ("B", "exact"):
         row = table[table["controller"] == label].iloc[0]
         assert row["verdict"] == "clearly lower" and row["wins"] == 5
-        assert row["ratio"] == pytest.approx(0.9, rel=0.01)
+        assert row["estimate"] == pytest.approx(0.9, rel=0.01)
         assert "clearly lower at 5 seeds" in row["sentence"] and "Holm" in row["sentence"]
     assert vd.ranking(table) in (["exact", "B", "A"], ["B", "exact", "A"])
 
@@ -328,5 +331,5 @@ def test_too_wide_warns_with_the_seeds_the_power_estimate_asks_for():
     (line,) = too_wide(table, 3)
     assert "Intervals too wide to rank" in line
     assert f"about {int(table['seeds_needed'].iloc[0])} seeds" in line
-    assert too_wide(table.assign(mean_log=0.0), 3) == []
+    assert too_wide(table.assign(effect=0.0), 3) == []
     assert "One seed per cell" in too_wide(table, 1)[0]

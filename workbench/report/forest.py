@@ -38,7 +38,8 @@ def row_label(r: pd.Series, n_scenarios: int) -> str:
 
 def fig_forest(table: pd.DataFrame, metrics: list[str], titles: dict[str, str],
                baseline: str, n_scenarios: int) -> Figure:  # fmt: skip
-    """`table`: a verdict table (workbench.report.verdict.verdict_table)."""
+    """`table`: a verdict table (workbench.report.verdict.verdict_table); `metrics`: those of
+    its metrics on the ratio scale (a signed metric's difference has no log axis)."""
     first = table[table["metric"] == metrics[0]].sort_values(
         ["point", "scenario_index", "controller_index"], kind="stable"
     )
@@ -69,15 +70,15 @@ def fig_forest(table: pd.DataFrame, metrics: list[str], titles: dict[str, str],
         values = [rows.loc[k] if k in rows.index else None for k in keys]
         bounds = [1.0]
         for yy, r in zip(y, values, strict=True):
-            if r is None or not math.isfinite(r["ratio"]):
+            if r is None or not math.isfinite(r["estimate"]):
                 continue
             colour = COLOURS.get(r["verdict"], OTHER)
-            lo, hi = r["ratio_lo"], r["ratio_hi"]
+            lo, hi = r["lo"], r["hi"]
             if math.isfinite(lo) and math.isfinite(hi):
                 ax.plot([lo, hi], [yy, yy], color=colour, lw=1.2)
                 bounds += [lo, hi]
-            ax.plot([r["ratio"]], [yy], "o", color=colour, ms=3.5)
-            bounds.append(r["ratio"])
+            ax.plot([r["estimate"]], [yy], "o", color=colour, ms=3.5)
+            bounds.append(r["estimate"])
         ax.axvline(1.0, color="black", lw=0.8, ls="--")
         ax.set_xscale("log")
         _log_ticks(ax, min(bounds), max(bounds))

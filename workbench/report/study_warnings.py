@@ -13,13 +13,13 @@ import pandas as pd
 
 from workbench.report import verdict as vd
 from workbench.report import verdict_stats as vs
-from workbench.report.intervals import log_t_interval
+from workbench.report.intervals import log_t_interval, paired_log_ratio
 from workbench.report.tables import Results
+from workbench.study import metric_registry as MR
 
 SATURATED = 0.5  # share of steps at the limit above which a controller is "saturated"
 MATTERS = math.log(1.05)  # a ratio 5 % or more from 1 is a difference worth resolving
-POSITION_METRICS = ("rms_whole", "rms_steady", "max_err")
-ZERO_FORCE_METRIC = "rms_whole"
+ZERO_FORCE_METRIC = MR.BUILTINS["rms_whole_3d"]  # derived from every run row
 
 
 def _where(study: dict[str, Any], g: dict[str, int]) -> str:
@@ -105,8 +105,9 @@ def too_wide(table: pd.DataFrame, seeds: int) -> list[str]:
     if table.empty:
         return []
     out = []
-    for metric, g in table.groupby("metric", sort=False):
-        open_ = g[(g["verdict"] == "no clear difference") & (g["mean_log"].abs() >= MATTERS)]
+    for _metric, g in table.groupby("metric", sort=False):
+        g = g[g["scale"] == "ratio"]
+        open_ = g[(g["verdict"] == "no clear difference") & (g["effect"].abs() >= MATTERS)]
         if not len(open_):
             continue
         need = open_["seeds_needed"].dropna()
@@ -116,28 +117,35 @@ def too_wide(table: pd.DataFrame, seeds: int) -> list[str]:
             more = f"about {int(need.max())} seeds by the power estimate"
         else:
             more = "more seeds"
-        widest = open_.loc[(np.log(open_["ratio_hi"]) - np.log(open_["ratio_lo"])).idxmax()]
+        widest = open_.loc[(np.log(open_["hi"]) - np.log(open_["lo"])).idxmax()]
         out.append(
-            f"Intervals too wide to rank on {vd.metric_title(metric)}: {len(open_)} of {len(g)} "
+            f"Intervals too wide to rank on {g['title'].iloc[0]}: {len(open_)} of {len(g)} "
             f"comparisons differ from the baseline by 5 % or more without a clear verdict "
-            f"(widest: {widest['controller']} {vd.ratio_text(widest)}). Run {more}, or "
+            f"(widest: {widest['controller']} {vd.estimate_text(widest)}). Run {more}, or "
             "lower the noise."
         )
     return out
 
 
 def noise_floor(res: Results, study: dict[str, Any]) -> list[str]:
-    """Per position metric: the cells (scenario, sweep point) where every controller's 95 %
-    interval overlaps every other's (max of the lower bounds <= min of the upper bounds)."""
+    """Per position-error metric (positive, in m): the cells (scenario, sweep point) where
+    every controller's 95 % interval overlaps every other's (max of the lower bounds <= min of
+    the upper bounds)."""
+    from workbench.report.study_tables import study_cells, study_data
+
     meta = study["meta"]
+    runs = study_data(res, study).runs
+    grid = [g for _, g in study_cells(res, study)]
     groups: dict[tuple[int, int], list[pd.DataFrame]] = {}
-    for _cell, g, runs in _cell_runs(res, study):
-        ok = runs[runs["status"] == "ok"] if len(runs) else runs
-        groups.setdefault((g["point"], g["scenario"]), []).append(ok)
+    ok = runs[runs["status"] == "ok"] if len(runs) else runs
+    by_cell = dict(tuple(ok.groupby("cell"))) if len(ok) else {}
+    for i, g in enumerate(grid):
+        groups.setdefault((g["point"], g["scenario"]), []).append(by_cell.get(i, ok.iloc[:0]))
     out = []
     if len(meta["controllers"]) < 2:
         return out
-    for metric in [m for m in vd.verdict_metrics(meta) if m in POSITION_METRICS]:
+    position = [m for m in vd.verdict_metrics(res, study) if m.positive and m.unit == "m"]
+    for metric in position:
         hits, judged = [], 0
         for (point, scen), cells in groups.items():
             bounds = [log_t_interval(vd.metric_values(c, metric))[1:] for c in cells]
@@ -174,30 +182,37 @@ def zero_force(res: Results, study: dict[str, Any]) -> list[str]:
         ref_cell = refs.get((g["point"], g["scenario"]))
         if ref_cell is None:
             continue
-        mine, theirs = vd._ok_by_seed(res, cell), vd._ok_by_seed(res, exp["cells"][ref_cell])
+        mine, theirs = _ok_by_seed(res, cell), _ok_by_seed(res, exp["cells"][ref_cell])
         seeds = [s for s in mine.index if s in theirs.index] if len(theirs) else []
         if not seeds:
             continue
-        p = vs.paired(
-            vd.metric_values(mine.loc[seeds], ZERO_FORCE_METRIC),
-            vd.metric_values(theirs.loc[seeds], ZERO_FORCE_METRIC),
+        p = paired_log_ratio(
+            MR.derived_values(ZERO_FORCE_METRIC, mine.loc[seeds]),
+            MR.derived_values(ZERO_FORCE_METRIC, theirs.loc[seeds]),
         )
-        worst = p.hi if math.isfinite(p.hi) else p.ratio
+        worst = p.hi if math.isfinite(p.hi) else p.estimate
         if math.isfinite(worst) and worst >= 1.0:
             hits.setdefault(g["controller"], []).append(
-                f"{_where(study, g) or 'its cell'}: ratio {vd.ratio_text(_row(p))}"
+                f"{_where(study, g) or 'its cell'}: {vd.estimate_text(_row(p))}"
             )
     return [
         f"{meta['controllers'][k]} is no better than holding zero force on "
-        f"{vd.metric_title(ZERO_FORCE_METRIC)} ({'; '.join(w[:4])}): check its gains and signs "
+        f"{ZERO_FORCE_METRIC.name} ({'; '.join(w[:4])}): check its gains and signs "
         "(python -m workbench check-controller), its thrust limit, or whether the scenario "
         "needs control at all."
         for k, w in sorted(hits.items())
     ]
 
 
-def _row(p: vs.Paired) -> pd.Series:
-    return pd.Series({"ratio": p.ratio, "ratio_lo": p.lo, "ratio_hi": p.hi})
+def _ok_by_seed(res: Results, cell: dict[str, Any]) -> pd.DataFrame:
+    runs = res.cell_runs(cell)
+    if not len(runs):
+        return runs
+    return runs[runs["status"] == "ok"].drop_duplicates("seed").set_index("seed", drop=False)
+
+
+def _row(p: Any) -> pd.Series:
+    return pd.Series({"scale": "ratio", "estimate": p.estimate, "lo": p.lo, "hi": p.hi})
 
 
 def study_warnings(res: Results, study: dict[str, Any], table: pd.DataFrame) -> list[str]:

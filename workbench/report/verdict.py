@@ -1,12 +1,16 @@
 """A study's verdict: for each chosen metric, every controller against the baseline on the same
-scenario, sweep point and seeds, ranked by its paired ratio, with the seeds where it beat the
-baseline and one sentence saying whether the difference is clear at this number of seeds.
+scenario, sweep point and seeds, ranked by its paired comparison, with the seeds where it beat
+the baseline and one sentence saying whether the difference is clear at this number of seeds.
 
-The statistics are `workbench.report.verdict_stats` (paired ratio on the log scale, paired
-t-test on the logs, Holm's correction over the comparisons of one metric, seeds needed). A
-per-axis metric (rms_whole, rms_steady, max_err) is judged on one number per run: the RMS of
-the 3-D position error for an RMS (sqrt of the sum of the per-axis mean squares), the largest
-axis for max_err. Every metric here is lower-is-better.
+The comparison is `workbench.report.intervals.paired` (the method of every report): for a
+positive metric the geometric mean of the per-seed ratios with its 95 % interval on the log
+scale, for a signed one the mean difference (linear), each with the paired t-test's p-value.
+`workbench.report.verdict_stats` adds Holm's correction over the comparisons of one metric and
+the seeds a difference would need. The values are the study's (`study_tables.study_data`:
+row, derived and trace metrics, a researcher's included). A per-axis metric is judged on one
+number per run: the 3-D RMS for an RMS (sqrt of the sum of the per-axis mean squares, exact),
+the largest axis for a peak or a time (max_err, settling times, overshoot), the sum over the
+axes for an integral or any other (iae, ise, itae, a researcher's).
 """
 
 from __future__ import annotations
@@ -17,36 +21,53 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
+from workbench.report import intervals
 from workbench.report import verdict_stats as vs
 from workbench.report.blocks import fmt
-from workbench.report.tables import AXES, Results
-from workbench.study.studyfile import METRICS
+from workbench.report.tables import Results
+from workbench.study import metric_registry as MR
 
-TIMED_METRICS = ("step_time",)  # from the serial timing pass (one seed): no paired verdict
-
-
-def verdict_metrics(meta: dict[str, Any]) -> list[str]:
-    """The chosen metrics a verdict can judge (measured on every seed)."""
-    return [m for m in meta["metrics"] if m not in TIMED_METRICS and m in METRICS]
+LARGEST_AXIS = ("max_err", "overshoot")  # and every settling time (settling_time*)
 
 
-def metric_title(metric: str) -> str:
-    stem, per_axis, unit, _ = METRICS[metric]
-    if not per_axis:
-        return f"{metric} ({unit})"
-    return f"{metric} 3-D ({unit})" if stem.startswith("rms") else f"{metric} largest axis ({unit})"
+def combine(metric: MR.Metric) -> str:
+    """How a metric's values become one number per run: "one", "3d", "max" or "sum"."""
+    if not metric.per_axis:
+        return "one"
+    if metric.name in ("rms_whole", "rms_steady"):
+        return "3d"
+    if metric.name in LARGEST_AXIS or metric.name.startswith("settling_time"):
+        return "max"
+    return "sum"
 
 
-def metric_values(runs: pd.DataFrame, metric: str) -> np.ndarray:
+def metric_title(metric: MR.Metric) -> str:
+    how = {"one": "", "3d": " 3-D", "max": " largest axis", "sum": " sum of axes"}
+    unit = f" ({metric.unit})" if metric.unit else ""
+    return f"{metric.name}{how[combine(metric)]}{unit}"
+
+
+def metric_values(runs: pd.DataFrame, metric: MR.Metric) -> np.ndarray:
     """One number per run row for `metric` (see the module docstring)."""
-    stem, per_axis, _, _ = METRICS[metric]
-    if not per_axis:
-        return runs[stem].to_numpy(float) if stem in runs else np.full(len(runs), math.nan)
-    cols = [f"{stem}_{a}" for a in AXES]
-    if not all(c in runs for c in cols):
+    cols = metric.columns()
+    if not len(runs) or not all(c in runs for c in cols):
         return np.full(len(runs), math.nan)
     x = runs[cols].to_numpy(float)
-    return np.sqrt((x**2).sum(axis=1)) if stem.startswith("rms") else np.abs(x).max(axis=1)
+    how = combine(metric)
+    if how == "one":
+        return x[:, 0]
+    if how == "3d":
+        return np.sqrt((x**2).sum(axis=1))
+    if how == "max":
+        return x.max(axis=1) if not metric.positive else np.abs(x).max(axis=1)
+    return x.sum(axis=1)
+
+
+def verdict_metrics(res: Results, study: dict[str, Any]) -> list[MR.Metric]:
+    """The chosen metrics a verdict can judge: measured on every seed (not the timing pass)."""
+    from workbench.report.study_tables import study_data
+
+    return [m for m in study_data(res, study).metrics if m.source != "timing"]
 
 
 def point_text(study: dict[str, Any], point: int) -> str:
@@ -68,37 +89,40 @@ def _value(v: Any) -> str:
 
 
 def pairs_frame(res: Results, study: dict[str, Any]) -> pd.DataFrame:
-    """One row per (comparison, metric, seed) where both runs finished ok: grid indices,
-    labels, the run ids and both values. The cells are paired by grid position (sweep point,
-    scenario) and the runs by seed."""
-    from workbench.report.study_tables import study_cells
+    """One row per (comparison, metric, seed) where both runs finished ok: grid indices, the
+    run ids and both values. The cells are paired by grid position (sweep point, scenario) and
+    the runs by seed."""
+    from workbench.report.study_tables import study_cells, study_data
 
     meta = study["meta"]
-    cells = study_cells(res, study)
+    grid = [g for _, g in study_cells(res, study)]
+    runs = study_data(res, study).runs
+    if not len(runs):
+        return pd.DataFrame()
+    ok = runs[runs["status"] == "ok"]
+    by_cell = {int(k): g.drop_duplicates("seed").set_index("seed") for k, g in ok.groupby("cell")}
     base_k = meta["baseline_index"]
-    base = {(g["point"], g["scenario"]): c for c, g in cells if g["controller"] == base_k}
+    base = {(g["point"], g["scenario"]): i for i, g in enumerate(grid) if g["controller"] == base_k}
     parts = []
-    for cell, g in cells:
-        partner = base.get((g["point"], g["scenario"]))
-        if g["controller"] == base_k or partner is None:
+    for i, g in enumerate(grid):
+        j = base.get((g["point"], g["scenario"]))
+        if g["controller"] == base_k or j is None or i not in by_cell or j not in by_cell:
             continue
-        mine, theirs = _ok_by_seed(res, cell), _ok_by_seed(res, partner)
+        mine, theirs = by_cell[i], by_cell[j]
         seeds = [s for s in mine.index if s in theirs.index]
         if not seeds:
             continue
-        for metric in verdict_metrics(meta):
-            a = metric_values(mine.loc[seeds], metric)
-            b = metric_values(theirs.loc[seeds], metric)
+        for m in verdict_metrics(res, study):
             parts.append(
                 pd.DataFrame(
                     {
+                        "metric": m.name,
                         "point": g["point"],
                         "scenario": g["scenario"],
                         "controller": g["controller"],
-                        "metric": metric,
                         "seed": seeds,
-                        "value": a,
-                        "baseline_value": b,
+                        "value": metric_values(mine.loc[seeds], m),
+                        "baseline_value": metric_values(theirs.loc[seeds], m),
                         "run_id": mine.loc[seeds, "run_id"].to_numpy(object),
                         "baseline_run_id": theirs.loc[seeds, "run_id"].to_numpy(object),
                     }
@@ -107,31 +131,45 @@ def pairs_frame(res: Results, study: dict[str, Any]) -> pd.DataFrame:
     return pd.concat(parts, ignore_index=True) if parts else pd.DataFrame()
 
 
-def _ok_by_seed(res: Results, cell: dict[str, Any]) -> pd.DataFrame:
-    runs = res.cell_runs(cell)
-    if not len(runs):
-        return runs
-    runs = runs[runs["status"] == "ok"]
-    runs = runs.assign(run_id=runs.index.to_numpy(object)) if "run_id" not in runs else runs
-    return runs.set_index("seed", drop=False)
+def effect(a: Any, b: Any, positive: bool) -> tuple[float, float]:
+    """(mean, sd) of the per-seed log ratios (positive metric) or differences: the effect and
+    spread the power estimate uses, over the pairs `intervals.paired` uses."""
+    x, y = np.asarray(a, float), np.asarray(b, float)
+    keep = np.isfinite(x) & np.isfinite(y)
+    if positive:
+        keep &= (x > 0) & (y > 0)
+        d = np.log(x[keep]) - np.log(y[keep])
+    else:
+        d = x[keep] - y[keep]
+    if len(d) < 2:
+        return (float(d.mean()) if len(d) else math.nan), math.nan
+    return float(d.mean()), float(d.std(ddof=1))
 
 
 def verdict_table(res: Results, study: dict[str, Any]) -> pd.DataFrame:
-    """One row per comparison and metric: labels, paired ratio [95 % interval], seeds where the
-    controller beat the baseline, the test, its Holm adjustment over the metric's comparisons,
-    the seeds needed, the verdict word and its sentence; ranked within each (metric, sweep
-    point, scenario) group by ratio, the baseline at 1 included."""
+    """One row per comparison and metric: labels, the paired estimate (`scale` "ratio" or
+    "difference") with its 95 % interval, the seeds where the controller beat the baseline,
+    the test, its Holm adjustment over the metric's comparisons, the seeds needed, the verdict
+    word and its sentence; ranked within each (metric, sweep point, scenario) group, the
+    baseline (ratio 1, difference 0) included."""
     meta = study["meta"]
     frame = pairs_frame(res, study)
+    metrics = {m.name: m for m in verdict_metrics(res, study)}
     rows = []
     if len(frame):
-        for (metric, point, scen, ctrl), g in frame.groupby(
+        for (name, point, scen, ctrl), g in frame.groupby(
             ["metric", "point", "scenario", "controller"], sort=False
         ):
-            p = vs.paired(g["value"], g["baseline_value"])
+            m = metrics[name]
+            a, b = g["value"].to_numpy(float), g["baseline_value"].to_numpy(float)
+            p = intervals.paired(a, b, m.positive, m.lower_is_better)
+            mean, sd = effect(a, b, m.positive)
             rows.append(
                 {
-                    "metric": metric,
+                    "metric": name,
+                    "title": metric_title(m),
+                    "scale": "ratio" if m.positive else "difference",
+                    "lower_is_better": m.lower_is_better,
                     "point": int(point),
                     "scenario_index": int(scen),
                     "controller_index": int(ctrl),
@@ -140,14 +178,13 @@ def verdict_table(res: Results, study: dict[str, Any]) -> pd.DataFrame:
                     "controller": meta["controllers"][ctrl],
                     "baseline": meta["baseline"],
                     "pairs": p.n,
-                    "ratio": p.ratio,
-                    "ratio_lo": p.lo,
-                    "ratio_hi": p.hi,
-                    "wins": p.wins,
-                    "ties": p.ties,
-                    "mean_log": p.mean_log,
-                    "sd_log": p.sd_log,
-                    "p": p.p,
+                    "estimate": p.estimate,
+                    "lo": p.lo,
+                    "hi": p.hi,
+                    "wins": p.n_better,
+                    "effect": mean,
+                    "spread": sd,
+                    "p": p.p_value,
                 }
             )
     table = pd.DataFrame(rows)
@@ -159,8 +196,8 @@ def verdict_table(res: Results, study: dict[str, Any]) -> pd.DataFrame:
         table.loc[g.index, "p_holm"] = vs.holm(g["p"].tolist())
         table.loc[g.index, "family"] = int(g["p"].notna().sum())
     table["seeds_needed"] = [
-        vs.seeds_needed(m, s, f) if not _clear(ph) else None
-        for m, s, f, ph in table[["mean_log", "sd_log", "family", "p_holm"]].itertuples(
+        None if _clear(ph) else vs.seeds_needed(m, s, f)
+        for m, s, f, ph in table[["effect", "spread", "family", "p_holm"]].itertuples(
             index=False, name=None
         )
     ]
@@ -171,7 +208,7 @@ def verdict_table(res: Results, study: dict[str, Any]) -> pd.DataFrame:
     for _, g in table.groupby(["metric", "point", "scenario_index"], sort=False):
         order = _ranks(g)
         table.loc[g.index, "rank"] = [order[c] for c in g["controller"]]
-    table["metric_order"] = table["metric"].map(meta["metrics"].index)
+    table["metric_order"] = table["metric"].map(list(metrics).index)
     keys = ["metric_order", "point", "scenario_index", "rank"]
     table = table.sort_values(keys, kind="stable").drop(columns="metric_order")
     return table.reset_index(drop=True)
@@ -184,23 +221,32 @@ def _clear(p_holm: float) -> bool:
 def _word(r: pd.Series) -> str:
     if not _clear(r["p_holm"]):
         return "no clear difference"
-    return "clearly lower" if r["mean_log"] < 0 else "clearly higher"
+    return "clearly lower" if r["effect"] < 0 else "clearly higher"
 
 
 def _ranks(group: pd.DataFrame) -> dict[str, int]:
-    """Rank 1 = lowest ratio; the baseline (ratio 1) takes its place among them, first among
-    equals (a controller must beat it to rank above it)."""
+    """Rank 1 = best (lowest estimate, or highest for a higher-is-better metric); the baseline
+    (ratio 1, difference 0) takes its place among them, first among equals (a controller must
+    beat it to rank above it)."""
     base = group["baseline"].iloc[0]
-    ratios = {base: 1.0}
-    ratios.update(zip(group["controller"], group["ratio"], strict=True))
-    order = sorted(ratios, key=lambda c: (not math.isfinite(ratios[c]), ratios[c], c != base))
+    first = group.iloc[0]
+    sign = 1.0 if first["lower_is_better"] else -1.0
+    neutral = 1.0 if first["scale"] == "ratio" else 0.0
+    values = {base: neutral}
+    values.update(zip(group["controller"], group["estimate"], strict=True))
+
+    def key(c: str) -> tuple[bool, float, bool]:
+        v = values[c]
+        return (not math.isfinite(v), sign * v if math.isfinite(v) else 0.0, c != base)
+
+    order = sorted(values, key=key)
     return {c: i + 1 for i, c in enumerate(order)}
 
 
 def ranking(group: pd.DataFrame) -> list[str]:
     """Controller labels from best to worst (baseline included) in one group of the table."""
     ranks = _ranks(group)
-    return sorted(ranks, key=ranks.get)
+    return sorted(ranks, key=ranks.__getitem__)
 
 
 def where_text(r: pd.Series, n_scenarios: int) -> str:
@@ -210,30 +256,30 @@ def where_text(r: pd.Series, n_scenarios: int) -> str:
     return (" " + " ".join(parts)) if parts else ""
 
 
-def ratio_text(r: pd.Series) -> str:
-    if not math.isfinite(r["ratio"]):
-        return "-"
-    if not (math.isfinite(r["ratio_lo"]) and math.isfinite(r["ratio_hi"])):
-        return f"{r['ratio']:.3g}"
-    return f"{r['ratio']:.3g} [{r['ratio_lo']:.3g}, {r['ratio_hi']:.3g}]"
+def estimate_text(r: pd.Series) -> str:
+    """`ratio 0.9 [0.85, 0.95]` or `difference -0.01 [-0.02, 0]`."""
+    if not math.isfinite(r["estimate"]):
+        return f"{r['scale']} -"
+    if not (math.isfinite(r["lo"]) and math.isfinite(r["hi"])):
+        return f"{r['scale']} {r['estimate']:.3g}"
+    return f"{r['scale']} {r['estimate']:.3g} [{r['lo']:.3g}, {r['hi']:.3g}]"
 
 
 def sentence(r: pd.Series, n_scenarios: int = 1) -> str:
-    """One comparison in words: the ratio, the seeds it won, and whether it is clear."""
+    """One comparison in words: the estimate, the seeds it won, and whether it is clear."""
     where = where_text(r, n_scenarios)
-    who = f"{r['controller']} vs {r['baseline']}, {metric_title(r['metric'])}{where}"
+    who = f"{r['controller']} vs {r['baseline']}, {r['title']}{where}"
     n = int(r["pairs"])
     if n == 0:
-        return f"{who}: no seed where both finished ok with a positive value; nothing to compare."
-    won = f"lower on {r['wins']} of {n} seeds"
-    head = f"{who}: ratio {ratio_text(r)}, {won}"
+        return f"{who}: no seed where both finished ok with a value; nothing to compare."
+    side = "lower" if r["lower_is_better"] else "higher"
+    head = f"{who}: {estimate_text(r)}, {side} on {r['wins']} of {n} seeds"
     if n < 2:
         return f"{head}; one paired seed gives no spread: run at least 5 seeds for a test."
     test = f"Holm-adjusted p = {fmt(r['p_holm'], 2)} over {r['family']} comparisons"
     if _clear(r["p_holm"]):
-        side = "lower" if r["mean_log"] < 0 else "higher"
-        return f"{head}; clearly {side} at {n} seeds ({test})."
-    if r["sd_log"] == 0 and r["mean_log"] == 0:
+        return f"{head}; {r['verdict']} at {n} seeds ({test})."
+    if r["spread"] == 0 and r["effect"] == 0:
         return f"{head}; no clear difference: identical on every seed ({test})."
     need = r["seeds_needed"]
     if pd.isna(need):
@@ -249,18 +295,18 @@ def sentence(r: pd.Series, n_scenarios: int = 1) -> str:
 
 def ranking_lines(table: pd.DataFrame, study: dict[str, Any]) -> list[str]:
     """Per metric and scenario: the ranking at the first sweep point and every point where it
-    changes (by the point estimates of the ratios); [] without sweeps."""
+    changes (by the point estimates); [] without sweeps."""
     meta = study["meta"]
     if not meta["sweeps"] or table.empty:
         return []
     out = []
-    for (metric, scen), g in table.groupby(["metric", "scenario_index"], sort=False):
+    for (_metric, scen), g in table.groupby(["metric", "scenario_index"], sort=False):
         orders = [(pt, ranking(h)) for pt, h in g.groupby("point", sort=True)]
         changes = [
             (pt, order) for i, (pt, order) in enumerate(orders) if i and order != orders[i - 1][1]
         ]
         where = f" on {meta['scenarios'][scen]}" if len(meta["scenarios"]) > 1 else ""
-        first = f"{metric_title(metric)}{where}: ranking {' < '.join(orders[0][1])} at " + (
+        first = f"{g['title'].iloc[0]}{where}: ranking {' < '.join(orders[0][1])} at " + (
             point_text(study, orders[0][0])
         )
         if not changes:

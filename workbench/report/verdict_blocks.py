@@ -16,8 +16,8 @@ from workbench.report.study_warnings import study_warnings
 from workbench.report.tables import Results
 
 NUMERIC = [
-    "metric", "scenario", "sweep_point", "controller", "baseline", "rank", "pairs", "ratio",
-    "ratio_lo", "ratio_hi", "wins", "ties", "mean_log", "sd_log", "p", "p_holm", "family",
+    "metric", "title", "scale", "scenario", "sweep_point", "controller", "baseline", "rank",
+    "pairs", "estimate", "lo", "hi", "wins", "effect", "spread", "p", "p_holm", "family",
     "seeds_needed", "verdict", "sentence", "point", "scenario_index", "controller_index",
     "scenario_digest", "spec_key", "baseline_spec_key",
 ]  # fmt: skip
@@ -27,11 +27,12 @@ def method_text(baseline: str) -> str:
     return (
         f"Ratio = the controller's value / {baseline}'s on the same seed (common random "
         "numbers), the geometric mean over the seeds where both finished ok, with its 95 % "
-        f"t-interval on the log scale; clear = {vs.METHOD}. Seeds needed: the seed count at "
-        f"which that test (at level {vs.ALPHA:g} / the number of comparisons) has "
-        f"{vs.POWER:.0%} power if the observed mean log ratio and spread are the true ones. "
-        "Per-axis metrics are judged in 3-D (RMS of the position error norm; max_err: the "
-        "largest axis); lower is better for every metric."
+        "t-interval on the log scale (a signed metric: the mean difference, linear); clear = "
+        f"{vs.METHOD}. Seeds needed: the seed count at which that test (at level {vs.ALPHA:g} "
+        f"/ the number of comparisons) has {vs.POWER:.0%} power if the observed mean and "
+        "spread are the true ones (noncentral t). A per-axis metric is judged on one number "
+        "per run: the 3-D RMS for an RMS, the largest axis for a peak or a time, the sum of "
+        "the axes for an integral."
     )
 
 
@@ -40,26 +41,30 @@ def verdict_groups(table: pd.DataFrame, study: dict[str, Any]) -> list[VerdictGr
     many = len(meta["scenarios"]) > 1
     sweeps = bool(meta["sweeps"])
     out: list[VerdictGroup] = []
-    for metric, g in table.groupby("metric", sort=False):
+    for _metric, g in table.groupby("metric", sort=False):
         head = [*(["scenario"] if many else []), *(["sweep point"] if sweeps else [])]
-        head += ["rank", "controller", f"ratio to {meta['baseline']} [95% CI]",
-                 f"seeds lower than {meta['baseline']}", "Holm-adjusted p", "verdict"]  # fmt: skip
+        scale, better = g["scale"].iloc[0], "lower" if g["lower_is_better"].iloc[0] else "higher"
+        base = meta["baseline"]
+        head += ["rank", "controller", f"{scale} to {base} [95% CI]",
+                 f"seeds {better} than {base}", "Holm-adjusted p", "verdict"]  # fmt: skip
         rows = []
         for (_pt, _sc), h in g.groupby(["point", "scenario_index"], sort=False):
             where = [*([h["scenario"].iloc[0]] if many else [])]
             where += [h["sweep_point"].iloc[0]] if sweeps else []
             rank = vd._ranks(h)
-            base_row = [*where, str(rank[meta["baseline"]]), meta["baseline"], "1 (baseline)"]
-            entries = [(rank[meta["baseline"]], base_row + ["", "", ""])]
+            neutral = "1" if scale == "ratio" else "0"
+            base_row = [*where, str(rank[base]), base, f"{neutral} (baseline)", "", "", ""]
+            entries = [(rank[base], base_row)]
             for _, r in h.iterrows():
-                row = [*where, str(int(r["rank"])), r["controller"], vd.ratio_text(r)]
+                value = vd.estimate_text(r).removeprefix(f"{scale} ")
+                row = [*where, str(int(r["rank"])), r["controller"], value]
                 row += [f"{r['wins']}/{r['pairs']}", fmt(r["p_holm"], 2), r["verdict"]]
                 entries.append((int(r["rank"]), row))
             rows += [row for _, row in sorted(entries, key=lambda e: e[0])]
         out.append(
             {
-                "title": f"{vd.metric_title(metric)}: ranked by the paired ratio to "
-                f"{meta['baseline']} (lower is better)",
+                "title": f"{g['title'].iloc[0]}: ranked by the paired {scale} to "
+                f"{meta['baseline']} ({better} is better)",
                 "columns": head,
                 "rows": rows,
                 "items": g["sentence"].tolist(),
@@ -109,23 +114,32 @@ def verdict_blocks(res: Results, w: Writer, study: dict[str, Any]) -> list[dict[
         "method": method_text(meta["baseline"]),
     }
     blocks.append(dict(verdict))
-    metrics = list(dict.fromkeys(table["metric"]))
-    titles = {m: vd.metric_title(m) for m in metrics}
-    fig = fig_forest(table, metrics, titles, meta["baseline"], len(meta["scenarios"]))
+    ratios = table[table["scale"] == "ratio"]
+    if ratios.empty:
+        blocks.append(w.table("study_verdict", "Verdict numbers", *_numbers(table, res, study)))
+        return blocks
+    metrics = list(dict.fromkeys(ratios["metric"]))
+    titles = dict(zip(ratios["metric"], ratios["title"], strict=True))
+    fig = fig_forest(ratios, metrics, titles, meta["baseline"], len(meta["scenarios"]))
     caption = (
         f"Forest plot: each controller's paired ratio to {meta['baseline']} with its 95 % "
         "interval (log axis; left of the dashed line at 1 is better; green: clearly lower, "
         "red: clearly higher, grey: no clear difference)"
     )
     blocks.append(w.figure("forest", fig, caption, anchor="forest-plot"))
+    blocks.append(w.table("study_verdict", "Verdict numbers", *_numbers(table, res, study)))
+    return blocks
+
+
+def _numbers(table: pd.DataFrame, res: Results, study: dict[str, Any]) -> tuple:
+    """(columns, rows, numeric frame, note, fold) of the verdict's numbers table."""
     numbers = with_keys(table, res, study)[NUMERIC]
-    head = ["metric", "scenario", "sweep point", "controller", "ratio [95% CI]", "pairs", "p",
-            "Holm-adjusted p", "seeds needed", "verdict"]  # fmt: skip
+    head = ["metric", "scenario", "sweep point", "controller", "estimate [95% CI]", "pairs",
+            "p", "Holm-adjusted p", "seeds needed", "verdict"]  # fmt: skip
     rows = [
-        [r["metric"], r["scenario"], r["sweep_point"] or "-", r["controller"], vd.ratio_text(r),
+        [r["title"], r["scenario"], r["sweep_point"] or "-", r["controller"], vd.estimate_text(r),
          fmt(r["pairs"]), fmt(r["p"], 3), fmt(r["p_holm"], 3),
          "-" if pd.isna(r["seeds_needed"]) else str(int(r["seeds_needed"])), r["verdict"]]
         for _, r in numbers.iterrows()
     ]  # fmt: skip
-    blocks.append(w.table("study_verdict", "Verdict numbers", head, rows, numbers, fold=True))
-    return blocks
+    return head, rows, numbers, "", True

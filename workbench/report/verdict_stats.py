@@ -1,15 +1,11 @@
-"""The statistics of a study's verdict: per comparison (a controller against the baseline on
-the same scenario, sweep point and seeds) the paired ratio on the log scale, a paired t-test,
-Holm's correction over the comparisons, and the number of seeds a difference would need.
+"""The statistics a study's verdict adds to the paired comparison of every report
+(`workbench.report.intervals.paired`: the geometric-mean ratio with its log-scale interval and
+the paired t-test on the log ratios, or the mean difference for a signed metric): Holm's
+correction over the comparisons, and the number of seeds a difference would need.
 
 Pure functions of numbers (no report, no store), so a test can check them against
 `scipy.stats` and a hand computation.
 
-- Ratio: the geometric mean of the per-seed ratios a_i / b_i, exp(mean log(a_i / b_i)), with
-  the 95 % t-interval of the mean log ratio, exponentiated: positive, and symmetric on a log
-  axis (a controller twice as good and one half as good are as far from 1).
-- Test: the two-sided paired t-test on the logs (the same as `scipy.stats.ttest_rel(log a,
-  log b)`), which compares geometric means.
 - Correction: Holm's step-down method over a family of comparisons (the caller's family: all
   comparisons of one metric in a study), controlling the family-wise error rate at ALPHA.
 - Seeds needed: the smallest number of seeds at which a paired t-test at level ALPHA / m (m the
@@ -21,8 +17,6 @@ Pure functions of numbers (no report, no store), so a test can check them agains
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
-from typing import Any
 
 import numpy as np
 from scipy import special
@@ -36,51 +30,6 @@ METHOD = (
     "paired t-test on the log of the per-seed ratios, Holm's correction over the comparisons "
     f"of each metric (family-wise level {ALPHA:g})"
 )
-
-
-@dataclass(frozen=True)
-class Paired:
-    """One comparison's numbers: n pairs with positive values on both sides."""
-
-    n: int
-    ratio: float  # geometric mean of the per-seed ratios
-    lo: float  # 95 % interval of the ratio (NaN with fewer than 2 pairs)
-    hi: float
-    wins: int  # seeds where the controller's value is below the baseline's
-    ties: int  # seeds with equal values
-    mean_log: float
-    sd_log: float
-    p: float  # two-sided paired t-test on the logs (NaN with fewer than 2 pairs)
-
-
-def paired(a: Any, b: Any, level: float = 0.95) -> Paired:
-    """The comparison of values `a` (controller) with `b` (baseline), paired by position.
-    Pairs with a non-finite or non-positive value (no log ratio) are dropped."""
-    x, y = np.asarray(a, float), np.asarray(b, float)
-    keep = np.isfinite(x) & np.isfinite(y) & (x > 0) & (y > 0)
-    x, y = x[keep], y[keep]
-    n = len(x)
-    wins, ties = int(np.sum(x < y)), int(np.sum(x == y))
-    if n == 0:
-        return Paired(0, math.nan, math.nan, math.nan, 0, 0, math.nan, math.nan, math.nan)
-    d = np.log(x) - np.log(y)
-    m = float(d.mean())
-    if n < 2:
-        return Paired(n, math.exp(m), math.nan, math.nan, wins, ties, m, math.nan, math.nan)
-    sd = float(d.std(ddof=1))
-    half = float(t_quantile(0.5 + level / 2, n - 1)) * sd / math.sqrt(n)
-    return Paired(
-        n, math.exp(m), math.exp(m - half), math.exp(m + half), wins, ties, m, sd, t_test(m, sd, n)
-    )
-
-
-def t_test(mean: float, sd: float, n: int) -> float:
-    """Two-sided p-value of a one-sample t-test of mean 0 (the paired test on differences).
-    No spread: p = 1 if every difference is 0, else 0 (every seed moved the same way)."""
-    if sd == 0:
-        return 1.0 if mean == 0 else 0.0
-    t = mean / (sd / math.sqrt(n))
-    return float(2 * special.stdtr(n - 1, -abs(t)))
 
 
 def holm(pvalues: list[float]) -> list[float]:
