@@ -84,6 +84,9 @@ class Experiment:
     verdict: bool = True  # count its paper values in "what reproduces" (False: for scale only)
     timed: bool = False  # its cells get the serial timing pass (kinds run_time, step_time always)
     figures: tuple[Figure, ...] = ()  # drawn by the report's figure of that name
+    # a hidden reference beside its study (holding zero force): never a compared controller,
+    # so not in the actuator-limits table either (a law that commands nothing has no limit)
+    reference: bool = False
 
     def __post_init__(self) -> None:
         if self.part not in PARTS:

@@ -65,11 +65,12 @@ def limits_table(experiments, entries) -> list[dict[str, Any]]:
     """Per (controller spec, scenario): the plant's limit (the scenario's tau_max), the
     controller's own and the one in force (the smaller), N; None for no limit (JSON has no inf).
 
-    Each spec is built once more here (cheap: no run), so the table says what the runs used."""
+    Each spec is built once more here (cheap: no run), so the table says what the runs used.
+    A hidden reference experiment (`Experiment.reference`) is left out."""
     own: dict[str, float] = {}
     seen: dict[tuple[str, str], dict[str, Any]] = {}
     for exp in experiments:
-        for cell in exp.cells:
+        for cell in exp.cells if not exp.reference else ():
             key = cell.spec.key()
             if key not in own:
                 try:

@@ -574,6 +574,7 @@ def to_study(
         cells=tuple(ref_cells),
         part="study",
         verdict=False,
+        reference=True,
     )
     meta = {
         "file": study.path.name,
