@@ -7,6 +7,7 @@ from __future__ import annotations
 
 import math
 import sqlite3
+import sys
 from pathlib import Path
 
 import numpy as np
@@ -261,3 +262,29 @@ def test_bad_metric_entries_are_one_line_errors(tmp_path) -> None:
     path = write_study(tmp_path, ["iae", "iae"])
     with pytest.raises(StudyError, match="listed twice"):
         load_study_file(path)
+
+
+def test_an_installed_metric_is_found_by_its_entry_point(tmp_path, monkeypatch) -> None:
+    site = tmp_path / "site"
+    (site / "auv_metric_pkg").mkdir(parents=True)
+    (site / "auv_metric_pkg" / "__init__.py").write_text(
+        "from workbench import metric\n\n"
+        "@metric(unit='N', lower_is_better=False, positive=False, per_axis=False)\n"
+        "def peak(trace):\n    return float(abs(trace.tau).max())\n"
+    )
+    info = site / "auv_metric_pkg-0.1.dist-info"
+    info.mkdir()
+    (info / "METADATA").write_text("Metadata-Version: 2.1\nName: auv-metric-pkg\nVersion: 0.1\n")
+    (info / "entry_points.txt").write_text("[auv_workbench.metrics]\npeak = auv_metric_pkg:peak\n")
+    monkeypatch.syspath_prepend(str(site))
+    m = MR.load_metric("peak")
+    assert (m.name, m.unit, m.lower_is_better, m.positive, m.per_axis) == (
+        "peak",
+        "N",
+        False,
+        False,
+        False,
+    )
+    assert m.origin == "entry point peak" and m.columns() == ["user_peak"]
+    assert m.function(step_trace()) == 10.0
+    monkeypatch.delitem(sys.modules, "auv_metric_pkg", raising=False)

@@ -6,7 +6,6 @@ import math
 from html.parser import HTMLParser
 from pathlib import Path
 
-import numpy as np
 import pandas as pd
 import pytest
 
@@ -116,9 +115,12 @@ def test_example_table_cell_recomputed_from_runs_csv(example_report):
     assert len(mine) == 2  # quick mode: 2 seeds
     values = mine["rms_steady_y"].to_numpy(float)
     mean = values.mean()
-    half = 12.706204736174707 * values.std(ddof=1) / math.sqrt(2)  # t(0.975, 1 dof)
+    # on the log scale (an RMS is positive): h = t(0.975, 1 dof) s / (mean sqrt(n))
+    h = 12.706204736174707 * values.std(ddof=1) / (mean * math.sqrt(2))
     assert row["rms_steady_y_mean"] == pytest.approx(mean, rel=1e-12)
-    assert row["rms_steady_y_lo"] == pytest.approx(mean - half, rel=1e-9)
+    assert row["rms_steady_y_lo"] == pytest.approx(mean * math.exp(-h), rel=1e-9)
+    assert row["rms_steady_y_hi"] == pytest.approx(mean * math.exp(h), rel=1e-9)
+    assert row["rms_steady_y_lo"] > 0
     md = (out / "tables" / "study_summary.md").read_text()
     assert f"{mean:.4g}" in md
 
@@ -207,11 +209,13 @@ def test_paired_comparison_matches_per_seed_rows(tmp_path):
     a = runs[runs["spec_key"] == row["spec_key"]].set_index("seed")["rms_whole_x"]
     b = runs[runs["spec_key"] == row["baseline_spec_key"]].set_index("seed")["rms_whole_x"]
     assert list(a.index) == list(b.index) == [0, 1, 2]
-    diff = [a[s] - b[s] for s in range(3)]
-    ratio = [a[s] / b[s] for s in range(3)]
-    assert row["diff_mean"] == pytest.approx(np.mean(diff), rel=1e-12)
-    assert (row["diff_lo"], row["diff_hi"]) == pytest.approx(t_interval(diff)[1:], rel=1e-9)
-    assert row["ratio_mean"] == pytest.approx(np.mean(ratio), rel=1e-12)
+    # an RMS is positive: the geometric mean of the per-seed ratios, a t-interval on the logs
+    logs = [math.log(a[s] / b[s]) for s in range(3)]
+    m, lo, hi = t_interval(logs)
+    assert row["ratio_mean"] == pytest.approx(math.exp(m), rel=1e-12)
+    assert (row["ratio_lo"], row["ratio_hi"]) == pytest.approx((math.exp(lo), math.exp(hi)))
+    assert math.isnan(row["diff_mean"])  # one statistic per quantity: no linear difference
+    assert row["n_better"] == sum(v < 0 for v in logs)
     assert row["pairs"] == 3
     assert row["controller"] == "EnKF" and row["baseline"] == "TDC"
 

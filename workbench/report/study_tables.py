@@ -55,9 +55,6 @@ def _ok(runs: pd.DataFrame) -> pd.DataFrame:
     return runs[runs["status"] == "ok"] if len(runs) else runs
 
 
-TIMED_METRICS = ("step_time",)  # from the serial timing pass, never from the accuracy runs
-
-
 @dataclass
 class StudyData:
     """A study's accuracy metrics (their shapes known) and its runs with every metric's

@@ -31,7 +31,7 @@ import importlib.util
 import math
 import re
 import sys
-from collections.abc import Callable, Sequence
+from collections.abc import Callable
 from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Any
@@ -41,7 +41,6 @@ from workbench.sim.metric_defs import DEFAULT_SETTLING_BAND, SETTLING_BANDS, ban
 
 AXES = ("x", "y", "z")
 ENTRY_POINT_GROUP = "auv_workbench.metrics"
-SOURCES = ("row", "derived", "trace", "timing")
 _NAME = re.compile(r"^[A-Za-z][A-Za-z0-9_]*$")
 MetricFunction = Callable[[Any], Any]
 
@@ -288,7 +287,3 @@ def study_metrics(meta: dict[str, Any]) -> tuple[list[Metric], dict[str, str]]:
             broken[name] = str(exc)
             out.append(Metric(name, "", source="trace", stem=f"user_{name}", origin="broken"))
     return out, broken
-
-
-def names(metrics: Sequence[Metric]) -> list[str]:
-    return [m.name for m in metrics]
