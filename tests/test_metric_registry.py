@@ -184,7 +184,8 @@ def finished(tmp_path_factory):
 
 def test_adding_a_metric_reruns_nothing(finished, capsys) -> None:
     out, before, after = finished
-    assert before == after and len(after) == 6  # no new rows, the same run ids
+    # no new rows, the same run ids: 6 of the study and 3 of the hidden zero-force reference
+    assert before == after and len(after) == 6 + 3
 
 
 def test_a_metric_from_a_file_is_computed_from_the_stored_traces(finished) -> None:

@@ -81,6 +81,7 @@ class VerdictBlock(TypedDict):
     groups: list[VerdictGroup]
     lines: list[str]
     method: str
+    summary: NotRequired[str]  # given: the tables and sentences fold under it (a compare grid)
 
 
 class WarningsBlock(TypedDict):

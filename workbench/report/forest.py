@@ -30,10 +30,13 @@ def row_label(r: pd.Series, n_scenarios: int) -> str:
         parts.append(str(r["scenario"]))
     if r["sweep_point"]:
         parts.append(str(r["sweep_point"]))
-    joined = ", ".join(parts)
-    if len(joined) <= WRAP:
-        return joined
-    return "\n".join(line for part in parts for line in textwrap.wrap(part, WRAP))
+    lines: list[str] = []
+    for part in (piece for p in parts for piece in textwrap.wrap(p, WRAP)):
+        if lines and len(lines[-1]) + 2 + len(part) <= WRAP:
+            lines[-1] += f", {part}"  # pack whole parts on a line, wrap only a long one
+        else:
+            lines.append(part)
+    return "\n".join(lines) or "?"
 
 
 def fig_forest(table: pd.DataFrame, metrics: list[str], titles: dict[str, str],

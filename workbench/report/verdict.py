@@ -67,11 +67,18 @@ def verdict_metrics(res: Results, study: dict[str, Any]) -> list[MR.Metric]:
     """The chosen metrics a verdict can judge: measured on every seed (not the timing pass)."""
     from workbench.report.study_tables import study_data
 
-    return [m for m in study_data(res, study).metrics if m.source != "timing"]
+    metrics = [m for m in study_data(res, study).metrics if m.source != "timing"]
+    names = {m.name for m in metrics}
+    # a per-axis RMS is judged in 3-D: the same number as its rms_*_3d, once when both are in
+    return [m for m in metrics if not (combine(m) == "3d" and f"{m.name}_3d" in names)]
 
 
 def point_text(study: dict[str, Any], point: int) -> str:
-    """The sweep point as `field = value, ...` ('' without sweeps)."""
+    """The sweep point as `field = value, ...` ('' without sweeps), or its given label
+    (`meta.point_labels`, a grid that is not a product of sweeps)."""
+    given = study["meta"].get("point_labels")
+    if given is not None:
+        return given[point]
     sweeps = study["meta"]["sweeps"]
     if not sweeps:
         return ""
@@ -275,7 +282,10 @@ def sentence(r: pd.Series, n_scenarios: int = 1) -> str:
     side = "lower" if r["lower_is_better"] else "higher"
     head = f"{who}: {estimate_text(r)}, {side} on {r['wins']} of {n} seeds"
     if n < 2:
-        return f"{head}; one paired seed gives no spread: run at least 5 seeds for a test."
+        return (
+            f"{head}; one paired seed gives no spread and no test (a noise-free run needs no "
+            "more; otherwise run at least 5 seeds)."
+        )
     test = f"Holm-adjusted p = {fmt(r['p_holm'], 2)} over {r['family']} comparisons"
     if _clear(r["p_holm"]):
         return f"{head}; {r['verdict']} at {n} seeds ({test})."
@@ -297,7 +307,7 @@ def ranking_lines(table: pd.DataFrame, study: dict[str, Any]) -> list[str]:
     """Per metric and scenario: the ranking at the first sweep point and every point where it
     changes (by the point estimates); [] without sweeps."""
     meta = study["meta"]
-    if not meta["sweeps"] or table.empty:
+    if not (meta["sweeps"] or meta.get("point_labels")) or table.empty:
         return []
     out = []
     for (_metric, scen), g in table.groupby(["metric", "scenario_index"], sort=False):

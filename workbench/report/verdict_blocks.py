@@ -39,13 +39,13 @@ def method_text(baseline: str) -> str:
 def verdict_groups(table: pd.DataFrame, study: dict[str, Any]) -> list[VerdictGroup]:
     meta = study["meta"]
     many = len(meta["scenarios"]) > 1
-    sweeps = bool(meta["sweeps"])
+    sweeps = bool(meta["sweeps"] or meta.get("point_labels"))
     out: list[VerdictGroup] = []
     for _metric, g in table.groupby("metric", sort=False):
         head = [*(["scenario"] if many else []), *(["sweep point"] if sweeps else [])]
         scale, better = g["scale"].iloc[0], "lower" if g["lower_is_better"].iloc[0] else "higher"
         base = meta["baseline"]
-        head += ["rank", "controller", f"{scale} to {base} [95% CI]",
+        head += ["rank", "controller", f"{scale} to {base}{_ci(g)}",
                  f"seeds {better} than {base}", "Holm-adjusted p", "verdict"]  # fmt: skip
         rows = []
         for (_pt, _sc), h in g.groupby(["point", "scenario_index"], sort=False):
@@ -73,6 +73,11 @@ def verdict_groups(table: pd.DataFrame, study: dict[str, Any]) -> list[VerdictGr
     return out
 
 
+def _ci(table: pd.DataFrame) -> str:
+    """The interval's header note, only where a comparison has one (2 paired seeds or more)."""
+    return " [95% CI]" if (table["pairs"] >= 2).any() else ""
+
+
 def with_keys(table: pd.DataFrame, res: Results, study: dict[str, Any]) -> pd.DataFrame:
     """The run identities of each comparison (scenario digest, both spec keys), so a reader
     finds its runs in data/runs.csv."""
@@ -94,12 +99,19 @@ def with_keys(table: pd.DataFrame, res: Results, study: dict[str, Any]) -> pd.Da
     return table.assign(scenario_digest=digest, spec_key=spec, baseline_spec_key=base)
 
 
-def verdict_blocks(res: Results, w: Writer, study: dict[str, Any]) -> list[dict[str, Any]]:
-    """Warnings, verdict, forest plot and the verdict's numbers, for the top of the report."""
+def verdict_blocks(
+    res: Results, w: Writer, study: dict[str, Any], name: str = "", warn: bool = True
+) -> list[dict[str, Any]]:
+    """Warnings, verdict, forest plot and the verdict's numbers, for the top of the report.
+    `name` "" is the study report's (ids "verdict" and "forest-plot", figures/forest.svg,
+    tables/study_verdict.csv); another name suffixes the ids and names the files (a compare
+    section's grid)."""
     meta = study["meta"]
     table = vd.verdict_table(res, study)
     blocks: list[dict[str, Any]] = []
-    warnings = study_warnings(res, study, table)
+    ids = {k: f"{k}-{name}" if name else k for k in ("verdict", "forest-plot")}
+    figure, numbers = (f"{name}_forest", f"{name}_verdict") if name else ("forest", "study_verdict")
+    warnings = study_warnings(res, study, table) if warn else []
     if warnings:
         block: WarningsBlock = {"kind": "warnings", "id": "warnings", "items": warnings}
         blocks.append(dict(block))
@@ -108,15 +120,21 @@ def verdict_blocks(res: Results, w: Writer, study: dict[str, Any]) -> list[dict[
         return blocks
     verdict: VerdictBlock = {
         "kind": "verdict",
-        "id": "verdict",
+        "id": ids["verdict"],
         "groups": verdict_groups(table, study),
         "lines": vd.ranking_lines(table, study),
         "method": method_text(meta["baseline"]),
     }
+    if name:
+        clear = int((table["verdict"] != "no clear difference").sum())
+        verdict["summary"] = (
+            f"Verdict against {meta['baseline']}: {len(table)} comparisons, {clear} clear "
+            "(ranking tables and one sentence each)"
+        )
     blocks.append(dict(verdict))
     ratios = table[table["scale"] == "ratio"]
     if ratios.empty:
-        blocks.append(w.table("study_verdict", "Verdict numbers", *_numbers(table, res, study)))
+        blocks.append(w.table(numbers, "Verdict numbers", *_numbers(table, res, study)))
         return blocks
     metrics = list(dict.fromkeys(ratios["metric"]))
     titles = dict(zip(ratios["metric"], ratios["title"], strict=True))
@@ -126,15 +144,15 @@ def verdict_blocks(res: Results, w: Writer, study: dict[str, Any]) -> list[dict[
         "interval (log axis; left of the dashed line at 1 is better; green: clearly lower, "
         "red: clearly higher, grey: no clear difference)"
     )
-    blocks.append(w.figure("forest", fig, caption, anchor="forest-plot"))
-    blocks.append(w.table("study_verdict", "Verdict numbers", *_numbers(table, res, study)))
+    blocks.append(w.figure(figure, fig, caption, anchor=ids["forest-plot"]))
+    blocks.append(w.table(numbers, "Verdict numbers", *_numbers(table, res, study)))
     return blocks
 
 
 def _numbers(table: pd.DataFrame, res: Results, study: dict[str, Any]) -> tuple:
     """(columns, rows, numeric frame, note, fold) of the verdict's numbers table."""
     numbers = with_keys(table, res, study)[NUMERIC]
-    head = ["metric", "scenario", "sweep point", "controller", "estimate [95% CI]", "pairs",
+    head = ["metric", "scenario", "sweep point", "controller", f"estimate{_ci(table)}", "pairs",
             "p", "Holm-adjusted p", "seeds needed", "verdict"]  # fmt: skip
     rows = [
         [r["title"], r["scenario"], r["sweep_point"] or "-", r["controller"], vd.estimate_text(r),

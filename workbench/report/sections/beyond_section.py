@@ -7,6 +7,7 @@ from __future__ import annotations
 from typing import Any
 
 from workbench.report import beyond_analysis, tables
+from workbench.report.beyond_verdict import grid_verdict
 from workbench.report.blocks import Writer, frame_display, heading, para
 from workbench.report.experiment_display import experiment_blocks
 
@@ -18,6 +19,7 @@ def beyond_blocks(
     blocks: list[dict[str, Any]] = []
     for exp in res.study_experiments(study, "beyond"):
         blocks.append(heading(exp["title"], exp["name"]))
+        blocks += grid_verdict(res, exp, w)
         blocks += experiment_blocks(res, exp, w)
     sec = beyond_analysis.section(res)
     title = str(sec.get("title", title))
