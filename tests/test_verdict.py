@@ -333,3 +333,49 @@ def test_too_wide_warns_with_the_seeds_the_power_estimate_asks_for():
     assert f"about {int(table['seeds_needed'].iloc[0])} seeds" in line
     assert too_wide(table.assign(effect=0.0), 3) == []
     assert "One seed per cell" in too_wide(table, 1)[0]
+
+
+# --- the compare report's grids -------------------------------------------------------------------
+
+
+def test_a_beyond_grid_gets_its_verdict_against_tdc(tmp_path):
+    from workbench.report.beyond_verdict import grid_study
+    from workbench.report.blocks import Writer
+    from workbench.report.sections import beyond_section
+    from workbench.study import beyond_grids
+    from workbench.study.experiments import Plan, cell_run_ids, experiment_to_dict
+
+    exps = beyond_grids.experiments(Plan(seeds=(0, 1, 2, 3)))
+    base = {s: 0.5 + 0.1 * s for s in range(4)}  # TDC's steady RMS per seed, every cell
+    factor = {beyond_grids.KF: 0.9, beyond_grids.LINEAR: 3.0}  # the others equal TDC
+    rows = []
+    for exp in exps:
+        for cell in exp.cells:
+            if cell.unavailable:
+                continue
+            f = factor.get(cell.labels["controller"], 1.0)
+            for seed, rid in zip(cell.seeds, cell_run_ids(cell, "v"), strict=True):
+                value = f * base[seed] / math.sqrt(3)  # the same on every axis
+                axes = {f"rms_{k}_{a}": value for k in ("whole", "steady") for a in AXES}
+                extra = {"effort": 100.0, "saturation": 0.0, "duration": 100.0}
+                rows.append({"run_id": rid, "seed": seed, "status": "ok", **axes, **extra})
+    frame = pd.DataFrame(rows).drop_duplicates("run_id")
+    manifest = {"experiments": [experiment_to_dict(e, "v") for e in exps]}
+    res = Results(manifest, frame, None)
+    grid = grid_study(res.experiment("beyond_uncertainty"))
+    assert grid is not None and grid["meta"]["baseline"] == beyond_grids.TDC
+    assert grid_study(res.experiment("beyond_trusting")) is None  # no TDC in that grid
+    table = vd.verdict_table(res, grid)
+    kf = table[table["controller"] == beyond_grids.KF]
+    assert (kf["verdict"] == "clearly lower").all() and kf["estimate"].to_numpy() == (
+        pytest.approx(0.9)
+    )
+    assert (table[table["controller"] == beyond_grids.LINEAR]["verdict"] == "clearly higher").all()
+    same = table[table["controller"] == beyond_grids.ENKF]
+    assert (same["verdict"] == "no clear difference").all()
+    study = {"experiments": [e.name for e in exps]}
+    (section,) = beyond_section.render(res, Writer(tmp_path), study)
+    ids = [b.get("id") for b in section["blocks"]]
+    assert "verdict-beyond_uncertainty" in ids and "forest-plot-beyond_uncertainty" in ids
+    assert "verdict-beyond_trusting" not in ids
+    assert (tmp_path / "figures" / "beyond_uncertainty_forest.svg").is_file()

@@ -20,8 +20,7 @@ CHAR_IN = 0.068  # width of a character at the figures' 8-pt font, generous (inc
 LINE_IN = 0.16  # height of one label line (inches)
 PANEL_IN = 3.0
 FONT = 8  # every text of the figure, in points (CHAR_IN is measured for it)
-COLOURS = {"clearly lower": "tab:green", "clearly higher": "tab:red"}
-OTHER = "0.35"
+BETTER, WORSE, OTHER = "tab:green", "tab:red", "0.35"  # clearly better, clearly worse, unclear
 
 
 def row_label(r: pd.Series, n_scenarios: int) -> str:
@@ -75,7 +74,7 @@ def fig_forest(table: pd.DataFrame, metrics: list[str], titles: dict[str, str],
         for yy, r in zip(y, values, strict=True):
             if r is None or not math.isfinite(r["estimate"]):
                 continue
-            colour = COLOURS.get(r["verdict"], OTHER)
+            colour = _colour(r)
             lo, hi = r["lo"], r["hi"]
             if math.isfinite(lo) and math.isfinite(hi):
                 ax.plot([lo, hi], [yy, yy], color=colour, lw=1.2)
@@ -93,6 +92,12 @@ def fig_forest(table: pd.DataFrame, metrics: list[str], titles: dict[str, str],
         ax.set_xlabel(f"ratio to {baseline} (log scale)", fontsize=FONT)
         ax.grid(axis="x", lw=0.3, alpha=0.5)
     return fig
+
+
+def _colour(r: pd.Series) -> str:
+    if r["verdict"] == "no clear difference":
+        return OTHER
+    return BETTER if (r["verdict"] == "clearly lower") == bool(r["lower_is_better"]) else WORSE
 
 
 def _positions(lines: list[int]) -> list[float]:

@@ -141,8 +141,8 @@ def verdict_blocks(
     fig = fig_forest(ratios, metrics, titles, meta["baseline"], len(meta["scenarios"]))
     caption = (
         f"Forest plot: each controller's paired ratio to {meta['baseline']} with its 95 % "
-        "interval (log axis; left of the dashed line at 1 is better; green: clearly lower, "
-        "red: clearly higher, grey: no clear difference)"
+        "interval (log axis, a dashed line at 1; green: clearly better, red: clearly worse, "
+        "grey: no clear difference)"
     )
     blocks.append(w.figure(figure, fig, caption, anchor=ids["forest-plot"]))
     blocks.append(w.table(numbers, "Verdict numbers", *_numbers(table, res, study)))
