@@ -288,3 +288,12 @@ def test_an_installed_metric_is_found_by_its_entry_point(tmp_path, monkeypatch) 
     assert m.origin == "entry point peak" and m.columns() == ["user_peak"]
     assert m.function(step_trace()) == 10.0
     monkeypatch.delitem(sys.modules, "auv_metric_pkg", raising=False)
+
+
+def test_a_stored_trace_keeps_the_velocity(finished) -> None:
+    out, _, _ = finished
+    res = Results.load(out)
+    rid = res.runs["run_id"].iloc[0]
+    stored = res.store.load_trace(rid)
+    assert stored["nu"].shape == stored["eta"].shape and np.isfinite(stored["nu"]).all()
+    assert np.abs(stored["nu"]).max() > 0

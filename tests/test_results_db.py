@@ -113,8 +113,13 @@ def test_the_report_converts_an_old_directory_and_renders_the_same_table(
 ) -> None:
     rc, out, err = run_cli(["report", "--out", str(old_copy)], capsys)
     assert rc == 0 and "converted" in err and "results.sqlite" in err
-    summary = (old_copy / "tables" / "study_summary.csv").read_bytes()
-    assert summary == (OLD / "tables" / "study_summary.csv").read_bytes()  # the old code's
+    summary = pd.read_csv(old_copy / "tables" / "study_summary.csv")
+    before = pd.read_csv(OLD / "tables" / "study_summary.csv")  # the old code's
+    # the same numbers, bit for bit, but for the intervals: the old code's were linear, now an
+    # RMS's interval is on the log scale (`intervals.mean_interval`, the compare's)
+    kept = [c for c in before.columns if not c.endswith(("_lo", "_hi"))]
+    pd.testing.assert_frame_equal(summary[kept], before[kept], check_exact=True)
+    assert (summary[[c for c in summary.columns if c.endswith("_lo")]] > 0).all().all()
     rc, out, err = run_cli(["report", "--out", str(old_copy)], capsys)
     assert rc == 0 and "converted" not in err
 
@@ -161,8 +166,15 @@ def test_load_results_equals_the_frame_of_the_run(tmp_path: Path) -> None:
     run = execute_study(OLD / "study.toml", settings(tmp_path, quick=True))
     mine = workbench.load_results(tmp_path).drop(columns="experiment")
     theirs = runs_frame(run)
-    assert list(mine.columns) == list(theirs.columns)
-    for col in theirs.columns:
+    # the core columns in the run's order; an extra column (a metric beyond the core, such as
+    # overshoot_z) is stored only where it has a value, so one that is NaN in every run is absent
+    labels = list(theirs.columns[: list(theirs.columns).index("seed") + 1])
+    assert list(mine.columns[: len(labels)]) == labels
+    core = [c for c in theirs.columns if c in S.CORE_NAMES]
+    assert [c for c in mine.columns if c in S.CORE_NAMES] == core
+    assert set(mine.columns) <= set(theirs.columns)
+    assert all(theirs[c].isna().all() for c in set(theirs.columns) - set(mine.columns))
+    for col in mine.columns:
         assert [bits(v) for v in mine[col]] == [bits(v) for v in theirs[col]], col
 
 

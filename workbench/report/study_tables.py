@@ -104,10 +104,10 @@ def _study_data(res: Results, study: dict[str, Any]) -> StudyData:
             m = _trace_metric(res, m, runs, cells)
         for c in m.columns():
             if c not in runs:
-                runs[c] = math.nan  # a row written before the metric existed
-                why = f"{m.name}: not in this run's row (written by older code; re-run it)"
-                runs[reason_column(c)] = why
-            elif reason_column(c) not in runs:
+                # no run has a value: NaN is stored as no value (an axis that does not move
+                # has no overshoot), as is a column that older code did not write
+                runs[c] = math.nan
+            if reason_column(c) not in runs:
                 runs[reason_column(c)] = ""
         metrics.append(m)
     return StudyData(metrics, runs, cells)

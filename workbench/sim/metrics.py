@@ -112,7 +112,6 @@ def run_metrics(trace: Trace, saturation_limit: float | None = None) -> dict[str
     else:
         row["saturation"] = 0.0
         row["max_abs_tau"] = float(np.max(np.abs(tau))) if len(tau) else math.nan
-    row.update(trace_metrics(trace))
     stats = compute_stats(decision_compute_ns(trace))
     for key, value in stats.items():
         row[f"step_us_{key}"] = value
@@ -122,6 +121,7 @@ def run_metrics(trace: Trace, saturation_limit: float | None = None) -> dict[str
     row["batched"] = trace.batched
     for key, value in trace.info.items():
         row[f"info_{key}"] = value
+    row.update(trace_metrics(trace))  # after the core columns of the results database
     return row
 
 
@@ -217,13 +217,13 @@ def _group_metrics(group: Sequence[Trace]) -> list[dict[str, Any]]:
         }
         for name in order:
             row[name] = per_seed[name][j]
-        row.update(trace_metrics(tr))
         row.update(stats)
         row["run_compute_s"] = math.nan if tr.batched else float(tr.compute_ns.sum() / 1e9)
         row["wall_s"] = tr.wall_s
         row["batched"] = tr.batched
         for key, value in tr.info.items():
             row[f"info_{key}"] = value
+        row.update(trace_metrics(tr))
         out.append(row)
     return out
 

@@ -4,8 +4,9 @@ believed position, the command) in the results database, and a metric function i
 it when the report is rendered.
 
 The trace it gets is a `workbench.sim.trace.Trace` at the stored period (`T` = 0.1 s): the
-arrays the database keeps are filled in, the others (`nu`, `v_r`, `z`, `compute_ns`, `v_hat`)
-are NaN or empty, which is said in docs/studies.md. A metric that raises, returns NaN, or
+arrays the database keeps are filled in (`t`, `eta`, `eta_r`, `eta_hat`, `tau`, and `nu`, the
+body velocity, for runs stored by code that keeps it), the others (`v_r`, `z`, `compute_ns`,
+`v_hat`) are NaN or empty, which is said in docs/studies.md. A metric that raises, returns NaN, or
 returns another number of values than 1 or 3 gives that run a reason instead of a value; every
 other run and metric keeps its value.
 """
@@ -48,10 +49,11 @@ def stored_trace(stored: dict[str, Any], ref: RunRef) -> Trace:
     nan_n = np.full((n, 3), np.nan)
     period = float(np.median(np.diff(t))) if n > 1 else math.nan
     fail_time = stored.get("fail_time")
+    nu = np.asarray(stored.get("nu", ()), float).reshape(-1, 3)
     return Trace(
         t=t,
         eta=eta,
-        nu=nan_n.copy(),
+        nu=nu if len(nu) == n else nan_n.copy(),
         eta_r=eta_r,
         v_r=nan_n.copy(),
         tau=tau,

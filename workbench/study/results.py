@@ -106,8 +106,8 @@ def run_id(scenario_digest: str, spec_key: str, seed: int, version: str) -> str:
 
 
 def downsample_trace(trace: Any, period: float = TRACE_PERIOD) -> dict[str, Any]:
-    """What figures need from a Trace, every `period` s: time, true, reference and believed
-    position, the command, and percentiles of the per-step compute time (decision steps)."""
+    """What figures and metrics of traces need from a Trace, every `period` s: time, true,
+    reference and believed position, body velocity, the command, and percentiles of the per-step compute time (decision steps)."""
     from workbench.sim.metrics import decision_compute_ns
 
     stride = max(1, int(round(period / trace.T)))
@@ -124,6 +124,7 @@ def downsample_trace(trace: Any, period: float = TRACE_PERIOD) -> dict[str, Any]
         "t": rounded(trace.t[idx]),
         "eta": rounded(trace.eta[idx]),
         "eta_r": rounded(trace.eta_r[idx]),
+        "nu": rounded(trace.nu[idx]),
         "eta_hat": rounded(trace.eta_hat[est_idx]),
         "tau": rounded(trace.tau[est_idx]),
         "step_us_percentiles": [round(v, 3) for v in pct],

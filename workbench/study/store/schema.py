@@ -99,6 +99,13 @@ REALS = frozenset(c.name for c in CORE if c.sql == "REAL")
 SEED_LIMIT = 2**63
 
 KINDS = ("value", "flag", "json")  # of an extra column
+# the body velocity of a stored trace (float64, zlib-compressed, the trace's samples): a table
+# of its own, so a database written before it existed gains it when a writer opens it, and a
+# reader of such a database finds traces without a velocity
+VELOCITY_TABLE = (
+    "CREATE TABLE IF NOT EXISTS trace_velocity (run_id TEXT PRIMARY KEY "
+    "REFERENCES traces (run_id) ON DELETE CASCADE, nu BLOB NOT NULL) STRICT"
+)
 
 TABLES = (
     "CREATE TABLE meta (key TEXT PRIMARY KEY, value TEXT NOT NULL) STRICT",
@@ -115,6 +122,7 @@ TABLES = (
     "tau BLOB NOT NULL, step_us_percentiles BLOB NOT NULL, "
     f"status TEXT NOT NULL CHECK (status IN ({_STATUS_SQL})), "
     "fail_time REAL CHECK (fail_time >= 0)) STRICT",
+    VELOCITY_TABLE,
     # the runs of the report last written from this directory, in no particular order
     "CREATE TABLE report_runs (run_id TEXT PRIMARY KEY "
     "REFERENCES runs (run_id) ON DELETE CASCADE) STRICT, WITHOUT ROWID",

@@ -52,6 +52,8 @@ def connect(path: Path, *, readonly: bool = False) -> sqlite3.Connection:
         if not readonly:
             db.execute("PRAGMA synchronous = NORMAL")
         _check_version(db, path)
+        if not readonly and not _has_table(db, "trace_velocity"):
+            db.execute(S.VELOCITY_TABLE)  # a database of older code gains it
     except sqlite3.DatabaseError as exc:
         raise StoreError(f"{path}: damaged or not a results database ({short(exc)})") from None
     return db
@@ -193,6 +195,10 @@ def save(db: sqlite3.Connection, rows: Sequence[dict], traces: Sequence[tuple[st
             f"INSERT OR REPLACE INTO traces VALUES ({marks})",
             [TR.trace_row(rid, trace) for rid, trace in traces],
         )
+        db.executemany(
+            "INSERT OR REPLACE INTO trace_velocity VALUES (?, ?)",
+            [TR.velocity_row(rid, t) for rid, t in traces if len(t.get("nu", ()))],
+        )
 
 
 def _explain(rows: Sequence[dict], exc: BaseException) -> str:
@@ -237,7 +243,14 @@ def traced(db: sqlite3.Connection, run_ids: Sequence[str]) -> set[str]:
 def load_trace(db: sqlite3.Connection, rid: str) -> dict[str, Any] | None:
     cols = ", ".join(TR.COLUMNS)
     row = db.execute(f"SELECT {cols} FROM traces WHERE run_id = ?", (rid,)).fetchone()
-    return None if row is None else TR.trace_from_row(row)
+    if row is None:
+        return None
+    trace = TR.trace_from_row(row)
+    if _has_table(db, "trace_velocity"):
+        nu = db.execute("SELECT nu FROM trace_velocity WHERE run_id = ?", (rid,)).fetchone()
+        if nu is not None:
+            trace["nu"] = TR.velocity_from_blob(nu[0])
+    return trace
 
 
 # --- the report's runs and documents -------------------------------------------------------------

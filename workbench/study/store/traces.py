@@ -1,4 +1,5 @@
-"""A stored trace (what figures need of a run, every 0.1 s) as one database row: each array as
+"""A stored trace (what figures and metrics of traces need of a run, every 0.1 s) as one
+database row (its body velocity in a row of `trace_velocity` beside): each array as
 zlib-compressed little-endian float64 bytes, so the values are exactly those the trace held
 (rounded to 4 decimals when it was made), at about half the size of their JSON text."""
 
@@ -38,6 +39,15 @@ def trace_row(rid: str, trace: dict[str, Any]) -> tuple:
     samples = len(trace["t"])
     estimates = len(trace.get("eta_hat", ()))
     return (rid, samples, estimates, *packed, trace["status"], _finite(trace.get("fail_time")))
+
+
+def velocity_row(rid: str, trace: dict[str, Any]) -> tuple[str, bytes]:
+    """The trace_velocity row of a trace: its body velocity `nu` at the trace's samples."""
+    return rid, _pack(trace["nu"])
+
+
+def velocity_from_blob(blob: bytes) -> np.ndarray:
+    return _unpack(blob, per_axis=True)
 
 
 def trace_from_row(row: tuple) -> dict[str, Any]:
