@@ -107,7 +107,8 @@ def run_id(scenario_digest: str, spec_key: str, seed: int, version: str) -> str:
 
 def downsample_trace(trace: Any, period: float = TRACE_PERIOD) -> dict[str, Any]:
     """What figures and metrics of traces need from a Trace, every `period` s: time, true,
-    reference and believed position, body velocity, the command, and percentiles of the per-step compute time (decision steps)."""
+    reference and believed position, body velocity, the command, and percentiles of the
+    per-step compute time (decision steps)."""
     from workbench.sim.metrics import decision_compute_ns
 
     stride = max(1, int(round(period / trace.T)))
