@@ -131,8 +131,8 @@ def uncertainty_sentences(rows: pd.DataFrame) -> list[str]:
     ]
     out = [
         "Worst change of the steady-state 3-D RMS over plant added mass, drag and buoyancy "
-        f"x{min(rows['scale']):g}..x{max(rows['scale']):g} (mean over seeds of the ratio to "
-        "the same seed's exact-parameter run): " + "; ".join(parts) + "."
+        f"x{min(rows['scale']):g}..x{max(rows['scale']):g} (geometric mean over seeds of the "
+        "ratio to the same seed's exact-parameter run): " + "; ".join(parts) + "."
     ]
     classic = worst[worst["controller"] == TDC_CLASSIC]
     tde = worst[worst["controller"].isin(TDE_BASED)]
