@@ -297,3 +297,21 @@ def test_a_stored_trace_keeps_the_velocity(finished) -> None:
     stored = res.store.load_trace(rid)
     assert stored["nu"].shape == stored["eta"].shape and np.isfinite(stored["nu"]).all()
     assert np.abs(stored["nu"]).max() > 0
+
+
+def test_a_metric_file_gone_since_the_run_gives_a_reason_on_re_render(finished, capsys) -> None:
+    out, _, _ = finished
+    res = Results.load(out)
+    spec = res.manifest["studies"][0]["meta"]["metric_specs"]["final_error"]
+    file = Path(spec.rpartition(":")[0])
+    moved = file.with_suffix(".away")
+    file.rename(moved)
+    try:
+        assert main(["report", "--out", str(out)]) == 0
+        html = (out / "index.html").read_text()
+        assert "file not found" in html  # the cells of that metric say why
+        table = pd.read_csv(out / "tables" / "study_summary.csv")
+        assert table["rms_steady_x_mean"].notna().all()  # nothing else is lost
+    finally:
+        moved.rename(file)
+    capsys.readouterr()
