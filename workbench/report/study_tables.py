@@ -225,7 +225,11 @@ def paired_table(res: Results, study: dict[str, Any]) -> pd.DataFrame:
     for i, j in pairs:
         cell, partner = cells[i][0], cells[j][0]
         mine, theirs = by_cell.get(i, empty), by_cell.get(j, empty)
-        both = mine.merge(theirs, on="seed", how="inner", sort=False, suffixes=("", "__b"))
+        both = (
+            mine.merge(theirs, on="seed", how="inner", sort=False, suffixes=("", "__b"))
+            if len(mine) and len(theirs)
+            else pd.DataFrame()
+        )
         for m, c in data.columns():
             why = _cell_reason(mine, c) or _cell_reason(theirs, c)
             a = both[c].to_numpy(float) if len(both) else np.zeros(0)
