@@ -104,10 +104,10 @@ def _study_data(res: Results, study: dict[str, Any]) -> StudyData:
             m = _trace_metric(res, m, runs, cells)
         for c in m.columns():
             if c not in runs:
-                runs[c] = math.nan  # a row written before the metric existed
-                why = f"{m.name}: not in this run's row (written by older code; re-run it)"
-                runs[reason_column(c)] = why
-            elif reason_column(c) not in runs:
+                # no run has a value: NaN is stored as no value (an axis that does not move
+                # has no overshoot), as is a column that older code did not write
+                runs[c] = math.nan
+            if reason_column(c) not in runs:
                 runs[reason_column(c)] = ""
         metrics.append(m)
     return StudyData(metrics, runs, cells)
@@ -225,7 +225,11 @@ def paired_table(res: Results, study: dict[str, Any]) -> pd.DataFrame:
     for i, j in pairs:
         cell, partner = cells[i][0], cells[j][0]
         mine, theirs = by_cell.get(i, empty), by_cell.get(j, empty)
-        both = mine.merge(theirs, on="seed", how="inner", sort=False, suffixes=("", "__b"))
+        both = (
+            mine.merge(theirs, on="seed", how="inner", sort=False, suffixes=("", "__b"))
+            if len(mine) and len(theirs)
+            else pd.DataFrame()
+        )
         for m, c in data.columns():
             why = _cell_reason(mine, c) or _cell_reason(theirs, c)
             a = both[c].to_numpy(float) if len(both) else np.zeros(0)
