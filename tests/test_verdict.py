@@ -72,7 +72,12 @@ class Blocks(HTMLParser):
     def __init__(self) -> None:
         super().__init__()
         self.inside: list[str | None] = []
-        self.text: dict[str, list[str]] = {"verdict": [], "warnings": [], "forest-plot": []}
+        self.text: dict[str, list[str]] = {
+            "verdict": [],
+            "verdict-details": [],
+            "warnings": [],
+            "forest-plot": [],
+        }
         self.order: list[str] = []
 
     def handle_starttag(self, tag, attrs):
@@ -101,6 +106,11 @@ def page(out: Path) -> Blocks:
 
 def text_of(out: Path, key: str) -> str:
     return " ".join(" ".join(page(out).text[key]).split())
+
+
+def verdict_text(out: Path) -> str:
+    """The verdict's headline and its details (the ranking and one sentence per comparison)."""
+    return text_of(out, "verdict") + " " + text_of(out, "verdict-details")
 
 
 def run_study(tmp_path: Path, text: str, name: str, code: int = 0) -> Path:
@@ -260,7 +270,7 @@ def test_a_small_noisy_difference_asks_for_more_seeds():
 
 
 def test_two_identical_controllers_show_no_clear_difference(paper):
-    text = text_of(paper, "verdict")
+    text = verdict_text(paper)
     assert "TDC copy vs TDC" in text
     assert "no clear difference: identical on every seed" in text
     assert "Linear (PD) vs TDC" in text and "clearly higher at 5 seeds" in text
@@ -268,9 +278,12 @@ def test_two_identical_controllers_show_no_clear_difference(paper):
 
 def test_the_verdict_and_the_forest_plot_open_the_report(paper):
     p = page(paper)
-    first = [x for x in p.order if x in ("verdict", "forest-plot") or x.startswith("img:")]
-    assert first[:3] == ["verdict", "forest-plot", "img:figures/forest.svg"]
+    first = [x for x in p.order if x in p.text or x.startswith("img:")]
+    assert first[:4] == ["verdict", "forest-plot", "img:figures/forest.svg", "verdict-details"]
     assert (paper / "figures" / "forest.svg").is_file()
+    headline = text_of(paper, "verdict")  # one line per metric, ranked, each with its verdict
+    assert "rms_whole 3-D (m), ratio to TDC (lower is better): TDC copy 1 [1, 1]" in headline
+    assert "Linear (PD)" in headline and "(clearly higher)" in headline
 
 
 # --- warnings -------------------------------------------------------------------------------------
@@ -286,7 +299,7 @@ def test_the_hidden_reference_is_not_a_compared_controller(paper):
     assert "zero force (reference)" not in set(summary["controller"])
     runs = pd.read_csv(paper / "data" / "runs.csv")
     assert (runs["controller"] == "zero_force").sum() == 5  # once per scenario and seed
-    assert "zero force" not in text_of(paper, "verdict")
+    assert "zero force" not in verdict_text(paper)
 
 
 def test_saturation_warns(tmp_path):

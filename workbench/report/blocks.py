@@ -78,6 +78,7 @@ class VerdictBlock(TypedDict):
 
     kind: Literal["verdict"]
     id: str
+    headline: list[str]  # one line per metric, first on the page
     groups: list[VerdictGroup]
     lines: list[str]
     method: str

@@ -303,6 +303,39 @@ def sentence(r: pd.Series, n_scenarios: int = 1) -> str:
     return f"{head}; no clear difference at {n} seeds ({test}); {more}."
 
 
+def headline(table: pd.DataFrame, study: dict[str, Any]) -> list[str]:
+    """One line per metric: with one comparison group, each controller's estimate and verdict
+    from best to worst; with several (scenarios, sweep points), per controller how many groups
+    it is clearly better, clearly worse or not clearly different in."""
+    base = study["meta"]["baseline"]
+    out = []
+    for _metric, g in table.groupby("metric", sort=False):
+        first = g.iloc[0]
+        better = "lower" if first["lower_is_better"] else "higher"
+        worse = "higher" if first["lower_is_better"] else "lower"
+        n_groups = g.groupby(["point", "scenario_index"]).ngroups
+        if n_groups == 1:
+            each = "; ".join(
+                f"{r['controller']} {estimate_text(r).removeprefix(r['scale'] + ' ')} "
+                f"({r['verdict']})"
+                for _, r in g.sort_values("rank").iterrows()
+            )
+            scale = f"{first['scale']} to {base} ({better} is better)"
+            out.append(f"{first['title']}, {scale}: {each}.")
+            continue
+        parts = []
+        for ctrl, h in g.groupby("controller", sort=False):
+            won = int((h["verdict"] == f"clearly {better}").sum())
+            lost = int((h["verdict"] == f"clearly {worse}").sum())
+            parts.append(f"{ctrl} clearly better in {won}, clearly worse in {lost} of {len(h)}")
+        out.append(
+            f"{first['title']} against {base}, over {n_groups} scenario x sweep points: "
+            + "; ".join(parts)
+            + "."
+        )
+    return out
+
+
 def ranking_lines(table: pd.DataFrame, study: dict[str, Any]) -> list[str]:
     """Per metric and scenario: the ranking at the first sweep point and every point where it
     changes (by the point estimates); [] without sweeps."""

@@ -1,6 +1,8 @@
 """The top of a study report: the warnings computed from the runs, the verdict block (id
-"verdict") and the forest plot (figure id "forest-plot", figures/forest.svg), then the
-verdict's numbers as a folded table (tables/study_verdict.csv)."""
+"verdict": one headline per metric, where a sweep changes the ranking), the forest plot (figure
+id "forest-plot", figures/forest.svg), then the verdict's details (id "verdict-details": the
+ranking per metric and one sentence per comparison, folded when long) and its numbers as a
+folded table (tables/study_verdict.csv)."""
 
 from __future__ import annotations
 
@@ -10,7 +12,15 @@ import pandas as pd
 
 from workbench.report import verdict as vd
 from workbench.report import verdict_stats as vs
-from workbench.report.blocks import VerdictBlock, VerdictGroup, WarningsBlock, Writer, fmt, para
+from workbench.report.blocks import (
+    FOLD_ROWS,
+    VerdictBlock,
+    VerdictGroup,
+    WarningsBlock,
+    Writer,
+    fmt,
+    para,
+)
 from workbench.report.forest import fig_forest
 from workbench.report.study_warnings import study_warnings
 from workbench.report.tables import Results
@@ -118,22 +128,33 @@ def verdict_blocks(
     if table.empty:
         blocks.append(para("No verdict: no controller ran beside the baseline on a paired seed."))
         return blocks
-    verdict: VerdictBlock = {
+    headline: VerdictBlock = {
         "kind": "verdict",
         "id": ids["verdict"],
-        "groups": verdict_groups(table, study),
+        "headline": vd.headline(table, study),
+        "groups": [],
         "lines": vd.ranking_lines(table, study),
+        "method": "",
+    }
+    blocks.append(dict(headline))
+    groups = verdict_groups(table, study)
+    details: VerdictBlock = {
+        "kind": "verdict",
+        "id": f"{ids['verdict']}-details",
+        "headline": [],
+        "groups": groups,
+        "lines": [],
         "method": method_text(meta["baseline"]),
     }
-    if name:
+    if name or sum(len(g["rows"]) for g in groups) > FOLD_ROWS:
         clear = int((table["verdict"] != "no clear difference").sum())
-        verdict["summary"] = (
-            f"Verdict against {meta['baseline']}: {len(table)} comparisons, {clear} clear "
-            "(ranking tables and one sentence each)"
+        details["summary"] = (
+            f"Ranked against {meta['baseline']}: {len(table)} comparisons, {clear} clear "
+            "(the ranking per metric and one sentence per comparison)"
         )
-    blocks.append(dict(verdict))
     ratios = table[table["scale"] == "ratio"]
     if ratios.empty:
+        blocks.append(dict(details))
         blocks.append(w.table(numbers, "Verdict numbers", *_numbers(table, res, study)))
         return blocks
     metrics = list(dict.fromkeys(ratios["metric"]))
@@ -145,6 +166,7 @@ def verdict_blocks(
         "grey: no clear difference)"
     )
     blocks.append(w.figure(figure, fig, caption, anchor=ids["forest-plot"]))
+    blocks.append(dict(details))
     blocks.append(w.table(numbers, "Verdict numbers", *_numbers(table, res, study)))
     return blocks
 
