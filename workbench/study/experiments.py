@@ -425,4 +425,5 @@ def experiment_to_dict(exp: Experiment, version: str) -> dict[str, Any]:
         "verdict": exp.verdict,
         "figures": [dataclasses.asdict(f) for f in exp.figures],
         "cells": [cell_to_dict(c, version) for c in exp.cells],
+        **({"reference": True} if exp.reference else {}),  # a study's hidden reference
     }

@@ -26,7 +26,9 @@ def load_results(out: str | Path) -> pd.DataFrame:
     """One row per (experiment, cell, seed) of the report in `out`: study and experiment names,
     the cell's labels (scenario, swept values, controller, ...), seed, the run's identity
     (scenario digest, spec key, run id) and every metric of the run; a seed without a stored
-    run has status "missing". A one-line StoreError if `out` holds no results."""
+    run has status "missing". A study's hidden zero-force reference (an experiment marked
+    `reference`) is left out, as `run_study` leaves it out; `data/runs.csv` holds its runs. A
+    one-line StoreError if `out` holds no results."""
     import pandas as pd
 
     store = ResultStore(out, readonly=True)
@@ -54,6 +56,8 @@ def _cell_records(manifest: dict[str, Any]) -> list[dict[str, Any]]:
     }
     records = []
     for exp in manifest["experiments"]:
+        if exp.get("reference"):
+            continue
         for cell in exp["cells"]:
             ids = cell["run_ids"] or [None] * len(cell["seeds"])
             for seed, rid in zip(cell["seeds"], ids, strict=True):
