@@ -24,6 +24,7 @@ from workbench.errors import UserError
 from workbench.study import engine
 from workbench.study.outdir import OutputInUse, OutputOwned, Owner, claim, writer_lock
 from workbench.study.settings import RunSettings, run_settings
+from workbench.study.studyfile_expand import REFERENCE
 
 HERE = Path(__file__).resolve().parent
 ROOT = HERE.parent
@@ -251,6 +252,12 @@ def test_a_second_writer_is_refused_naming_the_holder(tmp_path) -> None:
 # --- the same deadline everywhere, the resume key -------------------------------------------------
 
 
+def study_runs(report: Path) -> pd.DataFrame:
+    """runs.csv without the runs of the study's hidden zero-force reference."""
+    runs = pd.read_csv(report / "data" / "runs.csv")
+    return runs[runs["controller"] != REFERENCE]
+
+
 def test_a_study_whose_controller_hangs_ends_within_its_deadline(tmp_path) -> None:
     study = write_study(tmp_path / "s.toml", controller=f"{FAULTY}:HangStep", seeds=2)
     t0 = time.monotonic()
@@ -259,7 +266,7 @@ def test_a_study_whose_controller_hangs_ends_within_its_deadline(tmp_path) -> No
     )
     assert time.monotonic() - t0 < 60
     assert rc == 1 and "every run of C failed" in err
-    runs = pd.read_csv(tmp_path / "s.report" / "data" / "runs.csv")
+    runs = study_runs(tmp_path / "s.report")
     assert (runs["status"] == "failed").all() and runs["reason"].str.contains("deadline").all()
 
     from workbench.study.api import run_study
@@ -290,12 +297,12 @@ def test_resume_does_not_reuse_a_run_failed_under_another_step_budget(tmp_path) 
     base = ["study", str(study), "--jobs", "1", "--no-timing"]
     rc, _, _ = run_cli([*base, "--step-budget-ms", "5"])
     assert rc == 1
-    runs = pd.read_csv(tmp_path / "s.report" / "data" / "runs.csv")
+    runs = study_runs(tmp_path / "s.report")
     assert runs["status"].tolist() == ["failed"]
     rc, out, err = run_cli([*base, "--step-budget-ms", "5000", "--resume"])
     assert rc == 0, err
     assert "(0 reused" in out
-    runs = pd.read_csv(tmp_path / "s.report" / "data" / "runs.csv")
+    runs = study_runs(tmp_path / "s.report")
     assert runs["status"].tolist() == ["ok"]
 
 

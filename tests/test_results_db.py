@@ -23,6 +23,7 @@ from workbench.study.results import ResultStore, SchemaError, StoreError
 from workbench.study.settings import run_settings
 from workbench.study.store import schema as S
 from workbench.study.studyfile import MAX_SEEDS
+from workbench.study.studyfile_expand import REFERENCE
 
 HERE = Path(__file__).resolve().parent
 OLD = HERE / "data" / "old_format"  # written by the per-run JSON layout (1 cell, 2 seeds)
@@ -66,6 +67,7 @@ def fresh(tmp_path_factory) -> Path:
 def test_a_fresh_study_stores_the_rows_the_json_layout_stored_bit_for_bit(fresh: Path) -> None:
     store = ResultStore(fresh, readonly=True)
     stored = store.read_all_runs()
+    stored = stored[stored["controller"] != REFERENCE]  # beside them, the hidden reference's
     assert len(stored) == len(OLD_ROWS) == 2
     rows = store.load_rows(stored["run_id"])
     by_key = {(r["scenario_digest"], r["spec_key"], r["seed"]): r for r in rows.values()}
@@ -129,7 +131,8 @@ def test_runs_csv_is_the_report_table_of_the_database(fresh: Path) -> None:
     db = sqlite3.connect(fresh / "data" / "results.sqlite")
     sql = pd.read_sql_query("SELECT * FROM report", db)
     db.close()
-    assert list(csv["run_id"]) == list(sql["run_id"]) and len(csv) == 2
+    # the study's 2 runs and the 2 of its hidden zero-force reference
+    assert list(csv["run_id"]) == list(sql["run_id"]) and len(csv) == 2 + 2
     for col in csv.columns:
         assert [_cell(col, v) for v in csv[col]] == [_cell(col, v) for v in sql[col]], col
     left_out = set(sql.columns) - set(csv.columns)  # only empty columns are left out
@@ -246,7 +249,7 @@ def test_resume_reads_the_cache_in_one_query(fresh: Path, monkeypatch) -> None:
 
         monkeypatch.setattr(ResultStore, name, spy)
     run = execute_study(OLD / "study.toml", settings(fresh, quick=True, resume=True))
-    assert run.outcome.reused == 2
+    assert run.outcome.reused == 2 + 2  # and the hidden zero-force reference's
     assert sorted(calls) == ["load_rows", "traced"]
 
 
@@ -276,7 +279,10 @@ def test_a_damaged_database_is_one_line(tmp_path: Path, fresh: Path, capsys) -> 
 
 
 def test_query_prints_a_small_table(fresh: Path, capsys) -> None:
-    sql = "SELECT label, count(*) AS n, max(rms_steady_x) > 0 AS pos FROM report GROUP BY label"
+    sql = (
+        "SELECT label, count(*) AS n, max(rms_steady_x) > 0 AS pos FROM report "
+        f"WHERE controller != '{REFERENCE}' GROUP BY label"
+    )
     rc, out, _ = run_cli(["query", str(fresh), sql], capsys)
     lines = out.splitlines()
     assert rc == 0 and lines[0].split() == ["label", "n", "pos"]
