@@ -90,20 +90,7 @@ def _moves(trace: Trace) -> np.ndarray:
 def settling_time(trace: Trace, band: float = DEFAULT_SETTLING_BAND) -> np.ndarray:
     """Per axis, the first instant from which |e| stays within `band` x the move to the end
     of the run (s); NaN if the reference never moves or the error ends outside the band."""
-    err = np.abs(_error(trace))
-    t = np.asarray(trace.t, float)
-    moves = _moves(trace)
-    out = np.full(3, math.nan)
-    if len(t) < 2 or not np.isfinite(moves).all() or moves.max() <= 0:
-        return out
-    for i in range(3):
-        width = band * (moves[i] if moves[i] > 0 else moves.max())
-        outside = np.flatnonzero(err[:, i] > width)
-        if len(outside) == 0:
-            out[i] = t[0]
-        elif outside[-1] < len(t) - 1:
-            out[i] = t[outside[-1] + 1]
-    return out
+    return settling_times(trace, (band,))[0]
 
 
 def overshoot(trace: Trace) -> np.ndarray:
@@ -152,17 +139,131 @@ def chattering(trace: Trace) -> float:
     return float(np.sum(np.abs(np.diff(tau, axis=0))))
 
 
+def settling_times(trace: Trace, bands: tuple[float, ...]) -> np.ndarray:
+    """`settling_time` of every band at once, (bands, axes): the running maximum of |e| from
+    the end back, m(k) = max over j >= k of |e(j)|, falls below a band at the first instant from
+    which |e| stays within it, so the count of instants with m(k) > band is that instant's
+    index (the whole run: it ends outside the band, NaN)."""
+    err = np.abs(_error(trace))
+    t = np.asarray(trace.t, float)
+    moves = _moves(trace)
+    out = np.full((len(bands), 3), math.nan)
+    if len(t) < 2 or not np.isfinite(moves).all() or moves.max() <= 0:
+        return out
+    rising = np.maximum.accumulate(err[::-1], axis=0)  # m(k) from the end: non-decreasing
+    top = float(moves.max())
+    shares = np.asarray(bands, float)
+    n = len(t)
+    for i in range(3):
+        widths = shares * (float(moves[i]) if moves[i] > 0 else top)
+        first = n - np.searchsorted(rising[:, i], widths, side="right")  # instants with m > w
+        inside = first < n
+        out[inside, i] = t[first[inside]]
+    return out
+
+
 def trace_metrics(trace: Trace) -> dict[str, float]:
-    """The run-row columns of the metrics above, at the run's full control rate."""
-    row: dict[str, float] = {}
-    for name, fn in (("iae", iae), ("ise", ise), ("itae", itae), ("overshoot", overshoot)):
-        for axis, value in zip("xyz", fn(trace).tolist(), strict=True):
-            row[f"{name}_{axis}"] = float(value)
-    for band in SETTLING_BANDS:
-        values = settling_time(trace, band).tolist()
-        for axis, value in zip("xyz", values, strict=True):
-            row[f"{band_name(band)}_{axis}"] = float(value)
-    row["energy_abs"] = energy_abs(trace)
-    row["energy_sq"] = energy_sq(trace)
-    row["chattering"] = chattering(trace)
-    return row
+    """The run-row columns of the metrics above, at the run's full control rate: `group_metrics`
+    of a group of one, so a run computed alone and one computed in a batch agree bit for bit."""
+    tau = np.asarray(trace.tau, float)
+    nu = np.asarray(trace.nu, float)[: len(tau)]
+    cols = group_metrics(
+        np.asarray(trace.t, float),
+        np.asarray(trace.eta_r, float),
+        np.asarray(trace.eta, float)[:, :, None],
+        nu[:, :, None],
+        tau[:, :, None],
+    )
+    return {name: values[0] for name, values in cols.items()}
+
+
+def _row_sums(values: np.ndarray) -> np.ndarray:
+    """Sum over the steps (axis 0) of (step, ...) values, each series as one contiguous row
+    (numpy's pairwise sum of a 1-D array): the same numbers for any number of seeds beside."""
+    moved = np.moveaxis(values, 0, -1)
+    return np.ascontiguousarray(moved).sum(axis=-1)
+
+
+def group_metrics(
+    t: np.ndarray, eta_r: np.ndarray, eta: np.ndarray, nu: np.ndarray, tau: np.ndarray
+) -> dict[str, list[float]]:
+    """The metrics above for S runs that share their time base and reference: eta (n+1, 3, S),
+    nu and tau (n, 3, S); one value per run of each run-row column."""
+    seeds = eta.shape[2]
+    out: dict[str, list[float]] = {}
+    err = eta_r[:, :, None] - eta
+    dt = np.diff(t)
+    k = min(len(dt), len(tau))
+    nan = np.full((3, seeds), math.nan)
+    if k:
+        w = dt[:k, None, None]
+        head = np.abs(err[:k])
+        sums = {
+            "iae": _row_sums(head * w),
+            "ise": _row_sums(np.square(err[:k]) * w),
+            "itae": _row_sums(t[:k, None, None] * head * w),
+        }
+    else:
+        sums = {"iae": nan, "ise": nan, "itae": nan}
+    sums["overshoot"] = _group_overshoot(eta_r, eta)
+    for name, v in sums.items():
+        for i, axis in enumerate("xyz"):
+            out[f"{name}_{axis}"] = [float(x) for x in v[i]]
+    settle = _group_settling(t, eta_r, np.abs(err), SETTLING_BANDS)  # (bands, 3, S)
+    for b, band in enumerate(SETTLING_BANDS):
+        for i, axis in enumerate("xyz"):
+            out[f"{band_name(band)}_{axis}"] = [float(x) for x in settle[b, i]]
+    if k:
+        w2 = dt[:k, None]
+        p = tau[:k] * nu[:k]
+        power = np.abs((p[:, 0] + p[:, 1]) + p[:, 2])  # (step, seed)
+        sq = tau[:k] ** 2
+        energy_abs = _row_sums(power * w2)
+        energy_sq = _row_sums(((sq[:, 0] + sq[:, 1]) + sq[:, 2]) * w2)
+    else:
+        energy_abs = energy_sq = np.full(seeds, math.nan)
+    if len(tau) >= 2:
+        per_axis = _row_sums(np.abs(np.diff(tau, axis=0)))  # (3, S)
+        chatter = (per_axis[0] + per_axis[1]) + per_axis[2]
+    else:
+        chatter = np.full(seeds, math.nan)
+    out["energy_abs"] = [float(x) for x in energy_abs]
+    out["energy_sq"] = [float(x) for x in energy_sq]
+    out["chattering"] = [float(x) for x in chatter]
+    return out
+
+
+def _group_overshoot(eta_r: np.ndarray, eta: np.ndarray) -> np.ndarray:
+    out = np.full((3, eta.shape[2]), math.nan)
+    if len(eta_r) < 2:
+        return out
+    for i in range(3):
+        move = eta_r[-1, i] - eta_r[0, i]
+        if move == 0:
+            continue
+        past = np.max((eta[:, i, :] - eta_r[-1, i]) * np.sign(move), axis=0)
+        out[i] = np.maximum(past, 0.0) / abs(move)
+    return out
+
+
+def _group_settling(
+    t: np.ndarray, eta_r: np.ndarray, abs_err: np.ndarray, bands: tuple[float, ...]
+) -> np.ndarray:
+    out = np.full((len(bands), 3, abs_err.shape[2]), math.nan)
+    ref = eta_r
+    if len(t) < 2 or len(ref) == 0:
+        return out
+    moves = np.max(np.abs(ref - ref[0]), axis=0)
+    if not np.isfinite(moves).all() or moves.max() <= 0:
+        return out
+    tail = np.maximum.accumulate(abs_err[::-1], axis=0)  # m(k) from the end, per seed
+    n = len(t)
+    shares = np.asarray(bands, float)
+    for i in range(3):
+        widths = shares * (float(moves[i]) if moves[i] > 0 else float(moves.max()))
+        first = np.sum(tail[:, i, :, None] > widths[None, None, :], axis=0)  # (S, bands)
+        inside = first < n
+        values = np.full(first.shape, math.nan)
+        values[inside] = t[first[inside]]
+        out[:, i, :] = values.T
+    return out

@@ -15,7 +15,7 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from workbench.sim.metric_defs import trace_metrics
+from workbench.sim.metric_defs import group_metrics, trace_metrics
 
 if TYPE_CHECKING:  # only a type: `Trace.metrics()` imports this module
     from workbench.sim.trace import Trace
@@ -186,6 +186,8 @@ def _group_metrics(group: Sequence[Trace]) -> list[dict[str, Any]]:
     else:
         saturation = np.zeros(len(group))
     max_abs_tau = np.max(abs_tau, axis=(0, 1))
+    nu = np.stack([tr.nu[: len(tr.tau)] for tr in group], axis=2)
+    extra = group_metrics(first.t, first.eta_r, eta, nu, tau)
     per_seed = {}  # column -> one value per seed, as Python floats, in run_metrics' order
     for i, axis in enumerate(AXES):
         per_seed[f"rms_whole_{axis}"] = whole[i].tolist()
@@ -223,7 +225,7 @@ def _group_metrics(group: Sequence[Trace]) -> list[dict[str, Any]]:
         row["batched"] = tr.batched
         for key, value in tr.info.items():
             row[f"info_{key}"] = value
-        row.update(trace_metrics(tr))
+        row.update({name: values[j] for name, values in extra.items()})
         out.append(row)
     return out
 

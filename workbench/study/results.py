@@ -116,8 +116,8 @@ def downsample_trace(trace: Any, period: float = TRACE_PERIOD) -> dict[str, Any]
     n_est = len(trace.eta_hat)
     est_idx = idx[idx < n_est]
 
-    def rounded(a: np.ndarray) -> list:
-        return np.round(np.asarray(a, float), 4).tolist()  # 0.1 mm, 0.1 mN: plenty
+    def rounded(a: np.ndarray) -> np.ndarray:
+        return np.round(np.asarray(a, float), 4)  # 0.1 mm, 0.1 mN: plenty
 
     ns = decision_compute_ns(trace)
     pct = np.percentile(ns / 1e3, PERCENTILES).tolist() if len(ns) else []
