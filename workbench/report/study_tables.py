@@ -157,14 +157,11 @@ def accuracy_columns(meta: dict[str, Any]) -> list[str]:
 
 
 def _cell_reason(runs: pd.DataFrame, column: str) -> str:
-    """Why a cell has no value of a column: the first run's reason and how many runs have one."""
+    """Why a cell has no value of a column (`_reason_of` its runs' reasons)."""
     col = reason_column(column)
     if not len(runs) or col not in runs:
         return ""
-    why = [w for w in runs[col].astype(str) if w]
-    if not why:
-        return ""
-    return why[0] if len(why) == len(runs) else f"{why[0]} ({len(why)} of {len(runs)} runs)"
+    return _reason_of(runs[col].to_numpy(object))
 
 
 def summary_table(res: Results, study: dict[str, Any]) -> pd.DataFrame:
@@ -176,7 +173,15 @@ def summary_table(res: Results, study: dict[str, Any]) -> pd.DataFrame:
     cells, runs = data.cells, data.runs
     ok = runs[runs["status"] == "ok"] if len(runs) else runs
     statuses = cell_statuses(cells, runs)
-    by_cell = dict(tuple(ok.groupby("cell", sort=False))) if len(ok) else {}
+    # each cell's ok runs are consecutive, in cell order (`runs_of_cells`): split once per column
+    owner = ok["cell"].to_numpy(int) if len(ok) else np.zeros(0, int)
+    cuts = np.cumsum(np.bincount(owner, minlength=len(cells)))[:-1]
+    per_column = {}
+    for m, c in data.columns():
+        values = np.split(ok[c].to_numpy(float) if len(ok) else np.zeros(0), cuts)
+        why = ok[reason_column(c)].to_numpy(object) if len(ok) else np.zeros(0, object)
+        reasons = np.split(why, cuts) if any(why) else None
+        per_column[c] = (m, values, reasons)
     rows = []
     for i, (cell, st) in enumerate(zip(cells, statuses, strict=True)):
         row: dict[str, Any] = {k: _plain(cell["labels"][k]) for k in label_names(study)}
@@ -187,17 +192,24 @@ def summary_table(res: Results, study: dict[str, Any]) -> pd.DataFrame:
             ok=st["ok"],
             status=st["summary"],
         )
-        mine = by_cell.get(i, ok.iloc[:0])
-        for m, c in data.columns():
-            why = _cell_reason(mine, c)
-            if why or not len(mine):
+        for c, (m, values, reasons) in per_column.items():
+            why = _reason_of(reasons[i]) if reasons is not None else ""
+            if why or not len(values[i]):
                 mean = lo = hi = math.nan
             else:
-                mean, lo, hi = intervals.mean_interval(mine[c].astype(float), m.positive)
+                mean, lo, hi = intervals.mean_interval(values[i], m.positive)
             row[f"{c}_mean"], row[f"{c}_lo"], row[f"{c}_hi"] = mean, lo, hi
             row[f"{c}_reason"] = why
         rows.append(row)
     return pd.DataFrame(rows)
+
+
+def _reason_of(reasons: np.ndarray) -> str:
+    """A cell's reason for a column: its first run's and how many of its runs have one."""
+    why = [str(w) for w in reasons if w]
+    if not why:
+        return ""
+    return why[0] if len(why) == len(reasons) else f"{why[0]} ({len(why)} of {len(reasons)} runs)"
 
 
 def paired_table(res: Results, study: dict[str, Any]) -> pd.DataFrame:
