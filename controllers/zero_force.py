@@ -6,13 +6,15 @@ whose position error is not clearly below this one's does no useful work in that
 
 from __future__ import annotations
 
+from collections.abc import Sequence
+
 import numpy as np
 
-from controllers.base import ControlContext, Observation
+from controllers.base import ControlContext, Observation, ObservationBatch
 
 
 class ZeroForceController:
-    """Commands zero force on every step (no estimator, no state)."""
+    """Commands zero force on every step (no estimator, no state); batched over seeds too."""
 
     name = "zero_force"
 
@@ -24,3 +26,9 @@ class ZeroForceController:
 
     def step(self, obs: Observation) -> np.ndarray:
         return self._zero.copy()
+
+    def reset_batch(self, ctxs: Sequence[ControlContext]) -> None:
+        self._zeros = np.zeros((len(ctxs), 3))
+
+    def step_batch(self, obs: ObservationBatch) -> np.ndarray:
+        return self._zeros.copy()

@@ -17,6 +17,7 @@ from workbench.study.api import execute_study
 from workbench.study.results import ResultStore
 from workbench.study.settings import run_settings
 from workbench.study.studyfile import MAX_SEEDS, StudyError, parse_seeds
+from workbench.study.studyfile_expand import REFERENCE_SEEDS
 
 ROOT = Path(__file__).resolve().parents[1]
 ENV = {**os.environ, "PYTHONPATH": str(ROOT)}
@@ -95,11 +96,12 @@ def test_a_writer_killed_in_a_transaction_leaves_no_partial_batch(tmp_path: Path
         kept = store.read_all_runs()
     assert len(kept) == 3 and kept["scenario"].nunique() == 1  # the first batch, whole
     run = execute_study(study, settings(out, resume=True))
-    assert run.outcome.reused == 3 and len(run.outcome.tasks) == 9
+    # 9 runs of the study and 9 of its hidden zero-force reference (3 scenarios x 3 seeds)
+    assert run.outcome.reused == 3 and len(run.outcome.tasks) == 9 + 9
     fresh = tmp_path / "fresh"
     execute_study(study, settings(fresh))
     a, b = frame(out), frame(fresh)
-    assert len(a) == 9 and a.equals(b)
+    assert len(a) == 9 + 9 and a.equals(b)
     assert (out / "data" / "runs.csv").read_bytes() == (fresh / "data" / "runs.csv").read_bytes()
 
 
@@ -156,7 +158,7 @@ def test_two_writers_at_once_lose_and_duplicate_nothing(tmp_path: Path) -> None:
 
 MANY = """
 title = "twenty thousand short runs"
-seeds = 10000
+seeds = 9995
 
 [[scenario]]
 label = "case 1"
@@ -183,11 +185,13 @@ def test_a_20000_run_study_leaves_fewer_than_100_files(tmp_path: Path) -> None:
     study.write_text(MANY)
     out = tmp_path / "many"
     run = execute_study(study, settings(out))
-    assert len(run.outcome.tasks) == 20000
+    n = 2 * 9995 + 2 * REFERENCE_SEEDS  # and the hidden zero-force reference's: 20000 runs
+    assert n == 20000
+    assert len(run.outcome.tasks) == n
     files = [p for p in out.rglob("*") if p.is_file()]
     assert len(files) < 100, sorted(str(p.relative_to(out)) for p in files)
     with ResultStore(out, readonly=True) as store:
-        assert store.count() == 20000 and len(store.read_runs_table()) == 20000
+        assert store.count() == n and len(store.read_runs_table()) == n
 
 
 def test_a_cell_takes_up_to_100000_seeds() -> None:

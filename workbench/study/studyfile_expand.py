@@ -15,6 +15,7 @@ from workbench.study.sweeps import sweep_points, with_field, with_option
 
 REFERENCE = "zero_force"  # the hidden reference every study runs once per scenario
 REFERENCE_LABEL = "zero force (reference)"
+REFERENCE_SEEDS = 5  # the reference runs on the study's first seeds only: enough to pair with
 
 
 def points(study: StudyFile) -> list[dict[str, Any]]:
@@ -28,8 +29,8 @@ def to_study(
     """The study's cells: sweep point x scenario x controller, every run of every cell traced
     (figures draw seed 0; a metric computed from traces reads every seed), and a second
     experiment, the hidden reference: per sweep point and scenario one untraced cell holding
-    zero force on the same seeds (`meta.references`; no table or figure of the study's
-    controllers shows it, only the warnings read it).
+    zero force on the study's first REFERENCE_SEEDS seeds (`meta.references`; no table or
+    figure of the study's controllers shows it, only the warnings read it).
 
     Labels are for display only; the report pairs cells by their grid position (meta.grid) and
     finds runs by scenario digest + controller spec key."""
@@ -65,7 +66,7 @@ def to_study(
             labels = {"scenario": entry.label, **point, "controller": REFERENCE_LABEL}
             references.append({"cell": len(ref_cells), "point": p, "scenario": j})
             spec = ControllerSpec(REFERENCE, {}, REFERENCE_LABEL)
-            ref_cells.append(Cell(labels, sc, spec, tuple(seeds)))
+            ref_cells.append(Cell(labels, sc, spec, tuple(seeds[:REFERENCE_SEEDS])))
     exp = Experiment(
         name=f"study_{study.name}",
         title=study.title,
