@@ -19,6 +19,8 @@ from typing import Any, NamedTuple, Protocol, runtime_checkable
 
 import numpy as np
 
+from controllers.renamed import current_options
+
 AXES = ("x", "y", "z")
 
 
@@ -142,9 +144,9 @@ def make_options(options_cls: type, values: dict[str, Any] | None, owner: str) -
     Values must already have the field's type (an int is accepted for a float field): the one
     place where text is turned into numbers is `convert_text`, used only where the user can type
     nothing but text (`--controller-opt`). Every error names the owner, the field, the value and
-    what is allowed.
+    what is allowed. Renamed options and values still work, with a warning (controllers.renamed).
     """
-    values = dict(values or {})
+    values = current_options(options_cls, dict(values or {}), owner)
     fields = {f.name: f for f in dataclasses.fields(options_cls)}
     hints = typing.get_type_hints(options_cls)
     unknown = sorted(set(values) - set(fields))

@@ -72,13 +72,13 @@ class BatchKalman:
 
 
 class BatchEnKF:
-    """EnKFEstimator ("fast"/"reference": same numbers; "sufficient": same draws) per seed."""
+    """EnKFEstimator ("fast"/"reference": same numbers; "drawn_statistics": same draws) per seed."""
 
     def __init__(self, options: Any) -> None:
         self.n = options.n_ensemble
         self.forecast = options.forecast
-        self.sufficient = options.implementation == "sufficient"
-        self.block = options.block  # the sufficient draws depend on it: mirror the serial block
+        self.drawn_statistics = options.implementation == "drawn_statistics"
+        self.block = options.block  # those draws depend on it: mirror the serial block
 
     def reset(self, ctxs: Sequence[ControlContext]) -> None:
         ctx = ctxs[0]
@@ -90,7 +90,7 @@ class BatchEnKF:
         b = len(ctxs)
         self.v_hat = seed_rows(b)
         self.first = True
-        self.steps = self.block if self.sufficient else draw_steps(b, self.n)
+        self.steps = self.block if self.drawn_statistics else draw_steps(b, self.n)
         self._pos = self.steps
         self._buf: np.ndarray | None = None
 
@@ -113,8 +113,8 @@ class BatchEnKF:
     def _draw(self) -> None:
         """The next `steps` steps of every seed, each from its own stream, then all moments."""
         n, steps = self.n, self.steps
-        if self.sufficient:
-            means, cov = self._sufficient(steps, n)
+        if self.drawn_statistics:
+            means, cov = self._drawn_statistics(steps, n)
         else:
             if self._buf is None:
                 self._buf = np.empty((len(self.rngs), steps, 2, n, 3))
@@ -138,8 +138,8 @@ class BatchEnKF:
         self._gain = np.ascontiguousarray(gain.transpose(1, 2, 3, 0))
         self._pos = 0
 
-    def _sufficient(self, steps: int, n: int) -> tuple[np.ndarray, np.ndarray]:
-        """EnKFEstimator._sufficient_statistics per seed, from that seed's stream."""
+    def _drawn_statistics(self, steps: int, n: int) -> tuple[np.ndarray, np.ndarray]:
+        """EnKFEstimator._drawn_statistics per seed, from that seed's stream."""
         b = len(self.rngs)
         means = np.empty((b, steps, 2, 3))
         a = np.zeros((b, steps, 3, 3))

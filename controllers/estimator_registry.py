@@ -55,6 +55,7 @@ from typing import Any
 import numpy as np
 
 from controllers.base import ControllerError, make_options
+from controllers.renamed import current_options
 
 ENTRY_POINT_GROUP = "auv_workbench.estimators"
 NAMESPACE = "estimator_options"  # the law option that holds the estimator's own options
@@ -213,6 +214,7 @@ def build_estimator(
     except ControllerError as exc:
         raise ControllerError(f"{owner}: {exc}") from None
     where = f"{owner}: estimator {name}"
+    given = current_options(cls.options_class, dict(given), where)  # renamed: with a warning
     declared = {f.name for f in fields(cls.options_class)}
     unknown = sorted(set(given) - declared)
     if unknown:

@@ -18,16 +18,16 @@ same model has P^- = Q and the constant gain K = Q (Q + R)^-1.
 Random draws: per step the EnKF draws its N process-noise members (N, 3), then its N
 measurement perturbations (N, 3), from the controller's own stream, in that order. The fast
 path draws the same numbers in the same order, but ahead of time: each step draws the normals of
-one step `batch` steps later, and every `batch` steps the moments and gains of the next `batch`
-steps are computed at once. Drawing one step per step keeps every step equally long (a whole
-block of 128 steps' draws at once made one step in 128 last over 1 ms); computing the gains in
-a batch keeps numpy's per-call cost off the other steps.
+one step `gain_steps` steps later, and every `gain_steps` steps the moments and gains of the
+next `gain_steps` steps are computed at once, stacked. Drawing one step per step keeps every
+step equally long (drawing a whole block of steps at once made one step in a block far longer
+than the others); computing the gains stacked keeps numpy's per-call cost off the other steps.
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Literal
+from typing import Any, ClassVar, Literal
 
 import numpy as np
 
@@ -73,15 +73,22 @@ def _base_floats(
 class EnKFOptions:
     n_ensemble: int = 100
     forecast: ForecastKind = "tde"
-    implementation: Literal["fast", "reference", "sufficient"] = "fast"
-    # fast: steps whose moments and gains are computed in one batch (the numbers do not depend
-    # on it; 64 keeps that step under ~0.2 ms while numpy's per-call cost stays amortized)
-    batch: int = 64
-    block: int = 128  # sufficient: steps of statistics drawn at once (its numbers depend on it)
+    implementation: Literal["fast", "reference", "drawn_statistics"] = "fast"
+    # fast: steps whose moments and gains are computed stacked, in one call (the numbers do not
+    # depend on it; a few dozen keep that step short while numpy's per-call cost is amortized)
+    gain_steps: int = 64
+    # drawn_statistics: steps of statistics drawn at once (its numbers depend on it)
+    block: int = 128
+    # the names before: `batch` also meant seeds stepped together; "sufficient" hid that the
+    # numbers change (the same distribution, other draws)
+    renamed_options: ClassVar[dict[str, str]] = {"batch": "gain_steps"}
+    renamed_values: ClassVar[dict[str, dict[Any, Any]]] = {
+        "implementation": {"sufficient": "drawn_statistics"}
+    }
 
     def validate(self, owner: str) -> None:
         require(2 <= self.n_ensemble <= 100_000, owner, "n_ensemble", self.n_ensemble, "2..100000")
-        require(1 <= self.batch <= 100_000, owner, "batch", self.batch, "1..100000")
+        require(1 <= self.gain_steps <= 100_000, owner, "gain_steps", self.gain_steps, "1..100000")
         require(1 <= self.block <= 100_000, owner, "block", self.block, "1..100000")
 
 
@@ -90,8 +97,8 @@ class EnKFEstimator:
 
     `implementation="reference"` builds the full ensemble each step, literally as section 3.3
     writes it; `"fast"` uses that the gain depends only on the draws (the same draws, the same
-    numbers to 1e-12); `"sufficient"` draws only the statistics the filter uses (same
-    distribution, cost independent of N; see `_sufficient_statistics`).
+    numbers to 1e-12); `"drawn_statistics"` draws only the statistics the filter uses (the same
+    distribution but other numbers, cost independent of N; see `_drawn_statistics`).
     """
 
     name = "enkf"
@@ -124,8 +131,8 @@ class EnKFEstimator:
         self._block: tuple[np.ndarray, ...] | None = None
         self._rows: list[list[float]] = []  # per step: mean_q, mean_r, gain (row-major)
         self._pos = 0
-        self._ahead: np.ndarray | None = None  # normals of the next batch, (batch, 2, N, 3)
-        self._spare: np.ndarray | None = None  # the buffer the current batch was computed from
+        self._ahead: np.ndarray | None = None  # normals of the next stack, (gain_steps, 2, N, 3)
+        self._spare: np.ndarray | None = None  # the buffer the current stack was computed from
         # the rows of `_ahead` and `_spare` as views made once (indexing per step costs a view)
         self._ahead_steps: list[np.ndarray] | None = None
         self._spare_steps: list[np.ndarray] | None = None
@@ -134,7 +141,7 @@ class EnKFEstimator:
         self._tde = self.options.forecast == "tde"  # the common case of the plain-float step
         self._reference = self.options.implementation == "reference"
         if self.options.implementation == "fast":
-            self._next_block()  # the first batch's draws now: no step pays for a whole batch
+            self._next_block()  # the first stack's draws now: no step pays for a whole stack
 
     def __getstate__(self) -> dict:
         """Without the row views and the bound draw: a copy or a pickle rebuilds them from
@@ -179,7 +186,7 @@ class EnKFEstimator:
                 rows, i = self._rows, 0
             self._pos = i + 1
             ahead = self._ahead_steps
-            if ahead is not None:  # in stream order: this fills the next batch's row i
+            if ahead is not None:  # in stream order: this fills the next stack's row i
                 self._draw(out=ahead[self._filled])
                 self._filled += 1
         else:
@@ -237,12 +244,12 @@ class EnKFEstimator:
         return forecast_mean + gain @ (z + mean_r - forecast_mean), gain
 
     def _next_index(self) -> int:
-        """This step's row in the current batch; draws one step of the next batch's normals."""
+        """This step's row in the current stack; draws one step of the next stack's normals."""
         if self._pos == len(self._rows):
             self._next_block()
         i = self._pos
         self._pos += 1
-        if self._ahead_steps is not None:  # in stream order: this fills the next batch's row i
+        if self._ahead_steps is not None:  # in stream order: this fills the next stack's row i
             self._draw(out=self._ahead_steps[self._filled])
             self._filled += 1
         return i
@@ -250,11 +257,11 @@ class EnKFEstimator:
     def _next_block(self) -> None:
         """Moments and gains of the next steps (their normals were drawn ahead, one per step)."""
         n = self.options.n_ensemble
-        if self.options.implementation == "sufficient":
-            means, cov = self._sufficient_statistics(self.options.block, n)
+        if self.options.implementation == "drawn_statistics":
+            means, cov = self._drawn_statistics(self.options.block, n)
         else:
-            b = self.options.batch
-            if self._ahead is None:  # the first batch: drawn now, all at once (same order)
+            b = self.options.gain_steps
+            if self._ahead is None:  # the first stack: drawn now, all at once (same order)
                 draws = self.rng.standard_normal((b, 2, n, 3))
                 self._spare = np.empty_like(draws)
                 self._spare_steps, self._ahead_steps = list(self._spare), list(draws)
@@ -277,7 +284,7 @@ class EnKFEstimator:
         self._rows = np.concatenate([mean_q, mean_r, gain.reshape(-1, 9)], axis=1).tolist()
         self._pos = 0
 
-    def _sufficient_statistics(self, b: int, n: int) -> tuple[np.ndarray, np.ndarray]:
+    def _drawn_statistics(self, b: int, n: int) -> tuple[np.ndarray, np.ndarray]:
         """Draw the filter's only inputs directly, from their exact joint law.
 
         The mean of N standard normals is N(0, I/N), independent of the sample covariance,

@@ -10,8 +10,8 @@ e = eta_r - eta_hat (dead-reckoned, or from a position fix), e_dot = v_r - J v_h
 may feed it.
 
 Two implementations (option `implementation`), as the TDC: "reference" runs the law on numpy
-arrays as written; "fast" and "sufficient" run it on Python floats (numpy's per-call cost on
-3-vectors was most of the 8-10 us step), in numpy's order of operations, tested equal to 1e-12.
+arrays as written; "fast" and "drawn_statistics" run it on Python floats (numpy's per-call cost
+on 3-vectors was most of the step), in numpy's order of operations, tested equal to 1e-12.
 """
 
 from __future__ import annotations
@@ -25,7 +25,7 @@ import numpy as np
 from controllers.base import ControlContext, DeadReckoning, Observation, position_from_fix
 from controllers.batch import BatchLinearLaw, BatchMixin
 from controllers.estimator_registry import check_estimator, float_update, with_estimator
-from controllers.tdc import ESTIMATOR_ALIASES, LENT
+from controllers.tdc import ESTIMATOR_ALIASES, LENT, RENAMED_VALUES
 
 
 @dataclass(frozen=True)
@@ -35,11 +35,13 @@ class LinearOptions:
     # the estimator's own options, checked by its options class (e.g. {"n_ensemble": 50})
     estimator_options: dict[str, Any] = field(default_factory=dict)
     # "reference": numpy law + full-ensemble EnKF, literally as written; "fast": plain-float law
-    # + the EnKF that exploits gain-only-depends-on-draws (tested equal to 1e-12); "sufficient":
-    # the fast law + an EnKF that draws only its sufficient statistics (same distribution). The
-    # value is also the default `implementation` of an estimator that declares one.
-    implementation: Literal["fast", "reference", "sufficient"] = "fast"
+    # + the EnKF that exploits gain-only-depends-on-draws (tested equal to 1e-12);
+    # "drawn_statistics": the fast law + an EnKF that draws only the statistics it uses (the
+    # same distribution, other numbers). The value is also the default `implementation` of an
+    # estimator that declares one.
+    implementation: Literal["fast", "reference", "drawn_statistics"] = "fast"
     estimator_aliases: ClassVar[tuple[str, ...]] = ESTIMATOR_ALIASES
+    renamed_values: ClassVar[dict[str, dict[Any, Any]]] = RENAMED_VALUES
 
     def validate(self, owner: str) -> None:
         check_estimator(self.estimator, owner)

@@ -30,6 +30,8 @@ from controllers.estimator_registry import check_estimator, float_update, with_e
 ESTIMATOR_ALIASES = ("n_ensemble", "forecast")
 # the law's own option that is also its estimator's default of the same name
 LENT = ("implementation",)
+# the value's name before (controllers.renamed): it hid that the numbers change
+RENAMED_VALUES = {"implementation": {"sufficient": "drawn_statistics"}}
 
 
 @dataclass(frozen=True)
@@ -39,11 +41,13 @@ class TDCOptions:
     estimator_options: dict[str, Any] = field(default_factory=dict)
     reading: Literal["acceleration", "literal"] = "acceleration"
     # "reference": numpy law + full-ensemble EnKF, literally as written; "fast": plain-float law
-    # + the EnKF that exploits gain-only-depends-on-draws (tested equal to 1e-12); "sufficient":
-    # the fast law + an EnKF that draws only its sufficient statistics (same distribution). The
-    # value is also the default `implementation` of an estimator that declares one.
-    implementation: Literal["fast", "reference", "sufficient"] = "fast"
+    # + the EnKF that exploits gain-only-depends-on-draws (tested equal to 1e-12);
+    # "drawn_statistics": the fast law + an EnKF that draws only the statistics it uses (the
+    # same distribution, other numbers). The value is also the default `implementation` of an
+    # estimator that declares one.
+    implementation: Literal["fast", "reference", "drawn_statistics"] = "fast"
     estimator_aliases: ClassVar[tuple[str, ...]] = ESTIMATOR_ALIASES
+    renamed_values: ClassVar[dict[str, dict[Any, Any]]] = RENAMED_VALUES
 
     def validate(self, owner: str) -> None:
         check_estimator(self.estimator, owner)

@@ -24,7 +24,7 @@ LAWS = [
     ("tdc", {}),
     ("kf_tde", {}),
     ("enkf_tde", {}),
-    ("enkf_tde", {"n_ensemble": 20, "implementation": "sufficient"}),
+    ("enkf_tde", {"estimator_options": {"n_ensemble": 20}, "implementation": "drawn_statistics"}),
     ("enkf_tde", {"n_ensemble": 10, "implementation": "reference"}),
     ("linear", {}),
     ("linear", {"form": "mrb", "estimator": "kf"}),

@@ -187,17 +187,17 @@ def test_bad_options_name_the_field(options, fragment):
         EnKFTDEController(**options)
 
 
-def test_sufficient_statistics_enkf_has_the_same_distribution():
+def test_drawn_statistics_enkf_has_the_same_distribution():
     """Drawing only (mean, Wishart scatter) gives gains distributed like the full ensemble's."""
     stats = {}
-    for impl in ("fast", "sufficient"):
+    for impl in ("fast", "drawn_statistics"):
         enkf = EnKFEstimator(n_ensemble=50, implementation=impl)
         enkf.record_gains = True
         estimates = _estimate_sequence(enkf, Q1, R1, 6000, seed=9)
         gains = np.array(enkf.gains)
         stats[impl] = (gains.mean(axis=0), gains.std(axis=0), estimates)
     kf = _estimate_sequence(KalmanEstimator(), Q1, R1, 6000)
-    (m_f, s_f, e_f), (m_s, s_s, e_s) = stats["fast"], stats["sufficient"]
+    (m_f, s_f, e_f), (m_s, s_s, e_s) = stats["fast"], stats["drawn_statistics"]
     np.testing.assert_allclose(m_s, m_f, atol=0.01)  # standard errors ~ s / sqrt(6000) ~ 1e-3
     np.testing.assert_allclose(s_s, s_f, rtol=0.06, atol=2e-3)
     # and the estimates scatter around the Kalman estimate by the same amount

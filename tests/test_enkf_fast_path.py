@@ -1,4 +1,4 @@
-"""The EnKF-TDE fast path (plain floats, moments and gains a batch of steps at a time) against
+"""The EnKF-TDE fast path (plain floats, moments and gains a stack of steps at a time) against
 the full-ensemble reference, literally as section 3.3 writes it: the same draws from the same
 stream, so the same estimates to 1e-12 on every noise case, run alone or in a batch of seeds."""
 
@@ -74,10 +74,10 @@ def test_a_copied_filter_mid_run_goes_on_like_the_original() -> None:
         q, r = np.array([0.16, 0.04, 0.09]), np.array([0.64, 0.04, 1.0])
         rng = np.random.default_rng(4)
 
-    enkf = EnKFEstimator(batch=8)
+    enkf = EnKFEstimator(gain_steps=8)
     enkf.reset(Ctx())
     z, prediction = [0.3, -0.1, 0.2], [0.25, -0.05, 0.1]
-    for _ in range(13):  # mid-batch, the next batch partly drawn
+    for _ in range(13):  # mid-stack, the next stack partly drawn
         enkf.update_floats(z, prediction)
     copies = [copy.deepcopy(enkf), pickle.loads(pickle.dumps(enkf))]
     for _ in range(30):

@@ -21,7 +21,7 @@ GOLDEN = {
         [-0.15409320206151342, 41.008210301031525, 6.262311674578889],
         1571348.876398665,
     ),
-    "sufficient": (
+    "drawn_statistics": (
         [-0.9233598286765023, 0.6172317903574037, -0.33968020701321766],
         [0.06005170897003512, 41.03920607631796, 5.576489001672441],
         1507439.7103447595,
@@ -44,11 +44,11 @@ def runs() -> dict[str, object]:
     return {
         "fast": run(sc, EnKFTDEController(), seed=0),
         "reference": run(sc, EnKFTDEController(implementation="reference"), seed=0),
-        "sufficient": run(sc, EnKFTDEController(implementation="sufficient"), seed=0),
+        "drawn_statistics": run(sc, EnKFTDEController(implementation="drawn_statistics"), seed=0),
     }
 
 
-@pytest.mark.parametrize("impl", ["fast", "sufficient"])
+@pytest.mark.parametrize("impl", ["fast", "drawn_statistics"])
 def test_100_s_run_equals_the_numbers_recorded_before(runs, impl):
     trace = runs[impl]
     v_hat, eta, tau_sum = GOLDEN[impl]
@@ -65,13 +65,13 @@ def test_100_s_run_equals_the_full_ensemble_reference(runs):
     np.testing.assert_allclose(fast.v_hat, ref.v_hat, rtol=0, atol=1e-12)
 
 
-def test_batch_size_does_not_change_a_single_number(runs):
+def test_gain_steps_do_not_change_a_single_number(runs):
     """Gains computed 1, 7 or 1000 steps at a time: the same stream, the same arithmetic."""
     sc = builtin_scenario("paper-case1")
-    for batch in (1, 7, 1000):
+    for steps in (1, 7, 1000):
         controller = EnKFTDEController()
         estimator = controller.estimator
-        estimator.options = dataclasses.replace(estimator.options, batch=batch)
+        estimator.options = dataclasses.replace(estimator.options, gain_steps=steps)
         trace = run(sc, controller, seed=0)
         for name in ("eta", "tau", "eta_hat", "v_hat"):
             np.testing.assert_array_equal(getattr(trace, name), getattr(runs["fast"], name))

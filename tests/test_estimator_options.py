@@ -112,9 +112,9 @@ def test_the_law_lends_its_implementation_to_its_estimator_unless_told_otherwise
     assert TDCController(estimator="enkf", implementation="reference").estimator.options == (
         EnKFEstimator(implementation="reference").options
     )
-    own = {"implementation": "sufficient"}
+    own = {"implementation": "drawn_statistics"}
     c = TDCController(estimator="enkf", implementation="reference", estimator_options=own)
-    assert c.estimator.options.implementation == "sufficient"
+    assert c.estimator.options.implementation == "drawn_statistics"
     assert c.options.implementation == "reference"  # the law itself still runs its reference
 
 

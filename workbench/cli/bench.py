@@ -52,7 +52,9 @@ RUN_CONTROLLERS = [
     ControllerSpec(
         "enkf_tde", {"estimator_options": {"n_ensemble": 200}}, "enkf_tde (N=200, fast)"
     ),
-    ControllerSpec("enkf_tde", {"implementation": "sufficient"}, "enkf_tde (N=100, sufficient)"),
+    ControllerSpec(
+        "enkf_tde", {"implementation": "drawn_statistics"}, "enkf_tde (N=100, drawn_statistics)"
+    ),
     ControllerSpec("enkf_tde", {"implementation": "reference"}, "enkf_tde (N=100, reference)"),
     ControllerSpec("kf_tde"),
 ]
@@ -217,7 +219,7 @@ def bench_estimators(n: int) -> list[dict[str, Any]]:
     q, r, pred, z = _estimation_problem(n)
     zl, pl = z.tolist(), pred.tolist()
     rows = []
-    for impl in ("fast", "sufficient", "reference"):
+    for impl in ("fast", "drawn_statistics", "reference"):
         est = EnKFEstimator(n_ensemble=100, implementation=impl)
         est.reset(_ctx(q, r, 1))
         if impl == "reference":

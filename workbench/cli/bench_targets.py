@@ -60,9 +60,13 @@ def check_targets(result: dict[str, Any]) -> list[dict[str, Any]]:
                            t_enkf.get("wall_max_after_first_us"), TARGET_ENKF_MAX_US))  # fmt: skip
     if enkf and result["run_duration_s"] == 100.0:
         out.append(target("EnKF-TDE 100-s run wall (s)", enkf.get("run_wall_s"), TARGET_RUN_S))
-        suff = runs.get("enkf_tde (N=100, sufficient)", {})
+        drawn = runs.get("enkf_tde (N=100, drawn_statistics)", {})
         out.append(
-            target("EnKF-TDE (sufficient) 100-s run wall (s)", suff.get("run_wall_s"), TARGET_RUN_S)
+            target(
+                "EnKF-TDE (drawn_statistics) 100-s run wall (s)",
+                drawn.get("run_wall_s"),
+                TARGET_RUN_S,
+            )
         )
     mpc = [row for row in result.get("mpc", []) if "step_median_us" in row]
     if mpc:

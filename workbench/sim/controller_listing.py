@@ -33,12 +33,23 @@ def describe(entry: ControllerEntry) -> list[tuple[str, str, str]]:
         ]
     for alias in estimator_aliases(schema):
         rows.append((alias, "deprecated", f"{NAMESPACE}.{alias}"))
-    return rows
+    return rows + renamed_rows(schema)
 
 
 def describe_estimator(entry: EstimatorEntry) -> list[tuple[str, str, str]]:
-    """(option, type, default) of an estimator's options class: what estimator_options takes."""
-    return _dataclass_rows(entry.options_class, {})
+    """(option, type, default) of an estimator's options class: what estimator_options takes,
+    its renamed options and values last (deprecated, the new spelling as the default)."""
+    return _dataclass_rows(entry.options_class, {}) + renamed_rows(entry.options_class)
+
+
+def renamed_rows(schema: type) -> list[tuple[str, str, str]]:
+    """Old names and values still accepted (controllers.renamed), each with its new spelling."""
+    rows = [(old, "deprecated", new) for old, new in getattr(schema, "renamed_options", {}).items()]
+    for name, values in getattr(schema, "renamed_values", {}).items():
+        rows += [
+            (f"{name}={old!r}", "deprecated", f"{name}={new!r}") for old, new in values.items()
+        ]
+    return rows
 
 
 def _dataclass_rows(schema: type, defaults: dict[str, Any]) -> list[tuple[str, str, str]]:

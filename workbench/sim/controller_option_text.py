@@ -9,6 +9,7 @@ from typing import Any
 
 from controllers.base import ControllerError, convert_text
 from controllers.estimator_registry import NAMESPACE, find_estimator
+from controllers.renamed import renamed_key
 from workbench.errors import did_you_mean
 from workbench.sim.controller_options import carries_estimator, estimator_aliases, options_schema
 from workbench.sim.controller_spec import ControllerEntry
@@ -49,12 +50,13 @@ def options_from_text(
     for key, text in own.items():
         if key in aliases:
             continue  # converted below, by the estimator's options class
-        if key not in hints:
+        hint = hints.get(renamed_key(schema, key))  # an old name: renamed when built
+        if hint is None:
             allowed = ", ".join(sorted(f.name for f in dataclasses.fields(schema))) or "none"
             raise ControllerError(
                 f"{owner}: unknown option {key!r}; allowed: {allowed}" + did_you_mean(key, hints)
             )
-        out[key] = _from_text(owner, key, hints[key], text)
+        out[key] = _from_text(owner, key, hint, text)
     flat = {k: t for k, t in own.items() if k in aliases}
     if not nested and not flat:
         return out
@@ -66,17 +68,20 @@ def options_from_text(
     given = {**defaults, **(base or {}), **out}
     name = given.get("estimator", _field_default(schema, "estimator"))
     try:
-        est_hints = typing.get_type_hints(find_estimator(name).options_class)
+        est_class = find_estimator(name).options_class
     except ControllerError as exc:
         raise ControllerError(f"{owner}: {exc}") from None
+    est_hints = typing.get_type_hints(est_class)
     where = f"{owner}: estimator {name}"
+
+    def value(shown: str, key: str, text: str) -> Any:
+        hint = est_hints.get(renamed_key(est_class, key))  # an old name: renamed when built
+        return text if hint is None else _from_text(where, shown, hint, text)
+
     if nested:  # an unknown key stays text: the estimator's check names it
-        out[NAMESPACE] = {
-            k: _from_text(where, f"{NAMESPACE}.{k}", est_hints[k], t) if k in est_hints else t
-            for k, t in nested.items()
-        }
+        out[NAMESPACE] = {k: value(f"{NAMESPACE}.{k}", k, t) for k, t in nested.items()}
     for key, text in flat.items():  # deprecated; dropped later if the estimator lacks it
-        out[key] = _from_text(where, key, est_hints[key], text) if key in est_hints else text
+        out[key] = value(key, key, text)
     return out
 
 

@@ -10,6 +10,7 @@ from dataclasses import field
 from typing import Any
 
 from controllers.base import ControllerError, make_options
+from controllers.renamed import current_options
 from workbench.errors import did_you_mean
 
 _SIMPLE_TYPES = (bool, int, float, str)
@@ -60,6 +61,7 @@ def validate_options(target: Any, options: dict[str, Any], owner: str) -> dict[s
     # deprecated flat names of estimator options: the controller's estimator checks them
     aliases = {k: v for k, v in options.items() if k in estimator_aliases(schema)}
     options = {k: v for k, v in options.items() if k not in aliases}
+    options = current_options(schema, options, owner)  # renamed options: new names, warned
     names = sorted(f.name for f in dataclasses.fields(schema))
     unknown = sorted(set(options) - set(names))
     if unknown:

@@ -16,6 +16,7 @@ from typing import Any
 from controllers import base as controller_base
 from controllers import estimator_registry
 from controllers.estimator_registry import estimator_entries
+from workbench.sim.controller_listing import renamed_rows
 from workbench.sim.model import VehicleParams
 from workbench.sim.noise import PAPER_CASES, PROCESS_NOISE_MODES
 from workbench.sim.reference import REFERENCE_KINDS
@@ -228,6 +229,7 @@ def estimator_section() -> str:
             [f"`{f.name}`", type_name(hints.get(f.name, Any)), default_text(f)]
             for f in dataclasses.fields(schema)
         ]
+        rows += [[f"`{o}`", kind, new] for o, kind, new in renamed_rows(schema)]
         text = entry.description or first_paragraph(cls)
         batch = "yes" if entry.batch_class is not None else "no (its laws run per seed)"
         fast = "yes" if entry.has_fast_path else "no"
