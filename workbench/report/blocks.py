@@ -1,14 +1,18 @@
 """Building blocks of a report page: number formatting, markdown tables and the Writer that
 writes tables/*.csv|md and figures/*.svg (atomically) as it collects the page's blocks.
 
-A block is a dict with a `kind`, one of BLOCK_KINDS: the typed dicts below say which keys each
-kind carries, and the template (templates/index.html) has one branch per kind; a test keeps
-the two lists equal, and the renderer refuses a block of an unknown kind.
+A block is a typed dict with a `kind`, one of BLOCK_KINDS, built by the functions below (never
+as a dict literal): the typed dicts say which keys each kind carries, and the template
+(templates/index.html) has one branch per kind; a test keeps the two lists equal, and the
+renderer refuses a block of an unknown kind or without a key its kind requires. A page is a
+list of `Section`s.
 """
 
 from __future__ import annotations
 
+import functools
 import math
+import typing
 from pathlib import Path
 from typing import Any, Literal, NotRequired, TypedDict
 
@@ -81,15 +85,50 @@ Block = (
     | FigureBlock
     | GlanceBlock
 )
-BLOCK_KINDS = ("heading", "subheading", "para", "pre", "list", "table", "figure", "glance")
+# kind -> its typed dict: the template's branches, and the keys check_blocks requires
+BLOCK_TYPES: dict[str, type] = {
+    "heading": HeadingBlock,
+    "subheading": SubheadingBlock,
+    "para": ParaBlock,
+    "pre": PreBlock,
+    "list": ListBlock,
+    "table": TableBlock,
+    "figure": FigureBlock,
+    "glance": GlanceBlock,
+}
+BLOCK_KINDS = tuple(BLOCK_TYPES)
+
+
+class Section(TypedDict):
+    """One section of the page: its anchor, its title and its blocks, in order."""
+
+    id: str
+    title: str
+    blocks: list[Block]
 
 
 def check_blocks(blocks: list[Any]) -> None:
-    """Every block has a kind the template draws (an unknown one would vanish silently)."""
+    """Every block has a kind the template draws (an unknown one would vanish silently) and the
+    keys its typed dict requires (a missing one would stop the template half-way)."""
     for block in blocks:
         kind = block.get("kind") if isinstance(block, dict) else None
         if kind not in BLOCK_KINDS:
             raise ValueError(f"report block of unknown kind {kind!r}; known: {BLOCK_KINDS}")
+        missing = sorted(required_keys(kind) - set(block))
+        if missing:
+            raise ValueError(f"report block of kind {kind!r} lacks {', '.join(missing)}")
+
+
+@functools.cache
+def required_keys(kind: str) -> frozenset[str]:
+    """The keys a block of `kind` must carry (its typed dict's, NotRequired ones left out;
+    read from the hints, as `__required_keys__` cannot see through postponed annotations)."""
+    hints = typing.get_type_hints(BLOCK_TYPES[kind], include_extras=True)
+    return frozenset(k for k, h in hints.items() if typing.get_origin(h) is not NotRequired)
+
+
+def section(anchor: str, title: str, blocks: list[Block]) -> Section:
+    return {"id": anchor, "title": title, "blocks": blocks}
 
 
 def heading(text: str, anchor: str | None = None) -> HeadingBlock:
@@ -99,8 +138,22 @@ def heading(text: str, anchor: str | None = None) -> HeadingBlock:
     return block
 
 
+def subheading(text: str) -> SubheadingBlock:
+    return {"kind": "subheading", "text": text}
+
+
 def bullet_list(items: list[str]) -> ListBlock:
     return {"kind": "list", "items": list(items)}
+
+
+def plain_table(title: str, columns: list[str], rows: list[list[str]]) -> TableBlock:
+    """A table shown on the page only (no tables/*.csv|md: Writer.table writes those)."""
+    return {"kind": "table", "title": title, "columns": columns, "rows": rows}
+
+
+def glance_figure(figure: FigureBlock, items: list[str]) -> GlanceBlock:
+    """The at-a-glance figure (written by Writer.figure) with its verdict sentences."""
+    return {"kind": "glance", "src": figure["src"], "caption": figure["caption"], "items": items}
 
 
 CHECK = " ✓"  # marks a value that reproduces the paper's (see tables.agrees)

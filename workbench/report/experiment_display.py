@@ -12,7 +12,7 @@ import numpy as np
 import pandas as pd
 
 from workbench.report import figures, tables, timing
-from workbench.report.blocks import Writer, ci, fmt, para, ratio
+from workbench.report.blocks import Block, Writer, ci, fmt, para, ratio
 from workbench.report.experiment_figures import declared_figures
 from workbench.report.experiment_tables import TIMED_KINDS, build_table
 from workbench.report.tables import part_of
@@ -118,9 +118,9 @@ def display_step_time(df: pd.DataFrame, labels: list[str]) -> tuple[list[str], l
 DISPLAY = {"rms": display_rms, "run_time": display_run_time, "step_time": display_step_time}
 
 
-def experiment_blocks(res: tables.Results, exp: dict[str, Any], w: Writer) -> list[dict[str, Any]]:
+def experiment_blocks(res: tables.Results, exp: dict[str, Any], w: Writer) -> list[Block]:
     """The generic table (and bar chart) of one experiment, plus its paper figures."""
-    blocks: list[dict[str, Any]] = []
+    blocks: list[Block] = []
     labels = label_columns(exp)
     head = f"{exp['paper_ref']}. "
     if exp.get("paper_rms"):

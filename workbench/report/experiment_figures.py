@@ -12,10 +12,10 @@ from collections.abc import Callable
 from typing import Any
 
 from workbench.report import figures, tables, timing
-from workbench.report.blocks import Writer, para
+from workbench.report.blocks import Block, Writer, para
 from workbench.report.markdown_blocks import markdown_blocks
 
-Drawer = Callable[[tables.Results, dict[str, Any], dict[str, str], Writer], list[dict[str, Any]]]
+Drawer = Callable[[tables.Results, dict[str, Any], dict[str, str], Writer], list[Block]]
 DRAWERS: dict[str, Drawer] = {}
 
 
@@ -29,10 +29,10 @@ def drawer(name: str) -> Callable[[Drawer], Drawer]:
     return register
 
 
-def declared_figures(res: tables.Results, exp: dict[str, Any], w: Writer) -> list[dict[str, Any]]:
+def declared_figures(res: tables.Results, exp: dict[str, Any], w: Writer) -> list[Block]:
     """Every figure the experiment declares, in its order (none for a manifest written before
     figures were declared)."""
-    blocks: list[dict[str, Any]] = []
+    blocks: list[Block] = []
     for fig in exp.get("figures", []):
         draw = DRAWERS.get(fig["draw"])
         if draw is None:
@@ -59,7 +59,7 @@ def _traced(res: tables.Results, exp: dict[str, Any], **labels: Any) -> list[tup
 
 
 @drawer("tracking_per_cell")
-def tracking_per_cell(res, exp, fig, w) -> list[dict[str, Any]]:
+def tracking_per_cell(res, exp, fig, w) -> list[Block]:
     """One tracking figure per cell (a noise case each), seed 0."""
     out = []
     for cell in exp["cells"]:
@@ -72,7 +72,7 @@ def tracking_per_cell(res, exp, fig, w) -> list[dict[str, Any]]:
 
 
 @drawer("3d_per_sampling_time")
-def panels_3d_per_sampling_time(res, exp, fig, w) -> list[dict[str, Any]]:
+def panels_3d_per_sampling_time(res, exp, fig, w) -> list[Block]:
     """A 3-D panel per sampling time T."""
     panels = [(f"T = {c['labels']['T']} s", [("EnKF-TDE", res.trace(c))]) for c in exp["cells"]]
     drawn = figures.fig_3d_panels(panels, f"{fig['title']}, {_seed0(exp)}")
@@ -80,7 +80,7 @@ def panels_3d_per_sampling_time(res, exp, fig, w) -> list[dict[str, Any]]:
 
 
 @drawer("3d_per_case")
-def panels_3d_per_case(res, exp, fig, w) -> list[dict[str, Any]]:
+def panels_3d_per_case(res, exp, fig, w) -> list[Block]:
     """A 3-D panel per noise case, every traced controller in it."""
     panels = [(f"case {c}", _traced(res, exp, case=c)) for c in _cases(exp)]
     drawn = figures.fig_3d_panels(panels, f"{fig['title']}, {_seed0(exp)}")
@@ -88,7 +88,7 @@ def panels_3d_per_case(res, exp, fig, w) -> list[dict[str, Any]]:
 
 
 @drawer("errors_per_case")
-def errors_per_case(res, exp, fig, w) -> list[dict[str, Any]]:
+def errors_per_case(res, exp, fig, w) -> list[Block]:
     """Tracking error against time, a column per noise case."""
     cols = [(f"case {c}", _traced(res, exp, case=c)) for c in _cases(exp)]
     drawn = figures.fig_errors(cols, f"{fig['title']}, {_seed0(exp)}")
@@ -96,7 +96,7 @@ def errors_per_case(res, exp, fig, w) -> list[dict[str, Any]]:
 
 
 @drawer("bench_tables")
-def bench_tables(res, exp, fig, w) -> list[dict[str, Any]]:
+def bench_tables(res, exp, fig, w) -> list[Block]:
     """The benchmark's own tables (bench.md), when `make bench` wrote them beside the report."""
     if not (w.out / "bench.md").is_file():
         return []
@@ -108,7 +108,7 @@ def bench_tables(res, exp, fig, w) -> list[dict[str, Any]]:
 
 
 @drawer("step_time_distribution")
-def step_time_distribution(res, exp, fig, w) -> list[dict[str, Any]]:
+def step_time_distribution(res, exp, fig, w) -> list[Block]:
     """The timing pass's per-step compute-time distribution on the first noise case."""
     cases = _cases(exp)
     if not cases:

@@ -20,7 +20,17 @@ import pandas as pd
 from jinja2 import Environment, FileSystemLoader, StrictUndefined
 
 from workbench.report import limits, tables, timing
-from workbench.report.blocks import Writer, bullet_list, check_blocks, fmt, frame_display, para
+from workbench.report.blocks import (
+    Block,
+    Section,
+    Writer,
+    bullet_list,
+    check_blocks,
+    fmt,
+    frame_display,
+    para,
+    section,
+)
 from workbench.report.sections import renderer as section_renderer
 from workbench.study.catalog import PAPER_TITLE
 from workbench.study.results import atomic_write_text
@@ -28,9 +38,9 @@ from workbench.study.results import atomic_write_text
 TEMPLATES = Path(__file__).resolve().parent / "templates"
 
 
-def failure_blocks(res: tables.Results, w: Writer) -> list[dict[str, Any]]:
+def failure_blocks(res: tables.Results, w: Writer) -> list[Block]:
     fails = tables.failures(res)
-    blocks: list[dict[str, Any]] = []
+    blocks: list[Block] = []
     unav = tables.unavailable_cells(res)
     if unav:
         blocks.append(bullet_list([f"{e}: {lbl} unavailable: {why}" for e, lbl, why in unav]))
@@ -46,7 +56,7 @@ def failure_blocks(res: tables.Results, w: Writer) -> list[dict[str, Any]]:
     return blocks
 
 
-def metadata_blocks(res: tables.Results, w: Writer) -> list[dict[str, Any]]:
+def metadata_blocks(res: tables.Results, w: Writer) -> list[Block]:
     m = res.manifest
     p, s = m.get("provenance", {}), m.get("settings", {})
     dirty = {True: "yes (uncommitted changes)", False: "no", None: "unknown"}[p.get("dirty")]
@@ -69,7 +79,7 @@ def metadata_blocks(res: tables.Results, w: Writer) -> list[dict[str, Any]]:
     ]
     if s.get("only"):
         items.append(f"experiments restricted with --only {s['only']}")
-    blocks: list[dict[str, Any]] = [bullet_list(items)]
+    blocks: list[Block] = [bullet_list(items)]
     rows = limits.limit_rows(m.get("actuator_limits", []))
     if rows:
         title = "Actuator limits per controller and scenario"
@@ -104,7 +114,7 @@ def _seed_text(settings: dict[str, Any]) -> str:
     return f"0..{int(settings.get('seeds', 1)) - 1}"
 
 
-def assumption_blocks(res: tables.Results, w: Writer) -> list[dict[str, Any]]:
+def assumption_blocks(res: tables.Results, w: Writer) -> list[Block]:
     rows = [
         [a["topic"], a["choice"], a["alternatives"]] for a in res.manifest.get("assumptions", [])
     ]
@@ -119,7 +129,7 @@ PAPER_LIMITS = (
 )
 
 
-def limit_warning_section(res: tables.Results, paper: bool) -> dict[str, Any] | None:
+def limit_warning_section(res: tables.Results, paper: bool) -> Section | None:
     """The top-of-page warning when the controllers ran with different actuator limits."""
     warnings = limits.actuator_limit_warning(res.manifest.get("actuator_limits", []))
     if not warnings:
@@ -127,7 +137,7 @@ def limit_warning_section(res: tables.Results, paper: bool) -> dict[str, Any] | 
     blocks = [para(f"Warning: {text}") for text in warnings]
     if paper:
         blocks.append(para(PAPER_LIMITS))
-    return {"id": "limits_warning", "title": "Warning: different actuator limits", "blocks": blocks}
+    return section("limits_warning", "Warning: different actuator limits", blocks)
 
 
 def studies_of(manifest: dict[str, Any]) -> list[dict[str, Any]]:
@@ -147,25 +157,19 @@ def render_report(out_dir: str | Path) -> Path:
     res = tables.Results.load(out)
     w = Writer(out)
     studies = studies_of(res.manifest)
-    sections: list[dict[str, Any]] = []
+    sections: list[Section] = []
     paper = any(s["section"] == "paper" for s in studies)
     warning = limit_warning_section(res, paper)
     if warning is not None:
         sections.append(warning)
     for study in studies:
         sections += section_renderer(study["section"])(res, w, study)
-    sections.append({"id": "failures", "title": "Failures", "blocks": failure_blocks(res, w)})
+    sections.append(section("failures", "Failures", failure_blocks(res, w)))
     if res.manifest.get("assumptions"):
-        sections.append(
-            {
-                "id": "assumptions",
-                "title": "Model and assumptions",
-                "blocks": assumption_blocks(res, w),
-            }
-        )
-    sections.append({"id": "metadata", "title": "Provenance", "blocks": metadata_blocks(res, w)})
-    for section in sections:
-        check_blocks(section["blocks"])
+        sections.append(section("assumptions", "Model and assumptions", assumption_blocks(res, w)))
+    sections.append(section("metadata", "Provenance", metadata_blocks(res, w)))
+    for sec in sections:
+        check_blocks(sec["blocks"])
 
     env = Environment(
         loader=FileSystemLoader(TEMPLATES), autoescape=True, undefined=StrictUndefined

@@ -5,7 +5,9 @@ paragraphs and HTML tables instead of a preformatted block. Only the subset benc
 from __future__ import annotations
 
 import re
-from typing import Any
+
+from workbench.report.blocks import Block, plain_table, subheading
+from workbench.report.blocks import para as paragraph
 
 _RULE = re.compile(r"^\|?\s*:?-{3,}:?\s*(\|\s*:?-{3,}:?\s*)*\|?\s*$")
 
@@ -17,15 +19,15 @@ def _cells(line: str) -> list[str]:
     return [c.strip().replace("\\|", "|") for c in re.split(r"(?<!\\)\|", body)]
 
 
-def markdown_blocks(text: str, skip_title: bool = True) -> list[dict[str, Any]]:
-    """Blocks for the report template: {"kind": "subheading" | "para" | "table", ...}."""
-    blocks: list[dict[str, Any]] = []
+def markdown_blocks(text: str, skip_title: bool = True) -> list[Block]:
+    """Blocks for the report template: subheadings, paragraphs and tables."""
+    blocks: list[Block] = []
     para: list[str] = []
     lines = text.splitlines()
 
     def flush() -> None:
         if para:
-            blocks.append({"kind": "para", "text": " ".join(para)})
+            blocks.append(paragraph(" ".join(para)))
             para.clear()
 
     i = 0
@@ -37,7 +39,7 @@ def markdown_blocks(text: str, skip_title: bool = True) -> list[dict[str, Any]]:
             flush()
             level = len(line) - len(line.lstrip("#"))
             if not (skip_title and level == 1):
-                blocks.append({"kind": "subheading", "text": line.lstrip("#").strip()})
+                blocks.append(subheading(line.lstrip("#").strip()))
         elif line.lstrip().startswith("|") and i + 1 < len(lines) and _RULE.match(lines[i + 1]):
             flush()
             columns = _cells(line)
@@ -46,7 +48,7 @@ def markdown_blocks(text: str, skip_title: bool = True) -> list[dict[str, Any]]:
             while i < len(lines) and lines[i].lstrip().startswith("|"):
                 rows.append(_cells(lines[i]))
                 i += 1
-            blocks.append({"kind": "table", "title": "", "columns": columns, "rows": rows})
+            blocks.append(plain_table("", columns, rows))
             continue
         else:
             para.append(line.strip())

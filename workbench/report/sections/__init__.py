@@ -1,6 +1,6 @@
 """Report section renderers by study kind: `render(results, writer, study) -> [section, ...]`.
 
-A section is {"id", "title", "blocks"} (blocks: see workbench.report.blocks). Every study in a
+A section is a `workbench.report.blocks.Section` (id, title, typed blocks). Every study in a
 manifest names its kind (`study["section"]`); a new kind of study adds its module here.
 """
 
@@ -9,9 +9,10 @@ from __future__ import annotations
 from collections.abc import Callable
 from typing import Any
 
+from workbench.report.blocks import Section
 from workbench.report.sections import beyond_section, paper, study
 
-Renderer = Callable[[Any, Any, dict[str, Any]], list[dict[str, Any]]]
+Renderer = Callable[[Any, Any, dict[str, Any]], list[Section]]
 RENDERERS: dict[str, Renderer] = {
     "paper": paper.render,
     "beyond": beyond_section.render,

@@ -9,19 +9,29 @@ from typing import Any
 import numpy as np
 
 from workbench.report import reading_effects, reading_verdicts, unsettled, yardsticks
-from workbench.report.blocks import Writer, bullet_list, ci, fmt, heading, para
+from workbench.report.blocks import (
+    Block,
+    Section,
+    Writer,
+    bullet_list,
+    ci,
+    fmt,
+    heading,
+    para,
+    section,
+)
 from workbench.report.tables import AGREE_HIGH, AGREE_LOW, Results
 from workbench.sim.metrics import WINDOW_STARTS
 
 WHERE = {"inside": "inside", "below": "below our min", "above": "above our max", "": "-"}
 
 
-def yardstick_blocks(res: Results, w: Writer) -> list[dict[str, Any]]:
+def yardstick_blocks(res: Results, w: Writer) -> list[Block]:
     """The distinct paper values on the paper's windows, counted per controller."""
     points = yardsticks.compare(res)
     if points.empty:
         return []
-    blocks: list[dict[str, Any]] = [para(yardsticks.headline(points))]
+    blocks: list[Block] = [para(yardsticks.headline(points))]
     counts = yardsticks.counts(points)
     cols = list(counts.columns)
     rows = [[fmt(v) for v in r] for r in counts.itertuples(False)]
@@ -67,14 +77,14 @@ def yardstick_blocks(res: Results, w: Writer) -> list[dict[str, Any]]:
     return blocks
 
 
-def reading_verdict_blocks(res: Results, w: Writer) -> list[dict[str, Any]]:
+def reading_verdict_blocks(res: Results, w: Writer) -> list[Block]:
     """For each controller, under which reading combination its paper values come closest."""
     points = reading_verdicts.reading_points(res)
     summary = reading_verdicts.reading_summary(points)
     best = reading_verdicts.closest(summary)
     if best.empty:
         return []
-    blocks: list[dict[str, Any]] = [
+    blocks: list[Block] = [
         para(
             "The verdict depends on readings the paper leaves open. Each controller's paper "
             "values under every reading combination the report ran (the typical factor is "
@@ -127,7 +137,7 @@ def reading_verdict_blocks(res: Results, w: Writer) -> list[dict[str, Any]]:
     return blocks
 
 
-def closer_blocks(res: Results, exp: dict[str, Any]) -> list[dict[str, Any]]:
+def closer_blocks(res: Results, exp: dict[str, Any]) -> list[Block]:
     """Which cells of a reading experiment come closer to the paper than the tables' own."""
     if exp.get("kind") != "rms" or not exp.get("verdict", True):
         return []
@@ -135,7 +145,7 @@ def closer_blocks(res: Results, exp: dict[str, Any]) -> list[dict[str, Any]]:
     return [para(text)] if text else []
 
 
-def window_blocks(res: Results, w: Writer) -> list[dict[str, Any]]:
+def window_blocks(res: Results, w: Writer) -> list[Block]:
     """How the verdict moves with the start of the RMS window."""
     starts = (0.0, *sorted({*WINDOW_STARTS, *_steady_starts(res)}))
     table = yardsticks.sensitivity(res, starts)
@@ -194,10 +204,10 @@ def _steady_text(res: Results) -> str:
     return "t >= " + " / ".join(f"{s:g}" for s in starts) + " s" if starts else "the window"
 
 
-def unsettled_section(res: Results, w: Writer) -> dict[str, Any]:
+def unsettled_section(res: Results, w: Writer) -> Section:
     """'What the paper itself does not settle': its inconsistencies from its own numbers."""
     items = unsettled.items(res.paper)
-    blocks: list[dict[str, Any]] = [
+    blocks: list[Block] = [
         para(
             "Computed from the paper's own numbers (workbench/data/paper_tables.csv and "
             "paper_parameters.csv), not from our runs; each with the section, equation or "
@@ -234,7 +244,7 @@ def unsettled_section(res: Results, w: Writer) -> dict[str, Any]:
     evidence = fig5_evidence(res)
     if evidence:
         blocks.append(para(evidence))
-    return {"id": "unsettled", "title": "What the paper itself does not settle", "blocks": blocks}
+    return section("unsettled", "What the paper itself does not settle", blocks)
 
 
 def fig5_evidence(res: Results) -> str:

@@ -7,15 +7,13 @@ from __future__ import annotations
 from typing import Any
 
 from workbench.report import beyond_analysis, tables
-from workbench.report.blocks import Writer, frame_display, heading, para
+from workbench.report.blocks import Block, Section, Writer, frame_display, heading, para, section
 from workbench.report.experiment_display import experiment_blocks
 
 
-def beyond_blocks(
-    res: tables.Results, w: Writer, study: dict[str, Any]
-) -> tuple[str, list[dict[str, Any]]]:
+def beyond_blocks(res: tables.Results, w: Writer, study: dict[str, Any]) -> tuple[str, list[Block]]:
     title = "Beyond the paper"
-    blocks: list[dict[str, Any]] = []
+    blocks: list[Block] = []
     for exp in res.study_experiments(study, "beyond"):
         blocks.append(heading(exp["title"], exp["name"]))
         blocks += experiment_blocks(res, exp, w)
@@ -32,8 +30,8 @@ def beyond_blocks(
     return title, blocks
 
 
-def render(res: tables.Results, w: Writer, study: dict[str, Any]) -> list[dict[str, Any]]:
+def render(res: tables.Results, w: Writer, study: dict[str, Any]) -> list[Section]:
     if not res.study_experiments(study, "beyond"):
         return []
     title, blocks = beyond_blocks(res, w, study)
-    return [{"id": "beyond", "title": title, "blocks": blocks}]
+    return [section("beyond", title, blocks)]

@@ -9,7 +9,19 @@ import numpy as np
 import pandas as pd
 
 from workbench.report import glance, tables, timing
-from workbench.report.blocks import CHECK, Writer, ci, fmt, heading, para
+from workbench.report.blocks import (
+    CHECK,
+    Block,
+    Section,
+    Writer,
+    bullet_list,
+    ci,
+    fmt,
+    glance_figure,
+    heading,
+    para,
+    section,
+)
 from workbench.report.experiment_display import experiment_blocks, label_columns
 from workbench.report.experiment_tables import build_table
 from workbench.report.intervals import METHOD as INTERVAL_METHOD
@@ -26,9 +38,9 @@ def _pct_range(values: pd.Series) -> str:
     return "-" if v.empty else f"{v.min():.1f}% to {v.max():.1f}%"
 
 
-def claims_blocks(res: tables.Results, w: Writer) -> list[dict[str, Any]]:
+def claims_blocks(res: tables.Results, w: Writer) -> list[Block]:
     claims = tables.paper_claims().set_index("claim")
-    blocks: list[dict[str, Any]] = []
+    blocks: list[Block] = []
     tdc = tables.claim_tdc(res)
     if not tdc.empty:
         c = claims.loc["rms_vs_tdc"]
@@ -208,7 +220,7 @@ def T_paper(table: str, controller: str, case: int, n: int | None = None) -> dic
     return {"table": table, "controller": controller, "noise_case": case, "ensemble_N": n}
 
 
-def glance_blocks(res: tables.Results, w: Writer) -> list[dict[str, Any]]:
+def glance_blocks(res: tables.Results, w: Writer) -> list[Block]:
     """The at-a-glance figure and its sentences: the first thing the page shows."""
     points = glance.glance_points(res)
     if points.empty:
@@ -220,13 +232,12 @@ def glance_blocks(res: tables.Results, w: Writer) -> list[dict[str, Any]]:
         "(each distinct value once, on the window the paper states, the bar our seed range), "
         "squares compute time (data: tables/glance.csv)"
     )
-    block = w.figure("glance", glance.glance_figure(points), caption)
-    block.update(kind="glance", items=glance.glance_sentences(points))
-    return [block]
+    figure = w.figure("glance", glance.glance_figure(points), caption)
+    return [glance_figure(figure, glance.glance_sentences(points))]
 
 
-def summary_blocks(res: tables.Results, w: Writer) -> list[dict[str, Any]]:
-    blocks: list[dict[str, Any]] = glance_blocks(res, w)
+def summary_blocks(res: tables.Results, w: Writer) -> list[Block]:
+    blocks: list[Block] = glance_blocks(res, w)
     blocks += [
         para(
             f"A paper value counts as reproduced when our mean over seeds is within "
@@ -257,32 +268,22 @@ def summary_blocks(res: tables.Results, w: Writer) -> list[dict[str, Any]]:
         cols = ["experiment", "rows", "paper values", "whole reproduces", "whole ours/paper"]
         cols += ["steady reproduces", "steady ours/paper", "no value (failed/diverged)"]
         blocks.append(w.table("verdicts", "What reproduces", cols, rows_all, None, fold=False))
-    blocks.append({"kind": "list", "items": findings(res)})
+    blocks.append(bullet_list(findings(res)))
     return blocks
 
 
-def render(res: tables.Results, w: Writer, study: dict[str, Any]) -> list[dict[str, Any]]:
+def render(res: tables.Results, w: Writer, study: dict[str, Any]) -> list[Section]:
     """The paper's sections, in report order."""
     sections = [
-        {
-            "id": "summary",
-            "title": "What reproduces and what does not",
-            "blocks": summary_blocks(res, w),
-        },
-        {
-            "id": "claims",
-            "title": "The paper's headline claims, recomputed",
-            "blocks": claims_blocks(res, w),
-        },
+        section("summary", "What reproduces and what does not", summary_blocks(res, w)),
+        section("claims", "The paper's headline claims, recomputed", claims_blocks(res, w)),
     ]
-    paper_blocks: list[dict[str, Any]] = []
+    paper_blocks: list[Block] = []
     for exp in res.study_experiments(study, "paper"):
         paper_blocks.append(heading(f"{exp['paper_ref']}: {exp['title']}", exp["name"]))
         paper_blocks += experiment_blocks(res, exp, w)
-    sections.append(
-        {"id": "tables", "title": "The paper's tables and figures", "blocks": paper_blocks}
-    )
-    reading: list[dict[str, Any]] = [
+    sections.append(section("tables", "The paper's tables and figures", paper_blocks))
+    reading: list[Block] = [
         para(
             "Each reading the paper leaves open, the option used for the tables above (first row "
             "of each table) and what the numbers become under the alternatives."
@@ -293,6 +294,6 @@ def render(res: tables.Results, w: Writer, study: dict[str, Any]) -> list[dict[s
         reading += experiment_blocks(res, exp, w)
         reading += audit.closer_blocks(res, exp)
     reading += audit.window_blocks(res, w)
-    sections.append({"id": "reproducing", "title": "Reproducing the paper", "blocks": reading})
+    sections.append(section("reproducing", "Reproducing the paper", reading))
     sections.insert(2, audit.unsettled_section(res, w))
     return sections

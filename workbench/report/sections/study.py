@@ -9,7 +9,7 @@ from typing import Any
 import pandas as pd
 
 from workbench.report import figures, study_tables, timing
-from workbench.report.blocks import Writer, ci, fmt, para
+from workbench.report.blocks import Block, Section, Writer, bullet_list, ci, fmt, para, section
 from workbench.report.study_figures import fig_sweep
 from workbench.report.tables import Results
 
@@ -52,7 +52,7 @@ def _get(t: dict[str, Any] | None, key: str) -> float:
     return float("nan") if value is None else float(value)
 
 
-def timing_blocks(res: Results, w: Writer, study: dict[str, Any]) -> list[dict[str, Any]]:
+def timing_blocks(res: Results, w: Writer, study: dict[str, Any]) -> list[Block]:
     table = timing_table(res, study)
     if table.empty:
         return []
@@ -88,15 +88,15 @@ def timing_blocks(res: Results, w: Writer, study: dict[str, Any]) -> list[dict[s
     ]
 
 
-def render(res: Results, w: Writer, study: dict[str, Any]) -> list[dict[str, Any]]:
+def render(res: Results, w: Writer, study: dict[str, Any]) -> list[Section]:
     meta = study["meta"]
     table = study_tables.summary_table(res, study)
     paired = study_tables.paired_table(res, study)
     labels = study_tables.label_names(study)
     cols = study_tables.accuracy_columns(meta)
-    setup = [para(study["description"])] if study.get("description") else []
-    setup.append({"kind": "list", "items": _setup_items(meta)})
-    results: list[dict[str, Any]] = [
+    setup: list[Block] = [para(study["description"])] if study.get("description") else []
+    setup.append(bullet_list(_setup_items(meta)))
+    results: list[Block] = [
         para(
             "Mean over the seeds that finished ok, with the 95% t-interval of the mean; failed "
             "or diverged runs are never averaged (the runs column counts them)."
@@ -113,7 +113,7 @@ def render(res: Results, w: Writer, study: dict[str, Any]) -> list[dict[str, Any
         results.append(w.table("study_summary", study["title"], head, rows, table))
     if "step_time" in meta["metrics"]:
         results += timing_blocks(res, w, study)
-    comparison = [
+    comparison: list[Block] = [
         para(
             f"Every controller against the baseline {meta['baseline']} on the same scenario, "
             "sweep point and seeds (common random numbers: the same noise realisation). "
@@ -139,10 +139,10 @@ def render(res: Results, w: Writer, study: dict[str, Any]) -> list[dict[str, Any
     else:
         comparison.append(para("Only the baseline ran: nothing to compare."))
     return [
-        {"id": "study_setup", "title": study["title"], "blocks": setup},
-        {"id": "study_results", "title": "Results", "blocks": results},
-        {"id": "study_comparison", "title": "Comparison with the baseline", "blocks": comparison},
-        {"id": "study_figures", "title": "Figures", "blocks": _figures(res, w, study, table)},
+        section("study_setup", study["title"], setup),
+        section("study_results", "Results", results),
+        section("study_comparison", "Comparison with the baseline", comparison),
+        section("study_figures", "Figures", _figures(res, w, study, table)),
     ]
 
 
@@ -170,9 +170,9 @@ def _seeds(seeds: list[int]) -> str:
     return ", ".join(map(str, seeds))
 
 
-def _figures(res: Results, w: Writer, study: dict[str, Any], table: pd.DataFrame) -> list:
+def _figures(res: Results, w: Writer, study: dict[str, Any], table: pd.DataFrame) -> list[Block]:
     meta = study["meta"]
-    blocks: list[dict[str, Any]] = []
+    blocks: list[Block] = []
     metric = "rms_steady" if "rms_steady" in meta["metrics"] else meta["metrics"][0]
     if not table.empty:
         for i, s in enumerate(meta["sweeps"]):
