@@ -2,8 +2,8 @@
 
 Readings (option `form`):
   - "pd" (default): a plain PD in force units, tau = J^T (Kp e + Kd e_dot), with the paper's
-    gains. It knows nothing of the vehicle. With whole-run RMS it lands on Table 5
-    (x ~1.08 m, y ~9.1 m); the heave error settles at W/Kp_z, which the paper leaves blank.
+    gains. It knows nothing of the vehicle. With whole-run RMS it lands on Table 5 (our rows:
+    reports/tables/table5.md); the heave error settles at W/Kp_z, which the paper leaves blank.
   - "mrb": eq. (14) without the TDE term, tau = (M_RB / T)(u(k) - v_hat(k)) = M_RB J^T a_des:
     a computed-torque law that knows only M_RB and ignores added mass, drag and buoyancy.
 e = eta_r - eta_hat (dead-reckoned, or from a position fix), e_dot = v_r - J v_hat; any estimator

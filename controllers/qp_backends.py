@@ -18,13 +18,15 @@ Backends (`REGISTRY`: name -> class; `make_backend(name, solver)`):
                 `stats()` call costs about as much as the solve). The HiGHS conic plugin is
                 refused: on this problem it returned wrong answers labelled optimal.
   - `osqp`    : the osqp API directly: `setup` once, per call only `update(q, l, u)`, warm start,
-                eps 1e-6 + polishing: exact when constraints are active, ~3e-4 N otherwise.
+                eps 1e-6 + polishing: exact when constraints are active, within eps (scaled)
+                otherwise.
                 Its own time is `info.run_time` (update + solve + polish).
   - `qpsolvers`: `solve_problem` with daqp (default), quadprog, proxqp, piqp, clarabel. It
                 converts the problem on every call: the "careless wrapper" baseline.
   - `cvxpy`   : Parameters q, l, u (DPP, compiled once): the readable reference formulation.
                 Solvers CLARABEL (default), OSQP, PIQP, DAQP. Not PROXQP: cvxpy passes it only
-                eps_abs/eps_rel, and without the duality-gap check it stops ~1e-5 off here.
+                eps_abs/eps_rel, and without the duality-gap check it stops short of the
+                optimum by more than the backend cross-check allows.
   - `numpy`   : the unconstrained minimiser x = -P^-1 q from a precomputed inverse. It reports
                 success only when that x satisfies the constraints, which is exactly when it is
                 the constrained optimum too; otherwise it reports failure (a test helper and the
@@ -154,7 +156,8 @@ class OSQPBackend(QPBackend):
 
     Tolerances: eps 1e-6 on the O(1)-scaled problem. When constraints are active, polishing
     (solve the KKT system of the detected active set) makes the answer exact to round-off; when
-    none is active the ADMM answer is within ~1e-6 (scaled), i.e. ~3e-4 N, of the optimum.
+    none is active the ADMM answer is within eps of the optimum on the scaled problem (in N:
+    eps times the input unit, tau_limit under the default weight scaling).
     Tighter eps costs extra ADMM iterations without changing the active set.
 
     Output: OSQP >= 1.0 prints "Polishing not needed - no active set detected" from C on every

@@ -107,8 +107,8 @@ _POPULATE_FROM = 8 << 20  # bytes
 def _log_array(shape: tuple[int, int, int]) -> np.ndarray:
     """An uninitialised float array; a large one is mapped with its pages populated at once.
 
-    A log of 1000 seeds x 10,000 steps is ~240 MB; touching it page by page costs more than
-    the simulation on a machine with slow page faults, populating it in one call a fifth.
+    A log of 1000 seeds x 10,000 steps is ~240 MB; touching it page by page can cost more than
+    the simulation on a machine with slow page faults, populating it in one call far less.
     """
     size = shape[0] * shape[1] * shape[2] * 8
     if not _POPULATE or size < _POPULATE_FROM:
@@ -281,7 +281,7 @@ def _metas(scenarios: list[Scenario], controller: Any) -> list[dict[str, Any]]:
 
 def _per_scenario(scenarios: Sequence[Scenario], make: Callable[[Scenario], Any]) -> list[Any]:
     """make(scenario) for each seed's scenario, computed once per scenario object, not per seed
-    (a digest, a vehicle or a trace header per seed cost 8% of a 1000-seed batch)."""
+    (a digest, a vehicle or a trace header per seed was a visible share of a large batch)."""
     made: dict[int, Any] = {}
     for sc in scenarios:
         if id(sc) not in made:

@@ -1,7 +1,7 @@
 """The timing pass: every compute time the report quotes, measured serially in one quiet process.
 
 Why: the accuracy runs share the cores with each other (process pool, Dask), so the per-step
-times they record measure contention as much as the controller (1.5-3x at 2 workers). Their
+times they record measure contention as much as the controller (they grow with the workers). Their
 numbers are exact, but their clocks are not. After them, with none of our workers left, this
 pass replays each timed cell in the main process:
 
@@ -20,7 +20,7 @@ pass replays each timed cell in the main process:
 
 Whether the machine looked shared is measured, not assumed: over SAMPLE_S before and after the
 pass, while this process sleeps, the busy fraction of all cores (/proc/stat) is other work;
-the 1-minute load average and the runnable-task count (/proc/loadavg) are recorded beside it.
+the load average over one minute and the runnable-task count (/proc/loadavg) are recorded beside it.
 A misbehaving controller is a failed timing row, never a crash of the pass; a cell whose
 recorded accuracy run failed is not replayed (it may have hung, or ended its worker process).
 """
