@@ -26,6 +26,7 @@ What is here, and why a plug-in needs it:
 
 from __future__ import annotations
 
+from controllers import mpc_toolkit
 from controllers.base import (
     AXES,
     BatchController,
@@ -48,29 +49,7 @@ from controllers.estimator_registry import (
     make_estimator,
     with_estimator,
 )
-from controllers.mpc_toolkit import (  # the MPC toolkit (docs/mpc.md)
-    BASE_INPUTS,
-    EXACT,
-    AxisModel,
-    CondensedMPC,
-    InputLayout,
-    PredictiveController,
-    QPBackend,
-    QPError,
-    QPHook,
-    QPRecord,
-    all_backend_pairs,
-    backend_names,
-    build_condensed,
-    condense,
-    dare_terminal_weight,
-    discretise,
-    hold_blocking,
-    input_unit,
-    make_backend,
-    resolve_solver,
-    zoh_integrals,
-)
+from controllers.mpc_toolkit import *  # noqa: F403 - the MPC toolkit (docs/mpc.md): its __all__
 
 API_VERSION = "1.1.0"  # semantic version of this module's promise (CHANGELOG.md)
 
@@ -78,42 +57,23 @@ API_VERSION = "1.1.0"  # semantic version of this module's promise (CHANGELOG.md
 __all__ = [
     "API_VERSION",
     "AXES",
-    "AxisModel",
-    "BASE_INPUTS",
     "BatchController",
-    "CondensedMPC",
     "ControlContext",
     "Controller",
     "ControllerError",
     "DeadReckoning",
-    "EXACT",
     "Estimator",
-    "InputLayout",
     "NominalModel",
     "Observation",
     "ObservationBatch",
-    "PredictiveController",
-    "QPBackend",
-    "QPError",
-    "QPHook",
-    "QPRecord",
-    "all_backend_pairs",
-    "backend_names",
     "batch_version",
-    "build_condensed",
     "check_estimator",
-    "condense",
-    "dare_terminal_weight",
-    "discretise",
     "estimator_names",
-    "hold_blocking",
-    "input_unit",
-    "make_backend",
     "make_estimator",
     "make_options",
     "position_from_fix",
     "require",
-    "resolve_solver",
     "with_estimator",
-    "zoh_integrals",
 ]
+__all__ += mpc_toolkit.__all__  # the MPC toolkit's names, from its own list
+__all__.sort()  # one sorted list, as `dir` shows it

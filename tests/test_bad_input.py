@@ -25,7 +25,7 @@ from workbench.study.compare_config import TOP_KEYS
 
 def test_text_option_in_a_compare_config_is_an_error_naming_the_field(tmp_path: Path) -> None:
     cfg = tmp_path / "c.toml"
-    cfg.write_text('[controllers.enkf_tde]\nn_ensemble = "2"\n')
+    cfg.write_text('[controllers.enkf_tde]\nestimator_options = { n_ensemble = "2" }\n')
     out = tmp_path / "r"
     rc, _, err = run_cli(["compare", "--config", str(cfg), "--out", str(out), "--only", "fig4"])
     assert rc == 2 and "n_ensemble" in one_line(err)
@@ -34,9 +34,9 @@ def test_text_option_in_a_compare_config_is_an_error_naming_the_field(tmp_path: 
 
 def test_unicode_digits_are_not_numbers_on_the_command_line(short_toml: Path) -> None:
     argv = ["run", "--scenario", str(short_toml), "--controller", "enkf_tde"]
-    rc, _, err = run_cli([*argv, "--controller-opt", "n_ensemble=\u0663"])
+    rc, _, err = run_cli([*argv, "--controller-opt", "estimator.n_ensemble=\u0663"])
     assert rc == 2 and "n_ensemble" in one_line(err)
-    rc, out, err = run_cli([*argv, "--controller-opt", "n_ensemble=50"])
+    rc, out, err = run_cli([*argv, "--controller-opt", "estimator.n_ensemble=50"])
     assert rc == 0, err
     assert "n_ensemble" not in err and ": ok" in out
 
@@ -225,7 +225,7 @@ BAD_CONFIG = {
     "extra_controllers": st.one_of(WORDS, st.lists(st.integers(), min_size=1, max_size=2)),
 }
 BAD_OPTIONS = {  # [controllers.NAME] tables: (name, option) -> certainly invalid values
-    ("enkf_tde", "n_ensemble"): st.one_of(st.integers(max_value=1), WORDS),
+    ("enkf_tde", "estimator_options.n_ensemble"): st.one_of(st.integers(max_value=1), WORDS),
     ("tdc", "reading"): WORDS.filter(lambda s: s not in ("acceleration", "literal")),
     ("linear", "form"): WORDS.filter(lambda s: s not in ("pd", "mrb")),
     ("tdc", "no_such_option"): st.integers(),
@@ -246,7 +246,9 @@ def bad_config(draw) -> tuple[dict, str]:
         data[key] = 1
         return data, key
     name, opt = draw(st.sampled_from(sorted(BAD_OPTIONS)))
-    data["controllers"] = {name: {opt: draw(BAD_OPTIONS[(name, opt)])}}
+    value = draw(BAD_OPTIONS[(name, opt)])
+    table, _, inner = opt.partition(".")  # estimator_options.KEY: a table of its own
+    data["controllers"] = {name: {table: {inner: value}} if inner else {opt: value}}
     return data, name if name == "no_such_controller" else opt
 
 

@@ -25,12 +25,12 @@ LAWS = [
     ("kf_tde", {}),
     ("enkf_tde", {}),
     ("enkf_tde", {"estimator_options": {"n_ensemble": 20}, "implementation": "drawn_statistics"}),
-    ("enkf_tde", {"n_ensemble": 10, "implementation": "reference"}),
+    ("enkf_tde", {"implementation": "reference", "estimator_options": {"n_ensemble": 10}}),
     ("linear", {}),
     ("linear", {"form": "mrb", "estimator": "kf"}),
-    ("linear", {"estimator": "enkf", "n_ensemble": 10}),
-    ("tdc", {"estimator": "enkf_classic", "n_ensemble": 20}),
-    ("linear", {"estimator": "enkf_classic", "n_ensemble": 10}),
+    ("linear", {"estimator": "enkf", "estimator_options": {"n_ensemble": 10}}),
+    ("tdc", {"estimator": "enkf_classic", "estimator_options": {"n_ensemble": 20}}),
+    ("linear", {"estimator": "enkf_classic", "estimator_options": {"n_ensemble": 10}}),
 ]
 
 
@@ -82,9 +82,9 @@ def test_batched_equals_serial(case, law, options):
     ("law", "options"),
     [
         ("tdc", {}),
-        ("enkf_tde", {"n_ensemble": 10, "forecast": "oracle"}),
+        ("enkf_tde", {"estimator_options": {"n_ensemble": 10, "forecast": "oracle"}}),
         ("linear", {}),
-        ("tdc", {"estimator": "enkf_classic", "n_ensemble": 10}),
+        ("tdc", {"estimator": "enkf_classic", "estimator_options": {"n_ensemble": 10}}),
     ],
     ids=str,
 )
@@ -126,9 +126,9 @@ def test_seeds_that_diverge_mid_batch_end_like_their_serial_run(law):
 PLANT_LAWS = [  # with a divergence bound that some seeds of the batch leave and some do not
     ("tdc", {}, 0.3),
     ("kf_tde", {}, 0.4),
-    ("enkf_tde", {"n_ensemble": 10}, 0.5),
+    ("enkf_tde", {"estimator_options": {"n_ensemble": 10}}, 0.5),
     ("linear", {}, 4.0),
-    ("linear", {"estimator": "enkf_classic", "n_ensemble": 10}, 4.0),
+    ("linear", {"estimator": "enkf_classic", "estimator_options": {"n_ensemble": 10}}, 4.0),
 ]
 
 

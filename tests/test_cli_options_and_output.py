@@ -136,13 +136,13 @@ def test_compare_applies_named_options_to_that_controller_only(tmp_path) -> None
 
     args = build_parser().parse_args(
         ["compare", "--quick", "--controller", "tdc", "--controller", "enkf_tde"]
-        + ["--controller-opt", "enkf_tde.n_ensemble=7", "--out", str(tmp_path / "r")]
+        + ["--controller-opt", "enkf_tde.estimator.n_ensemble=7", "--out", str(tmp_path / "r")]
     )
     config = load_config(None)
     settings, beyond = _settings(args, config)
     plan, _, _ = build_plan(args, config, settings, beyond)
     options = {spec.name: spec.options for spec in plan.extra}
-    assert options == {"tdc": {}, "enkf_tde": {"n_ensemble": 7}}
+    assert options == {"tdc": {}, "enkf_tde": {"estimator_options": {"n_ensemble": 7}}}
 
 
 def test_line_progress_every_tenth_or_interval() -> None:

@@ -276,7 +276,7 @@ def test_config_options_apply_and_the_experiments_own_option_wins(tmp_path: Path
     cfg = tmp_path / "compare.toml"
     cfg.write_text(
         "seeds = 1\nquick = true\n[controllers.enkf_tde]\n"
-        'implementation = "reference"\nn_ensemble = 50\n'
+        'implementation = "reference"\nestimator_options = { n_ensemble = 50 }\n'
     )
     out = tmp_path / "r"
     assert main(["compare", "--config", str(cfg), "--only", "fig4", "--out", str(out)]) == 0
@@ -284,7 +284,7 @@ def test_config_options_apply_and_the_experiments_own_option_wins(tmp_path: Path
     assert manifest["settings"]["seeds"] == 1
     (ctrl,) = manifest["controllers"]
     assert ctrl["options_in_force"]["implementation"] == "reference"  # from the config
-    # Figure 4 is N = 100 whatever (the config's flat, deprecated n_ensemble yields to it)
+    # Figure 4 is N = 100 whatever (the config's estimator_options.n_ensemble yields to it)
     assert ctrl["options_in_force"]["estimator_options"]["n_ensemble"] == 100
     html = (out / "index.html").read_text()
     assert "implementation=reference" in html

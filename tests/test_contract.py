@@ -34,7 +34,9 @@ def test_passes_on_builtins_and_the_example(spec: str, capsys) -> None:
 def test_an_oracle_reader_that_declares_it_passes() -> None:
     entries = controller_entries()
     checks = check_controller(
-        lambda: make_controller(ControllerSpec("enkf_tde", {"forecast": "oracle"}), entries)
+        lambda: make_controller(
+            ControllerSpec("enkf_tde", {"estimator_options": {"forecast": "oracle"}}), entries
+        )
     )
     assert all(c.ok for c in checks), [c.line() for c in checks]
 

@@ -135,8 +135,9 @@ def test_enkf_estimate_converges_to_kalman_as_n_grows():
 @pytest.mark.parametrize("forecast", ["tde", "oracle", "printed"])
 def test_fast_enkf_equals_the_reference_ensemble(forecast):
     scenario = builtin_scenario("paper-case2").with_(duration=10.0, steady_start=5.0)
-    fast = run(scenario, EnKFTDEController(forecast=forecast), seed=5)
-    ref = run(scenario, EnKFTDEController(forecast=forecast, implementation="reference"), 5)
+    own = {"forecast": forecast}
+    fast = run(scenario, EnKFTDEController(estimator_options=own), seed=5)
+    ref = run(scenario, EnKFTDEController(estimator_options=own, implementation="reference"), 5)
     # the printed forecast diverges; rounding differences then grow with the state, so it is
     # compared over its first steps only
     n = min(fast.n_done, ref.n_done, 20 if forecast == "printed" else 10**9)
@@ -146,10 +147,11 @@ def test_fast_enkf_equals_the_reference_ensemble(forecast):
 
 def test_printed_forecast_diverges_and_oracle_is_labelled():
     scenario = builtin_scenario("paper-case1")
-    printed = run(scenario, EnKFTDEController(forecast="printed"), seed=0)
+    printed = run(scenario, EnKFTDEController(estimator_options={"forecast": "printed"}), seed=0)
     assert printed.status == "diverged" and not printed.used_oracle
     oracle = run(
-        scenario.with_(duration=5.0, steady_start=2.0), EnKFTDEController(forecast="oracle")
+        scenario.with_(duration=5.0, steady_start=2.0),
+        EnKFTDEController(estimator_options={"forecast": "oracle"}),
     )
     assert oracle.used_oracle and oracle.status == "ok"
 
@@ -175,9 +177,9 @@ def test_controllers_never_see_the_true_state():
 @pytest.mark.parametrize(
     ("options", "fragment"),
     [
-        ({"n_ensemble": 1}, "n_ensemble"),
-        ({"n_ensemble": "many"}, "n_ensemble"),
-        ({"forecast": "psychic"}, "forecast"),
+        ({"estimator_options": {"n_ensemble": 1}}, "n_ensemble"),
+        ({"estimator_options": {"n_ensemble": "many"}}, "n_ensemble"),
+        ({"estimator_options": {"forecast": "psychic"}}, "forecast"),
         ({"ensemble": 5}, "unknown option 'ensemble'"),
         ({"reading": "velocityish"}, "reading"),
     ],

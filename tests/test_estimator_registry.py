@@ -18,6 +18,7 @@ from controllers.estimator_registry import (
     make_estimator,
 )
 from controllers.tdc import TDCController
+from tests.helpers.estimators import small_ensemble
 from workbench.sim.registry import ControllerSpec, controller_entries, make_controller
 from workbench.sim.runner import run
 from workbench.sim.scenario import builtin_scenario
@@ -52,7 +53,7 @@ def test_builtins_are_registered_with_options_and_description():
 @pytest.mark.parametrize("estimator", sorted(BUILTINS))
 @pytest.mark.parametrize("law", LAWS)
 def test_every_estimator_works_with_every_law(entries, law: str, estimator: str) -> None:
-    options = {"estimator": estimator, "n_ensemble": 20}
+    options = {"estimator": estimator, "estimator_options": small_ensemble(estimator)}
     controller = make_controller(ControllerSpec(law, options), entries)
     trace = run(short(law), controller, seed=1)
     assert trace.status == "ok", trace.reason
@@ -70,8 +71,11 @@ def test_unknown_estimator_names_the_field_and_the_choices(entries, law: str) ->
 
 
 def test_estimator_options_are_checked_by_the_estimator(entries) -> None:
-    with pytest.raises(ControllerError, match="controller tdc: estimator enkf: option n_ensemble"):
-        make_controller(ControllerSpec("tdc", {"estimator": "enkf", "n_ensemble": 1}), entries)
+    spec = ControllerSpec("tdc", {"estimator": "enkf", "estimator_options": {"n_ensemble": 1}})
+    with pytest.raises(
+        ControllerError, match="controller tdc: estimator enkf: option estimator_options.n_ensemble"
+    ):
+        make_controller(spec, entries)
 
 
 # --- plug-ins ------------------------------------------------------------------------------------
@@ -149,7 +153,7 @@ def test_entry_point_estimator_is_found_and_usable_by_tdc(site: Path) -> None:
     assert "entry point blend = fake_filters:Blend" in entry.source
     assert "distribution fake_filters 0.1" in entry.source
     assert entry.description == "fixed blend of measurement and prediction"
-    controller = TDCController(estimator="blend", forecast="oracle")
+    controller = TDCController(estimator="blend", estimator_options={"forecast": "oracle"})
     assert controller.estimator.forecast == "oracle"  # a declared option is handed over
     trace = run(short("tdc"), controller, seed=0)
     assert trace.status == "ok" and controller.estimator.calls == trace.n_done

@@ -14,6 +14,7 @@ from controllers.base import ControllerError, Observation
 from controllers.mpc import MPCController, Options
 from controllers.mpc_condense import AxisModel, build_condensed, discretise, zoh_integrals
 from controllers.qp_backends import EXACT, all_backend_pairs, make_backend
+from tests.helpers.estimators import small_ensemble
 from workbench.sim.metrics import run_metrics
 from workbench.sim.reference import StepReference
 from workbench.sim.registry import (
@@ -332,7 +333,7 @@ def test_set_point_is_reached_exactly_without_noise():
 )
 def test_fast_path_equals_reference_path(estimator, psi_c):
     sc = replace(short(builtin_scenario("paper-case1-mpc"), 10.0), psi_c=psi_c)
-    opts = {"estimator": estimator, "n_ensemble": 20}
+    opts = {"estimator": estimator, "estimator_options": small_ensemble(estimator)}
     fast = run(sc, MPCController(**opts), seed=3)
     ref = run(sc, MPCController(**opts, implementation="reference"), seed=3)
     assert run_metrics(fast)["saturation"] > 0  # the comparison covers clipped moves too

@@ -45,7 +45,9 @@ def test_worked_example_is_deterministic_per_seed() -> None:
     """The EnKF variant draws only from ctx.rng: same seed, same numbers, bit for bit."""
     scenario = builtin_scenario("paper-case1").with_(duration=5.0, steady_start=2.0)
     entries = controller_entries([f"{EXAMPLE}:SlidingMode"])
-    spec = ControllerSpec("sliding_mode", {"estimator": "enkf", "n_ensemble": 20})
+    spec = ControllerSpec(
+        "sliding_mode", {"estimator": "enkf", "estimator_options": {"n_ensemble": 20}}
+    )
     a, b, c = (run(scenario, make_controller(spec, entries), seed=s) for s in (3, 3, 4))
     np.testing.assert_array_equal(a.tau, b.tau)
     assert not np.array_equal(a.tau, c.tau)

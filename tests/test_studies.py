@@ -68,7 +68,7 @@ name = "tdc"
 [[controller]]
 label = "EnKF"
 name = "enkf_tde"
-options = { n_ensemble = 20 }
+estimator_options = { n_ensemble = 20 }
 """
 
 
@@ -145,13 +145,15 @@ name = "paper-case2"
 field = "T"
 values = [0.01, 0.02]
 [[sweep]]
-field = "controller.EnKF.n_ensemble"
+field = "controller.EnKF.estimator_options.n_ensemble"
 values = [10, 20, 40]
 """
     )
     study = load_study_file(write(tmp_path, text))
     assert points(study) == [
-        {"T": t, "controller.EnKF.n_ensemble": n} for t in (0.01, 0.02) for n in (10, 20, 40)
+        {"T": t, "controller.EnKF.estimator_options.n_ensemble": n}
+        for t in (0.01, 0.02)
+        for n in (10, 20, 40)
     ]
     cells = to_study(study).experiments[0].cells
     assert len(cells) == 2 * 3 * 2 * 2  # T x n_ensemble x scenarios x controllers
@@ -160,7 +162,7 @@ values = [10, 20, 40]
     assert ("case 2", 0.02, 40, "EnKF") in labels
     cell = next(c for c in cells if tuple(c.labels.values()) == ("case 2", 0.02, 40, "EnKF"))
     assert cell.scenario.T == 0.02 and cell.scenario.noise_case == 2
-    assert cell.spec.options == {"n_ensemble": 40}
+    assert cell.spec.options == {"estimator_options": {"n_ensemble": 40}}
     tdc = [c for c in cells if c.labels["controller"] == "TDC" and c.labels["T"] == 0.01]
     assert len({(c.scenario.digest(), c.spec.key()) for c in tdc}) == 2  # one run per scenario
 
@@ -230,15 +232,16 @@ BAD = {
         "[[sweep]] 1 field = 'T' value -0.5",
     ),
     "sweep option out of range": (
-        SMALL + '[[sweep]]\nfield = "controller.EnKF.n_ensemble"\nvalues = [20, 1]\n',
-        "[[sweep]] 1 field = 'controller.EnKF.n_ensemble' value 1",
+        SMALL
+        + '[[sweep]]\nfield = "controller.EnKF.estimator_options.n_ensemble"\nvalues = [20, 1]\n',
+        "[[sweep]] 1 field = 'controller.EnKF.estimator_options.n_ensemble' value 1",
     ),
     "unknown controller": (
         SMALL.replace('name = "enkf_tde"', 'name = "enkf_tdee"'),
         "[[controller]] 2 name = 'enkf_tdee': unknown controller",
     ),
     "unknown option": (
-        SMALL.replace("n_ensemble = 20 }", "n_ensemble = 20, gain = 2 }"),
+        SMALL.replace("estimator_options = {", "options = { gain = 2 }\nestimator_options = {"),
         "[[controller]] 2 ('EnKF') options",
     ),
     "option of the wrong type": (

@@ -2,18 +2,19 @@
 
 Each raises a UserError naming the flag, the value and what is allowed, so a mistake costs one
 line and no work: an output path that cannot be written is found before the first run, not
-after the last one.
+after the last one. The run flags and the report directory are checked by
+`workbench.study.settings` (the same checks for every entry point); what is left here is the
+`run` command's own.
 """
 
 from __future__ import annotations
 
 import math
 import os
-import tempfile
 from pathlib import Path
 
 from workbench.errors import UserError
-from workbench.study.settings import DEFAULT_RUN_DEADLINE_S
+from workbench.study.settings import DEFAULT_RUN_DEADLINE_S, check_writable_parent
 
 # `run` takes the same default run deadline as `compare` and `study` (workbench.study.settings)
 RUN_DEADLINE_S = DEFAULT_RUN_DEADLINE_S
@@ -30,47 +31,6 @@ def budget_ms(flag: str, value: float | None) -> float | None:
     return float(value)
 
 
-def _writable_parent(flag: str, text: str, path: Path) -> None:
-    """The nearest existing ancestor of `path` must be a directory we may create files in."""
-    parent = path.parent
-    while not parent.exists() and parent != parent.parent:
-        parent = parent.parent
-    if not parent.is_dir():
-        raise UserError(f"{flag}={text!r}: {str(parent)!r} is not a directory")
-    if not _can_create_in(parent):
-        raise UserError(f"{flag}={text!r}: directory {str(parent)!r} is not writable")
-
-
-def _can_create_in(directory: Path) -> bool:
-    """Try it: permission bits say nothing for a privileged user or a read-only file system."""
-    try:
-        fd, probe = tempfile.mkstemp(dir=directory, prefix=".write-check-", suffix=".tmp")
-    except OSError:
-        return False
-    os.close(fd)
-    os.unlink(probe)
-    return True
-
-
-def out_dir(flag: str, text: str | None) -> Path:
-    """A report directory: non-empty text, a writable directory or one that can be created."""
-    if text is None or not text.strip():
-        raise UserError(f"{flag}={text!r}: needs a directory path")
-    path = Path(text)
-    if path.exists():
-        if not path.is_dir():
-            raise UserError(f"{flag}={text!r}: exists and is not a directory")
-        if not _can_create_in(path):
-            raise UserError(f"{flag}={text!r}: directory is not writable")
-        for sub in ("data", "data/runs", "data/traces", "figures", "tables"):
-            inner = path / sub
-            if inner.exists() and not (inner.is_dir() and _can_create_in(inner)):
-                raise UserError(f"{flag}={text!r}: {sub}/ is not a writable directory")
-        return path
-    _writable_parent(flag, text, path)
-    return path
-
-
 def out_file(flag: str, text: str | None) -> Path:
     """A file to write: non-empty text, not a directory, in a writable (or creatable) place."""
     if text is None or not text.strip():
@@ -78,5 +38,5 @@ def out_file(flag: str, text: str | None) -> Path:
     path = Path(text)
     if path.is_dir() or text.endswith(("/", os.sep)):
         raise UserError(f"{flag}={text!r}: is a directory; give a file path (e.g. run.npz)")
-    _writable_parent(flag, text, path)
+    check_writable_parent(flag, text, path)
     return path

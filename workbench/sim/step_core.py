@@ -27,10 +27,11 @@ with a yaw model runs per seed (`advance_yaw`, `batchable`).
 
 from __future__ import annotations
 
+import inspect
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass
-from typing import NamedTuple
+from typing import Any, NamedTuple
 
 import numpy as np
 
@@ -264,35 +265,25 @@ def start(
 NO_PLANT = (ZERO3, ZERO3, ZERO3, ZERO3)  # plant_rows of a step with no sub-steps and g = 0
 
 
-def advance_yaw(
-    s: Settings,
-    plant: Plant,
-    cmd,
-    proc,
-    cur,
-    cur_next,
-    meas_next,
-    ref_next,
-    live,
-    pos,
-    vel,
-    tnet,
-    moved,
-    pos_out,
-    nu_out,
-    z_out,
-) -> int:
-    """`advance` for one seed whose plant has a yaw model: `plant` (a model.Plant, which holds
-    the state) integrates the 4-DOF eqs. (1)-(2) under the command `advance` holds, and the
-    kick, the current, the sensor and the bound are `advance`'s (steps of no length)."""
+# `advance`'s buffers (its arguments after the plant), by name: `advance_yaw` takes them as they
+# come and reads four of them
+BUFFERS = tuple(inspect.signature(advance).parameters)[2:]
+_CUR, _POS, _VEL, _TNET = (BUFFERS.index(n) for n in ("cur", "pos", "vel", "tnet"))
+
+
+def advance_yaw(s: Settings, plant: Plant, *buffers: Any) -> int:
+    """`advance` for one seed whose plant has a yaw model, with `advance`'s buffers: `plant` (a
+    model.Plant, which holds the state) integrates the 4-DOF eqs. (1)-(2) under the command
+    `advance` holds, and the kick, the current, the sensor and the bound are `advance`'s (steps
+    of no length), the second from the plant's position."""
     still = s._replace(substeps=0)
-    advance(still._replace(velocity_kick=False), NO_PLANT, cmd, proc, cur, cur_next, meas_next,
-            ref_next, live, pos, vel, tnet, moved, pos_out, nu_out, z_out)  # fmt: skip
-    plant.set_current(cur)
-    plant.advance(tnet, s.substeps)  # tnet: the held command (g = 0 above)
+    advance(still._replace(velocity_kick=False), NO_PLANT, *buffers)
+    vel = buffers[_VEL]
+    plant.set_current(buffers[_CUR])
+    plant.advance(buffers[_TNET], s.substeps)  # the held command (g = 0 above)
     vel[:] = plant.vel_rel
-    outside = advance(still, NO_PLANT, cmd, proc, cur, cur_next, meas_next, ref_next, live,
-                      plant.pos, vel, tnet, moved, pos_out, nu_out, z_out)  # fmt: skip
+    at_plant = (*buffers[:_POS], plant.pos, *buffers[_POS + 1 :])
+    outside = advance(still, NO_PLANT, *at_plant)
     plant.vel_rel = list(vel)
     return outside
 

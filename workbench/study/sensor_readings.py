@@ -48,6 +48,31 @@ def _laws(plan: Plan) -> list[tuple[ControllerSpec, str]]:
     ]
 
 
+def _position_cells(
+    plan: Plan,
+    scenario: str,
+    table: str,
+    laws: list[tuple[ControllerSpec, str]],
+    unavailable: dict[str, str] | None = None,
+) -> tuple[Cell, ...]:
+    """Position reading x law x noise case: `scenario` names the built-in by case ("{c}"),
+    `table` the paper table each row is compared with, `unavailable` a law's reason, if any."""
+    reasons = unavailable or {}
+    return tuple(
+        Cell(
+            {"position": POSITION_LABELS[pos], "controller": spec.display, "case": c},
+            plan.scenario(scenario.format(c=c), position=pos),
+            spec,
+            plan.seeds,
+            paper_row(table, name, c),
+            unavailable=reasons.get(name, ""),
+        )
+        for pos in POSITIONS
+        for spec, name in laws
+        for c in CASES
+    )
+
+
 def sensor_experiments(plan: Plan) -> list[Experiment]:
     seeds = plan.seeds
     out = [
@@ -56,18 +81,7 @@ def sensor_experiments(plan: Plan) -> list[Experiment]:
             "Position: dead-reckoned vs measured vs one step (Table 5's controllers)",
             "Table 5 (Table 3 for EnKF-TDE)",
             "rms",
-            tuple(
-                Cell(
-                    {"position": POSITION_LABELS[pos], "controller": spec.display, "case": c},
-                    plan.scenario(f"paper-case{c}", position=pos),
-                    spec,
-                    seeds,
-                    paper_row("table5", name, c),
-                )
-                for pos in POSITIONS
-                for spec, name in _laws(plan)
-                for c in CASES
-            ),
+            _position_cells(plan, "paper-case{c}", "table5", _laws(plan)),
             paper_rms="not stated (EnKF-TDE: steady state, Table 3)",
             note="Measured: the controller's position estimate is the true eta(k) (an ideal "
             "position sensor). One step: eta(k-1) + T J v_hat(k-1). Dead-reckoned rows are the "
@@ -84,19 +98,7 @@ def sensor_experiments(plan: Plan) -> list[Experiment]:
             "Position for Table 7: the state-feedback MPC and EnKF-TDE, 80-s runs",
             "Table 7",
             "rms",
-            tuple(
-                Cell(
-                    {"position": POSITION_LABELS[pos], "controller": spec.display, "case": c},
-                    plan.scenario(f"paper-case{c}-mpc", position=pos),
-                    spec,
-                    seeds,
-                    paper_row("table7", name, c),
-                    unavailable=mpc_reason if name == "mpc" else "",
-                )
-                for pos in POSITIONS
-                for spec, name in specs7
-                for c in CASES
-            ),
+            _position_cells(plan, "paper-case{c}-mpc", "table7", specs7, {"mpc": mpc_reason}),
             paper_rms="steady state (stated)",
             note="Table 6's MPC is 'state feedback' with Nx = 6: the position is in its state, "
             "which dead reckoning only estimates.",

@@ -112,24 +112,29 @@ def check_out(name: str, value: Any) -> Path:
     if path.exists():
         if not path.is_dir():
             raise UserError(f"{name}={text!r}: exists and is not a directory")
-        if not _can_create_in(path):
+        if not can_create_in(path):
             raise UserError(f"{name}={text!r}: directory is not writable")
         for sub in ("data", "figures", "tables"):
             inner = path / sub
-            if inner.exists() and not (inner.is_dir() and _can_create_in(inner)):
+            if inner.exists() and not (inner.is_dir() and can_create_in(inner)):
                 raise UserError(f"{name}={text!r}: {sub}/ is not a writable directory")
         return path
+    check_writable_parent(name, text, path)
+    return path
+
+
+def check_writable_parent(name: str, text: str, path: Path) -> None:
+    """The nearest existing ancestor of `path` must be a directory we may create files in."""
     parent = path.parent
     while not parent.exists() and parent != parent.parent:
         parent = parent.parent
     if not parent.is_dir():
         raise UserError(f"{name}={text!r}: {str(parent)!r} is not a directory")
-    if not _can_create_in(parent):
+    if not can_create_in(parent):
         raise UserError(f"{name}={text!r}: directory {str(parent)!r} is not writable")
-    return path
 
 
-def _can_create_in(directory: Path) -> bool:
+def can_create_in(directory: Path) -> bool:
     """Try it: permission bits say nothing for a privileged user or a read-only file system."""
     import tempfile
 
