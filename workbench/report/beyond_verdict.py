@@ -11,7 +11,7 @@ from __future__ import annotations
 
 from typing import Any
 
-from workbench.report.blocks import Writer
+from workbench.report.blocks import Block, Writer
 from workbench.report.tables import Results
 from workbench.report.verdict_blocks import verdict_blocks
 from workbench.study.beyond_grids import TDC
@@ -60,7 +60,7 @@ def _label(item: tuple[str, Any]) -> str:
     return f"{key} {value:g}" if isinstance(value, int | float) else str(value)
 
 
-def grid_verdict(res: Results, exp: dict[str, Any], w: Writer) -> list[dict[str, Any]]:
+def grid_verdict(res: Results, exp: dict[str, Any], w: Writer) -> list[Block]:
     """The verdict and forest plot of one grid (no warnings: the grids vary the conditions on
     purpose), or nothing when it has no baseline."""
     study = grid_study(exp)

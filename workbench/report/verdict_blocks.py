@@ -14,12 +14,13 @@ from workbench.report import verdict as vd
 from workbench.report import verdict_stats as vs
 from workbench.report.blocks import (
     FOLD_ROWS,
-    VerdictBlock,
+    Block,
     VerdictGroup,
-    WarningsBlock,
     Writer,
     fmt,
     para,
+    verdict_block,
+    warnings_block,
 )
 from workbench.report.forest import fig_forest
 from workbench.report.study_warnings import study_warnings
@@ -111,50 +112,37 @@ def with_keys(table: pd.DataFrame, res: Results, study: dict[str, Any]) -> pd.Da
 
 def verdict_blocks(
     res: Results, w: Writer, study: dict[str, Any], name: str = "", warn: bool = True
-) -> list[dict[str, Any]]:
+) -> list[Block]:
     """Warnings, verdict, forest plot and the verdict's numbers, for the top of the report.
     `name` "" is the study report's (ids "verdict" and "forest-plot", figures/forest.svg,
     tables/study_verdict.csv); another name suffixes the ids and names the files (a compare
     section's grid)."""
     meta = study["meta"]
     table = vd.verdict_table(res, study)
-    blocks: list[dict[str, Any]] = []
+    blocks: list[Block] = []
     ids = {k: f"{k}-{name}" if name else k for k in ("verdict", "forest-plot")}
     figure, numbers = (f"{name}_forest", f"{name}_verdict") if name else ("forest", "study_verdict")
     warnings = study_warnings(res, study, table) if warn else []
     if warnings:
-        block: WarningsBlock = {"kind": "warnings", "id": "warnings", "items": warnings}
-        blocks.append(dict(block))
+        blocks.append(warnings_block("warnings", warnings))
     if table.empty:
         blocks.append(para("No verdict: no controller ran beside the baseline on a paired seed."))
         return blocks
-    headline: VerdictBlock = {
-        "kind": "verdict",
-        "id": ids["verdict"],
-        "headline": vd.headline(table, study),
-        "groups": [],
-        "lines": vd.ranking_lines(table, study),
-        "method": "",
-    }
-    blocks.append(dict(headline))
+    lines = vd.ranking_lines(table, study)
+    blocks.append(verdict_block(ids["verdict"], vd.headline(table, study), [], lines, ""))
     groups = verdict_groups(table, study)
-    details: VerdictBlock = {
-        "kind": "verdict",
-        "id": f"{ids['verdict']}-details",
-        "headline": [],
-        "groups": groups,
-        "lines": [],
-        "method": method_text(meta["baseline"]),
-    }
+    summary = None
     if name or sum(len(g["rows"]) for g in groups) > FOLD_ROWS:
         clear = int((table["verdict"] != "no clear difference").sum())
-        details["summary"] = (
+        summary = (
             f"Ranked against {meta['baseline']}: {len(table)} comparisons, {clear} clear "
             "(the ranking per metric and one sentence per comparison)"
         )
+    method = method_text(meta["baseline"])
+    details = verdict_block(f"{ids['verdict']}-details", [], groups, [], method, summary)
     ratios = table[table["scale"] == "ratio"]
     if ratios.empty:
-        blocks.append(dict(details))
+        blocks.append(details)
         blocks.append(w.table(numbers, "Verdict numbers", *_numbers(table, res, study)))
         return blocks
     metrics = list(dict.fromkeys(ratios["metric"]))
@@ -166,7 +154,7 @@ def verdict_blocks(
         "grey: no clear difference)"
     )
     blocks.append(w.figure(figure, fig, caption, anchor=ids["forest-plot"]))
-    blocks.append(dict(details))
+    blocks.append(details)
     blocks.append(w.table(numbers, "Verdict numbers", *_numbers(table, res, study)))
     return blocks
 
