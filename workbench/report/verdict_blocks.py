@@ -1,8 +1,8 @@
 """The top of a study report: the warnings computed from the runs, the verdict block (id
-"verdict": one headline per metric, where a sweep changes the ranking), the forest plot (figure
-id "forest-plot", figures/forest.svg), then the verdict's details (id "verdict-details": the
-ranking per metric and one sentence per comparison, folded when long) and its numbers as a
-folded table (tables/study_verdict.csv)."""
+"verdict": one headline per metric), the forest plot (figure id "forest-plot",
+figures/forest.svg), then the verdict's details (id "verdict-details": the ranking per metric
+and one sentence per comparison, folded when long, and where a sweep changes the ranking) and
+its numbers as a folded table (tables/study_verdict.csv)."""
 
 from __future__ import annotations
 
@@ -128,8 +128,7 @@ def verdict_blocks(
     if table.empty:
         blocks.append(para("No verdict: no controller ran beside the baseline on a paired seed."))
         return blocks
-    lines = vd.ranking_lines(table, study)
-    blocks.append(verdict_block(ids["verdict"], vd.headline(table, study), [], lines, ""))
+    blocks.append(verdict_block(ids["verdict"], vd.headline(table, study), [], [], ""))
     groups = verdict_groups(table, study)
     summary = None
     if name or sum(len(g["rows"]) for g in groups) > FOLD_ROWS:
@@ -139,7 +138,8 @@ def verdict_blocks(
             "(the ranking per metric and one sentence per comparison)"
         )
     method = method_text(meta["baseline"])
-    details = verdict_block(f"{ids['verdict']}-details", [], groups, [], method, summary)
+    lines = vd.ranking_lines(table, study)  # below the forest plot: the first screen holds both
+    details = verdict_block(f"{ids['verdict']}-details", [], groups, lines, method, summary)
     ratios = table[table["scale"] == "ratio"]
     if ratios.empty:
         blocks.append(details)
