@@ -325,8 +325,9 @@ def test_a_controller_no_better_than_zero_force_warns(tmp_path):
     )
     out = run_study(tmp_path, text, "push")
     warnings = text_of(out, "warnings")
-    assert "push is no better than holding zero force" in warnings
-    assert "TDC is no better" not in warnings and "EnKF is no better" not in warnings
+    (line,) = [w for w in warnings.split("Warning: ") if "holding zero force" in w]
+    assert line.startswith("No better than holding zero force on rms_whole_3d: push (its cell")
+    assert "TDC (" not in line and "EnKF (" not in line
 
 
 def test_too_wide_and_noise_floor_warn_on_a_short_run(short):

@@ -19,6 +19,7 @@ from workbench.study import metric_registry as MR
 
 SATURATED = 0.5  # share of steps at the limit above which a controller is "saturated"
 MATTERS = math.log(1.05)  # a ratio 5 % or more from 1 is a difference worth resolving
+NO_BETTER = 0.95  # a ratio to holding zero force from here up: within 5 % of it, or worse
 ZERO_FORCE_METRIC = MR.BUILTINS["rms_whole_3d"]  # derived from every run row
 
 
@@ -96,7 +97,8 @@ def unfinished(res: Results, study: dict[str, Any]) -> list[str]:
 
 
 def too_wide(table: pd.DataFrame, seeds: int) -> list[str]:
-    """Per metric: comparisons whose ratio is 5 % or more from 1 yet not clear."""
+    """One warning for every metric with comparisons whose ratio is 5 % or more from 1 yet
+    not clear, with the most seeds the power estimate asks for among them."""
     if seeds < 2:
         return [
             "One seed per cell: no interval and no test, nothing can be ranked. Run at least "
@@ -104,27 +106,29 @@ def too_wide(table: pd.DataFrame, seeds: int) -> list[str]:
         ]
     if table.empty:
         return []
-    out = []
-    for _metric, g in table.groupby("metric", sort=False):
-        g = g[g["scale"] == "ratio"]
-        open_ = g[(g["verdict"] == "no clear difference") & (g["effect"].abs() >= MATTERS)]
-        if not len(open_):
-            continue
-        need = open_["seeds_needed"].dropna()
-        if len(need) and int(need.max()) > vs.MAX_SEEDS_NEEDED:
-            more = f"more than {vs.MAX_SEEDS_NEEDED} seeds by the power estimate"
-        elif len(need):
-            more = f"about {int(need.max())} seeds by the power estimate"
-        else:
-            more = "more seeds"
-        widest = open_.loc[(np.log(open_["hi"]) - np.log(open_["lo"])).idxmax()]
-        out.append(
-            f"Intervals too wide to rank on {g['title'].iloc[0]}: {len(open_)} of {len(g)} "
-            f"comparisons differ from the baseline by 5 % or more without a clear verdict "
-            f"(widest: {widest['controller']} {vd.estimate_text(widest)}). Run {more}, or "
-            "lower the noise."
-        )
-    return out
+    ratios = table[table["scale"] == "ratio"]
+    unclear = ratios[
+        (ratios["verdict"] == "no clear difference") & (ratios["effect"].abs() >= MATTERS)
+    ]
+    if not len(unclear):
+        return []
+    counts = "; ".join(
+        f"{g['title'].iloc[0]} {len(g)} of {int((ratios['metric'] == m).sum())}"
+        for m, g in unclear.groupby("metric", sort=False)
+    )
+    need = unclear["seeds_needed"].dropna()
+    if len(need) and int(need.max()) > vs.MAX_SEEDS_NEEDED:
+        more = f"more than {vs.MAX_SEEDS_NEEDED} seeds by the power estimate"
+    elif len(need):
+        more = f"about {int(need.max())} seeds by the power estimate"
+    else:
+        more = "more seeds"
+    widest = unclear.loc[(np.log(unclear["hi"]) - np.log(unclear["lo"])).idxmax()]
+    return [
+        f"Intervals too wide to rank: comparisons that differ from the baseline by 5 % or more "
+        f"without a clear verdict ({counts}; widest: {widest['controller']} on "
+        f"{widest['title']}, {vd.estimate_text(widest)}). Run {more}, or lower the noise."
+    ]
 
 
 def noise_floor(res: Results, study: dict[str, Any]) -> list[str]:
@@ -145,6 +149,7 @@ def noise_floor(res: Results, study: dict[str, Any]) -> list[str]:
     if len(meta["controllers"]) < 2:
         return out
     position = [m for m in vd.verdict_metrics(res, study) if m.positive and m.unit == "m"]
+    found = []
     for metric in position:
         hits, judged = [], 0
         for (point, scen), cells in groups.items():
@@ -156,20 +161,22 @@ def noise_floor(res: Results, study: dict[str, Any]) -> list[str]:
                 hits.append(_where(study, {"point": point, "scenario": scen}))
         if hits:
             places = [h for h in hits if h]
-            where = f" ({'; '.join(places[:4])}{'; ...' if len(places) > 4 else ''})"
-            out.append(
-                f"Errors at the noise floor on {vd.metric_title(metric)}: in {len(hits)} of "
-                f"{judged} cells every controller is within the others' 95 % intervals"
-                f"{where if places else ''}: the noise, not the law, sets the error. Lower the "
-                "measurement noise, run longer, or track a more demanding reference."
-            )
+            where = f": {'; '.join(places[:3])}{'; ...' if len(places) > 3 else ''}"
+            found.append(f"{vd.metric_title(metric)} in {len(hits)} of {judged} cells"
+                         f"{where if places else ''}")  # fmt: skip
+    if found:
+        out.append(
+            f"Errors at the noise floor on {', '.join(found)}: every controller is within the "
+            "others' 95 % intervals, so the noise, not the law, sets the error. Lower the "
+            "measurement noise, run longer, or track a more demanding reference."
+        )
     return out
 
 
 def zero_force(res: Results, study: dict[str, Any]) -> list[str]:
-    """Controllers whose RMS error is not clearly below holding zero force (the hidden
-    reference runs, `meta.references`), per cell: the paired ratio's upper bound >= 1 (or the
-    ratio itself with one seed)."""
+    """Controllers whose RMS error is no better than holding zero force (the hidden reference
+    runs, `meta.references`), per cell: a paired ratio (geometric mean over the shared seeds)
+    of NO_BETTER or more."""
     from workbench.report.study_tables import study_cells
 
     meta = study["meta"]
@@ -190,17 +197,20 @@ def zero_force(res: Results, study: dict[str, Any]) -> list[str]:
             MR.derived_values(ZERO_FORCE_METRIC, mine.loc[seeds]),
             MR.derived_values(ZERO_FORCE_METRIC, theirs.loc[seeds]),
         )
-        worst = p.hi if math.isfinite(p.hi) else p.estimate
-        if math.isfinite(worst) and worst >= 1.0:
+        if math.isfinite(p.estimate) and p.estimate >= NO_BETTER:
             hits.setdefault(g["controller"], []).append(
-                f"{_where(study, g) or 'its cell'}: {vd.estimate_text(_row(p))}"
+                f"{_where(study, g) or 'its cell'} {vd.estimate_text(_row(p))}"
             )
-    return [
-        f"{meta['controllers'][k]} is no better than holding zero force on "
-        f"{ZERO_FORCE_METRIC.name} ({'; '.join(w[:4])}): check its gains and signs "
-        "(python -m workbench check-controller), its thrust limit, or whether the scenario "
-        "needs control at all."
+    if not hits:
+        return []
+    each = "; ".join(
+        f"{meta['controllers'][k]} ({', '.join(w[:3])}{', ...' if len(w) > 3 else ''})"
         for k, w in sorted(hits.items())
+    )
+    return [
+        f"No better than holding zero force on {ZERO_FORCE_METRIC.name}: {each}. Check the "
+        "gains and signs (python -m workbench check-controller), the thrust limit, or whether "
+        "the scenario needs control at all."
     ]
 
 
