@@ -18,10 +18,17 @@ import numpy as np
 import pandas as pd
 from matplotlib.figure import Figure
 
+from workbench.report.figure_fit import SVG_RC, fit_to_content, wrap
+from workbench.report.figure_grid import (
+    colours,
+    figure_title,
+    grid_figure,
+    legend_below,
+    panel_title,
+)
 from workbench.study.results import atomic_write_bytes
 
 AXES = ("x", "y", "z")
-SVG_RC = {"svg.hashsalt": "auv-workbench", "svg.fonttype": "none", "font.size": 8}
 REF_STYLE = {"color": "black", "lw": 1.0, "ls": "--", "label": "reference"}
 
 Line = tuple[str, dict[str, Any] | None]  # (label, trace)
@@ -51,7 +58,7 @@ def _suffix(trace: dict[str, Any]) -> str:
     return f" ({status}" + (f" at t = {t:.3g} s)" if t is not None else ")")
 
 
-def _plot3d(ax: Any, lines: Sequence[Line]) -> None:
+def _plot3d(ax: Any, lines: Sequence[Line], styles: dict[str, dict[str, Any]] | None = None):
     ref_done = False
     for label, tr in lines:
         if tr is None:
@@ -61,24 +68,41 @@ def _plot3d(ax: Any, lines: Sequence[Line]) -> None:
             ax.plot(r[:, 0], r[:, 1], r[:, 2], **REF_STYLE)
             ref_done = True
         e = tr["eta"]
-        ax.plot(e[:, 0], e[:, 1], e[:, 2], lw=0.9, label=label + _suffix(tr))
+        style = (styles or {}).get(label, {})
+        ax.plot(e[:, 0], e[:, 1], e[:, 2], lw=0.9, label=label + _suffix(tr), **style)
     ax.set_xlabel("x (m)")
     ax.set_ylabel("y (m)")
     ax.set_zlabel("z (m)")
     ax.invert_zaxis()  # z is depth, positive down
 
 
+def _styles(panels: Sequence[tuple[str, Sequence[Line]]]) -> dict[str, dict[str, Any]]:
+    return colours([label for _, lines in panels for label, _ in lines])
+
+
+def _entries(styles: dict[str, dict[str, Any]], reference: bool) -> list:
+    ref = [("reference", {"color": "black", "ls": "--"})] if reference else []
+    return ref + list(styles.items())
+
+
+def _status_notes(lines: Sequence[Line]) -> str:
+    """The runs of a panel that did not finish ok ('MPC diverged at t = 3 s'), one per line."""
+    notes = [f"{label}{_suffix(tr)}" for label, tr in lines if tr is not None and _suffix(tr)]
+    return "\n".join(notes)
+
+
 def fig_3d_panels(panels: Sequence[tuple[str, Sequence[Line]]], title: str) -> Figure:
-    """One 3D subplot per panel (title, lines), reference drawn once per panel."""
-    n = len(panels)
-    fig = new_figure(3.3 * n, 3.6, left=0.02, right=0.95, bottom=0.05, top=0.85, wspace=0.15)
-    for i, (ptitle, lines) in enumerate(panels):
-        ax = fig.add_subplot(1, n, i + 1, projection="3d")
-        _plot3d(ax, lines)
-        ax.set_title(ptitle)
-        ax.legend(loc="upper left", fontsize=6)
-    fig.suptitle(title)
-    return fig
+    """One 3D subplot per panel (title, lines), reference drawn once per panel, at most three
+    per row; one legend (the same colour per label in every panel) under them."""
+    styles = _styles(panels)
+    fig, axes = grid_figure(len(panels), 3.0, 3.0, gap_w=0.5, gap_h=1.0, projection="3d")
+    for ax, (ptitle, lines) in zip(axes, panels, strict=True):
+        _plot3d(ax, lines, styles)
+        notes = _status_notes(lines)
+        panel_title(ax, ptitle + (f"\n{notes}" if notes else ""), 3.0)
+    figure_title(fig, title, axes)
+    legend_below(fig, axes, _entries(styles, True), gap_in=0.35)
+    return fit_to_content(fig)
 
 
 def fig_tracking(trace: dict[str, Any] | None, title: str) -> Figure:
@@ -94,38 +118,57 @@ def fig_tracking(trace: dict[str, Any] | None, title: str) -> Figure:
         ax.set_xlabel("t (s)")
         ax.set_ylabel(f"{axis} (m)")
         ax.legend(fontsize=6)
-    fig.suptitle(title)
-    return fig
+    fig.suptitle(wrap(title, 10.5, 10))
+    return fit_to_content(fig)
 
 
 def fig_errors(columns: Sequence[tuple[str, Sequence[Line]]], title: str) -> Figure:
-    """Figure 7 style: tracking error eta_r - eta vs time, rows = axes, columns = panels."""
-    n = len(columns)
-    fig = new_figure(3.6 * n, 6.5, left=0.08, right=0.98, bottom=0.08, top=0.9, wspace=0.35)
-    for j, (ctitle, lines) in enumerate(columns):
+    """Figure 7 style: tracking error eta_r - eta vs time, one panel of three stacked axes
+    (x, y, z, each named) per column, at most three columns per row; one shared legend."""
+    styles = _styles(columns)
+    panel_w, axis_h, axis_gap = 3.0, 1.25, 0.12
+    fig, blocks = grid_figure(len(columns), panel_w, 3 * axis_h + 2 * axis_gap, gap_w=0.95,
+                              gap_h=1.0)  # fmt: skip
+    axes_all = []
+    for block, (ctitle, lines) in zip(blocks, columns, strict=True):
+        pos = block.get_position()
+        block.remove()  # a placeholder: its box holds the three axes
+        w_in, h_in = fig.get_size_inches()
         for i, axis in enumerate(AXES):
-            ax = fig.add_subplot(3, n, i * n + j + 1)
-            peak = 0.0
-            for label, tr in lines:
-                if tr is None:
-                    continue
-                err = tr["eta_r"][:, i] - tr["eta"][:, i]
-                ax.plot(tr["t"], err, lw=0.8, label=label + _suffix(tr))
-                if np.isfinite(err).any():
-                    peak = max(peak, float(np.nanmax(np.abs(err))))
-            ax.set_yscale("symlog", linthresh=0.1)  # small errors visible beside large ones
-            ticks = [v for v in (0.1, 1.0, 10.0, 100.0, 1000.0) if v <= max(peak, 0.1) * 1.5]
-            ax.set_yticks([-v for v in reversed(ticks)] + [0.0] + ticks)
-            ax.yaxis.set_minor_locator(matplotlib.ticker.NullLocator())
-            ax.set_ylabel(f"error {axis} (m)")
+            bottom = pos.y1 * h_in - (i + 1) * axis_h - i * axis_gap
+            ax = fig.add_axes([pos.x0, bottom / h_in, pos.width, axis_h / h_in])
+            axes_all.append(ax)
+            _error_axis(ax, lines, i, styles)
+            ax.set_ylabel(f"{axis} error (m)")
+            ax.text(0.01, 0.96, axis, transform=ax.transAxes, ha="left", va="top",
+                    fontsize=9, fontweight="bold")  # fmt: skip
             if i == 0:
-                ax.set_title(ctitle)
-            if i == 2:
+                notes = _status_notes(lines)
+                panel_title(ax, ctitle + (f"\n{notes}" if notes else ""), panel_w)
+            if i < 2:
+                ax.tick_params(labelbottom=False)
+            else:
                 ax.set_xlabel("t (s)")
-            if i == 0 and j == 0:
-                ax.legend(fontsize=6)
-    fig.suptitle(title)
-    return fig
+    figure_title(fig, title, axes_all)
+    legend_below(fig, axes_all, _entries(styles, False))
+    return fit_to_content(fig)
+
+
+def _error_axis(ax: Any, lines: Sequence[Line], i: int, styles: dict[str, dict[str, Any]]):
+    peak = 0.0
+    for label, tr in lines:
+        if tr is None:
+            continue
+        err = tr["eta_r"][:, i] - tr["eta"][:, i]
+        ax.plot(tr["t"], err, lw=0.8, label=label + _suffix(tr), **styles.get(label, {}))
+        if np.isfinite(err).any():
+            peak = max(peak, float(np.nanmax(np.abs(err))))
+    ax.set_yscale("symlog", linthresh=0.1)  # small errors visible beside large ones
+    ticks = [v for v in (0.1, 1.0, 10.0, 100.0, 1000.0) if v <= max(peak, 0.1) * 1.5]
+    ax.set_yticks([-v for v in reversed(ticks)] + [0.0] + ticks)
+    ax.set_yticklabels([f"{v:g}" for v in [-v for v in reversed(ticks)] + [0.0] + ticks])
+    ax.yaxis.set_minor_locator(matplotlib.ticker.NullLocator())
+    ax.grid(alpha=0.3)
 
 
 def _label(row: pd.Series, label_cols: Sequence[str]) -> str:
@@ -155,25 +198,26 @@ def fig_rms_bars(table: pd.DataFrame, label_cols: Sequence[str], title: str) -> 
         ax.set_ylabel("RMS error (m)")
         if i == 0:
             ax.legend(fontsize=6)
-    fig.suptitle(title)
-    return fig
+    fig.suptitle(wrap(title, 10.5, 10))
+    return fit_to_content(fig)
 
 
 def fig_step_time(lines: Sequence[tuple[str, list[float]]], title: str) -> Figure:
-    """Distribution (percentiles 0-100 -> ECDF) of per-step compute time of one run each."""
-    fig = new_figure(7, 4, left=0.1, right=0.98, bottom=0.12, top=0.9)
-    ax = fig.add_subplot(1, 1, 1)
+    """Distribution (percentiles 0-100 -> ECDF) of per-step compute time of one run each; the
+    legend under the axes, the title wrapped to the figure's width."""
+    styles = colours([label for label, pct in lines if len(pct)])
+    fig, (ax,) = grid_figure(1, 6.0, 3.2)
     for label, pct in lines:
         if not len(pct):
             continue
-        ax.plot(pct, np.linspace(0, 1, len(pct)), lw=1.0, label=label)
+        ax.plot(pct, np.linspace(0, 1, len(pct)), lw=1.0, label=label, **styles[label])
     ax.set_xscale("log")
     ax.set_xlabel("compute time per decision step (us)")
     ax.set_ylabel("fraction of steps")
     ax.grid(True, which="both", alpha=0.3)
-    ax.legend(fontsize=6)
-    ax.set_title(title)
-    return fig
+    figure_title(fig, title, [ax])
+    legend_below(fig, [ax], list(styles.items()))
+    return fit_to_content(fig)
 
 
 def fig_run_time(table: pd.DataFrame, label_cols: Sequence[str], title: str) -> Figure:
@@ -193,8 +237,8 @@ def fig_run_time(table: pd.DataFrame, label_cols: Sequence[str], title: str) -> 
     ax.set_xticklabels([_label(r, label_cols) for _, r in table.iterrows()], rotation=70)
     ax.set_ylabel("s per run")
     ax.legend(fontsize=6)
-    ax.set_title(title)
-    return fig
+    ax.set_title(wrap(title, 6.5, 10))
+    return fit_to_content(fig)
 
 
 def finite(x: Any) -> bool:
