@@ -8,8 +8,9 @@ from typing import Any
 
 import pandas as pd
 
-from workbench.report import figures, study_tables, timing
+from workbench.report import figures, study_display, study_tables, sweep_text, timing
 from workbench.report.blocks import Writer, ci, fmt, para
+from workbench.report.study_display import Column
 from workbench.report.study_figures import fig_sweep
 from workbench.report.tables import Results
 
@@ -103,14 +104,23 @@ def render(res: Results, w: Writer, study: dict[str, Any]) -> list[dict[str, Any
         )
     ]
     if not table.empty:
-        head = [*labels, *(f"{c} ({study_tables.unit(c)}) [95% CI]" for c in cols), "runs"]
-        rows = [
-            [fmt(r[c]) for c in labels]
-            + [ci(r[f"{c}_mean"], r[f"{c}_lo"], r[f"{c}_hi"]) for c in cols]
-            + [r["status"]]
-            for _, r in table.iterrows()
-        ]
-        results.append(w.table("study_summary", study["title"], head, rows, table))
+        columns = [Column(c, study_tables.unit(c)) for c in cols]
+        (head, rows), (all_head, all_rows), note = study_display.summary_tables(
+            table, study, labels, columns
+        )
+        big = len(rows) > study_display.HEADLINE_ROWS
+        results.append(w.table("study_summary", study["title"], head, rows, table, note, big))
+        if len(all_head) > len(head):
+            results.append(
+                w.table(
+                    "study_summary_axes",
+                    "Every metric column (per axis)",
+                    all_head,
+                    all_rows,
+                    table,
+                    fold=True,
+                )
+            )
     if "step_time" in meta["metrics"]:
         results += timing_blocks(res, w, study)
     comparison = [
@@ -176,7 +186,9 @@ def _figures(res: Results, w: Writer, study: dict[str, Any], table: pd.DataFrame
     metric = "rms_steady" if "rms_steady" in meta["metrics"] else meta["metrics"][0]
     if not table.empty:
         for i, s in enumerate(meta["sweeps"]):
-            title = f"{metric} vs {s['field']}: mean, 95% CI"
+            title = f"{metric} vs {sweep_text.axis_label(s['field'], s['values'])}: mean" + (
+                ", 95% CI" if len(meta["seeds"]) >= 2 else ""
+            )
             fig = fig_sweep(
                 table, s["field"], s["values"], study_tables.metric_columns(metric), title
             )
@@ -184,7 +196,7 @@ def _figures(res: Results, w: Writer, study: dict[str, Any], table: pd.DataFrame
     cells = study_tables.study_cells(res, study)
     first = [(c, g) for c, g in cells if g["point"] == 0]
     point = ", ".join(
-        f"{s['field']} = {s['values'][0]}" for s in meta["sweeps"]
+        sweep_text.point_text(s["field"], s["values"], s["values"][0]) for s in meta["sweeps"]
     )  # the first sweep point
     where = f" at {point}" if point else ""
     seed0 = f"seed {meta['seeds'][0]}"
