@@ -40,24 +40,35 @@ def wrap(text: str, width_in: float, fontsize: float) -> str:
 
 
 def drawn_texts(fig: Figure) -> list[tuple[Text, Bbox]]:
-    """Every text the figure draws, with its box in display pixels (origin bottom left)."""
+    """Every text the figure draws, with its box in display pixels (origin bottom left): the
+    Text being drawn when the renderer is asked to draw glyphs (a multi-line text's lines do
+    not name their Text, so `Text.draw` says which is drawing, for this one draw)."""
     canvas = FigureCanvasAgg(fig)
     renderer = canvas.get_renderer()
     seen: list[Text] = []
-    original = renderer.draw_text
+    current: list[Text] = []
+    draw_glyphs, draw_text = renderer.draw_text, Text.draw
 
-    def record(gc: Any, x: float, y: float, s: str, prop: Any, angle: float, *a: Any, **k: Any):
-        mtext = k.get("mtext", a[1] if len(a) > 1 else None)
-        if isinstance(mtext, Text) and s.strip() and mtext not in seen:
-            seen.append(mtext)
-        return original(gc, x, y, s, prop, angle, *a, **k)
+    def record(gc: Any, x: float, y: float, s: str, *a: Any, **k: Any) -> Any:
+        if current and s.strip() and current[-1] not in seen:
+            seen.append(current[-1])
+        return draw_glyphs(gc, x, y, s, *a, **k)
+
+    def drawing(self: Text, r: Any) -> Any:
+        current.append(self)
+        try:
+            return draw_text(self, r)
+        finally:
+            current.pop()
 
     renderer.draw_text = record  # type: ignore[method-assign]
+    Text.draw = drawing  # type: ignore[method-assign]
     try:
         with matplotlib.rc_context(SVG_RC):  # the sizes the saved SVG will have
             fig.draw(renderer)
     finally:
-        renderer.draw_text = original  # type: ignore[method-assign]
+        Text.draw = draw_text  # type: ignore[method-assign]
+        renderer.draw_text = draw_glyphs  # type: ignore[method-assign]
     return [(t, t.get_window_extent(renderer)) for t in seen]
 
 
