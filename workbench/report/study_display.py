@@ -141,6 +141,4 @@ def summary_tables(
         + (" and sweep point" if study["meta"]["sweeps"] else "")
         + f" ({direction})."
     )
-    if not interval:
-        note += " One seed per cell: a mean without an interval (an interval needs 2 seeds)."
     return build(top), build(columns), note
