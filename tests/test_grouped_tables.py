@@ -19,6 +19,7 @@ from workbench.report import study_tables as ST
 from workbench.report.grouped import cell_statuses, grouped_t_interval
 from workbench.report.intervals import mean_interval, paired
 from workbench.report.tables import Results, cell_status, t_interval
+from workbench.study import metric_registry as MR
 from workbench.study.api import execute_study
 from workbench.study.settings import run_settings
 from workbench.study.studyfile import MAX_SEEDS
@@ -108,7 +109,8 @@ def test_summary_and_paired_tables_are_the_per_cell_numbers(study) -> None:
     res, s = study
     _equal(ST.summary_table(res, s), summary_per_cell(res, s))
     paired = ST.paired_table(res, s)
-    assert len(paired) == 2 * 2 * 2 * 7  # sweep x scenarios x other controllers x columns
+    # sweep x scenarios x other controllers x columns (rms x, y, z and 3-D twice, effort)
+    assert len(paired) == 2 * 2 * 2 * 9
     _equal(paired, paired_per_cell(res, s))
 
 
@@ -125,7 +127,7 @@ def summary_per_cell(res: Results, study: dict) -> pd.DataFrame:
     data = ST.study_data(res, study)
     rows = []
     for cell, _ in ST.study_cells(res, study):
-        runs = res.cell_runs(cell)
+        runs = with_derived(res.cell_runs(cell), data.metrics)
         ok = ST._ok(runs)
         row = {k: ST._plain(cell["labels"][k]) for k in ST.label_names(study)}
         row.update(
@@ -141,6 +143,16 @@ def summary_per_cell(res: Results, study: dict) -> pd.DataFrame:
             row[f"{c}_reason"] = ""
         rows.append(row)
     return pd.DataFrame(rows)
+
+
+def with_derived(runs: pd.DataFrame, metrics: list) -> pd.DataFrame:
+    """A cell's runs with the derived metrics' columns (the combined 3-D RMS), as computed
+    from the rows."""
+    runs = runs.copy()
+    for m in metrics:
+        if m.source == "derived":
+            runs[m.columns()[0]] = MR.derived_values(m, runs) if len(runs) else []
+    return runs
 
 
 def paired_values(a: pd.DataFrame, b: pd.DataFrame, col: str):
@@ -162,7 +174,8 @@ def paired_per_cell(res: Results, study: dict) -> pd.DataFrame:
         if ST._is_base(g, meta) or (g["point"], g["scenario"]) not in base:
             continue
         partner = base[(g["point"], g["scenario"])]
-        a_runs, b_runs = res.cell_runs(cell), res.cell_runs(partner)
+        a_runs = with_derived(res.cell_runs(cell), data.metrics)
+        b_runs = with_derived(res.cell_runs(partner), data.metrics)
         for m, c in data.columns():
             a, b = paired_values(a_runs, b_runs, c)
             p = paired(a, b, m.positive, m.lower_is_better)
