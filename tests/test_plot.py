@@ -1,4 +1,5 @@
-"""`plot` writes a valid SVG and PNG for a trace of every built-in controller."""
+"""`plot` writes a valid SVG and PNG for a trace of every built-in controller, every text of
+its figure inside the canvas."""
 
 from __future__ import annotations
 
@@ -8,7 +9,10 @@ from pathlib import Path
 import pytest
 
 from workbench.cli.main import main
+from workbench.report.figure_fit import clipped_texts
+from workbench.report.trace_plot import trace_figure
 from workbench.sim.registry import BUILTINS
+from workbench.sim.trace import Trace
 
 
 @pytest.mark.parametrize("name", list(BUILTINS))
@@ -27,7 +31,8 @@ def test_plot_svg_and_png(name: str, tmp_path: Path, capsys) -> None:
     data = png.read_bytes()
     assert data[:8] == b"\x89PNG\r\n\x1a\n" and len(data) > 20_000
     width, height = int.from_bytes(data[16:20], "big"), int.from_bytes(data[20:24], "big")
-    assert (width, height) == (1210, 880)
+    assert 1000 < width < 1400 and 750 < height < 1050  # 11 x 8 in at 110 dpi, fitted
+    assert clipped_texts(trace_figure(Trace.load(trace))) == []
 
 
 def test_plot_bad_input_is_one_line(tmp_path: Path, capsys) -> None:

@@ -10,6 +10,7 @@ from typing import Any
 import matplotlib
 import numpy as np
 
+from workbench.report.figure_fit import fit_to_content, wrap
 from workbench.report.figures import SVG_RC, new_figure
 from workbench.sim.trace import Trace
 from workbench.study.results import atomic_write_bytes
@@ -24,7 +25,7 @@ def trace_figure(trace: Trace) -> Any:
     title = f"{trace.scenario} - {trace.controller} - seed {trace.seed}: {trace.status}"
     if trace.status != "ok" and trace.fail_time is not None:
         title += f" at t = {trace.fail_time:g} s"
-    fig.suptitle(title)
+    fig.suptitle(wrap(title, 10.5, 10))
     outer = fig.add_gridspec(2, 2, wspace=0.25)
     t, tk = trace.t, trace.t[: len(trace.tau)]
 
@@ -62,7 +63,7 @@ def trace_figure(trace: Trace) -> Any:
                 ax.tick_params(labelbottom=False)
             else:
                 ax.set_xlabel("t (s)")
-    return fig
+    return fit_to_content(fig)  # long labels or titles grow the canvas, never get cut
 
 
 def save_trace_figure(trace: Trace, path: str | Path) -> Path:
