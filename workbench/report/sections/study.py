@@ -60,7 +60,7 @@ def timing_blocks(res: Results, w: Writer, study: dict[str, Any]) -> list[dict[s
     labels = study_tables.label_names(study)
     stats = [f"wall_{s}_us" for s in timing.STAT_NAMES] + ["cpu_mean_us", "cpu_median_us"]
     head = [
-        *labels,
+        *study_display.label_heads(study, labels),
         *(f"decision step {c.replace('_us', ' (us)').replace('_', ' ')}" for c in stats),
         "hold step mean (us)",
         "per simulated s (ms) [range over reps]",
@@ -69,7 +69,7 @@ def timing_blocks(res: Results, w: Writer, study: dict[str, Any]) -> list[dict[s
         "reps",
     ]
     rows = [
-        [fmt(r[c]) for c in labels]
+        study_display.label_cells(study, labels, r)
         + [r["timing"] or fmt(r[c]) for c in stats]
         + [r["timing"] or fmt(r["hold_mean_us"])]
         + [r["timing"] or ci(r["per_sim_s_ms"], r["per_sim_s_lo_ms"], r["per_sim_s_hi_ms"])]
@@ -143,7 +143,7 @@ def render(res: Results, w: Writer, study: dict[str, Any]) -> list[dict[str, Any
     ]
     if not paired.empty:
         head = [
-            *labels,
+            *study_display.label_heads(study, labels),
             "metric",
             f"ratio{ci_head}",
             f"difference{ci_head}",
@@ -151,7 +151,7 @@ def render(res: Results, w: Writer, study: dict[str, Any]) -> list[dict[str, Any
             "p",
         ]
         rows = [
-            [fmt(r[c]) for c in labels]
+            study_display.label_cells(study, labels, r)
             + [r["metric"]]
             + (
                 [r["reason"], r["reason"]]
