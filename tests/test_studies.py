@@ -121,8 +121,13 @@ def test_example_table_cell_recomputed_from_runs_csv(example_report):
     assert row["rms_steady_y_lo"] == pytest.approx(mean * math.exp(-h), rel=1e-9)
     assert row["rms_steady_y_hi"] == pytest.approx(mean * math.exp(h), rel=1e-9)
     assert row["rms_steady_y_lo"] > 0
-    md = (out / "tables" / "study_summary.md").read_text()
+    md = (out / "tables" / "study_summary_axes.md").read_text()  # the per-axis columns, folded
     assert f"{mean:.4g}" in md
+    # the combined 3-D column heads the open table: sqrt of the summed squared axis RMS per run
+    per_run = [math.sqrt(sum(r[f"rms_steady_{a}"] ** 2 for a in AXES)) for _, r in mine.iterrows()]
+    assert row["rms_steady_3d_mean"] == pytest.approx(sum(per_run) / len(per_run), rel=1e-12)
+    head = (out / "tables" / "study_summary.md").read_text().splitlines()[2]
+    assert "rms_steady_3d (m), mean [95% CI]" in head and "rms_steady_y" not in head
 
 
 def test_rerender_is_identical(example_report, tmp_path):

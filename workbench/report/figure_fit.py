@@ -3,7 +3,7 @@ every title, label, tick label and legend lies inside it, and say which text wou
 
 Without a layout engine (which doubles the draw time and cannot place 3-D axes): one draw on
 an Agg canvas records every text actually drawn (`draw_text` calls, so ticks outside the view
-are not counted), the union of their boxes with the figure's tight box gives the content, and
+are not counted), the union of their boxes with the axes' boxes gives the content, and
 the axes and figure-level texts move so the content starts one pad in from each edge. Axes keep
 their size in inches and text keeps its size in points, so one pass is exact.
 """
@@ -98,12 +98,8 @@ def fit_to_content(fig: Figure, pad_in: float = PAD_IN) -> Figure:
     out, trimming blank margins), moving axes and figure-level texts with the content."""
     texts = drawn_texts(fig)
     dpi = fig.dpi
-    boxes = [box for _, box in texts]
-    renderer = fig.canvas.get_renderer()  # type: ignore[attr-defined]
-    with matplotlib.rc_context(SVG_RC):
-        tight = fig.get_tightbbox(renderer)
-    if tight is not None:
-        boxes.append(Bbox.from_extents(*(v * dpi for v in tight.extents)))
+    # every text drawn and every axes' box (its lines, bars and markers lie inside it)
+    boxes = [box for _, box in texts] + [ax.bbox for ax in fig.axes if ax.axison]
     if not boxes:
         return fig
     content = Bbox.union(boxes)
