@@ -5,10 +5,10 @@ show every image (loaded, non-zero size), log no console error, exception or fai
 hold the at-a-glance figure and its verdicts on the first screen (1280 x 900). Every example
 study in examples/studies/ runs with `--quick`: its first screen (1280 x 1000) holds the verdict
 block (id "verdict") and the forest plot (figure id "forest-plot"), and no text of any of its
-SVG figures is clipped (each text element's box, as Chromium lays it out, lies inside its
-figure's box). Screenshots of the first screens are saved under reports/screenshots/
-(`study-<example>.png` for the studies); `make test-browser` is the only target that writes
-them.
+SVG figures (nor of the quick compare's) is clipped (each text element's box, as Chromium lays
+it out, lies inside its figure's box). Screenshots of the first screens are saved under
+reports/screenshots/ (`study-<example>.png` for the studies); `make test-browser` is the only
+target that writes them.
 """
 
 from __future__ import annotations
@@ -160,6 +160,17 @@ def test_no_text_of_a_study_figure_is_clipped(
         seen = svg_clipping(browser, svg)
         assert seen["root"].lower() == "svg" and seen["texts"] > 0, (svg.name, seen)
         assert seen["clipped"] == [], (svg.name, seen["box"], seen["clipped"])
+
+
+def test_no_text_of_a_compare_figure_is_clipped(browser: Browser, quick_report: Path) -> None:
+    svgs = sorted((quick_report / "figures").glob("*.svg"))
+    assert len(svgs) >= 5
+    clipped = {}
+    for svg in svgs:
+        seen = svg_clipping(browser, svg)
+        if seen["clipped"]:
+            clipped[svg.name] = seen["clipped"]
+    assert clipped == {}
 
 
 def test_the_clipping_check_sees_a_clipped_text(browser: Browser, tmp_path: Path) -> None:
