@@ -195,3 +195,14 @@ def test_every_figure_of_a_study_report_holds_its_text(tmp_path: Path, monkeypat
     assert "current y (m/s)" in sweep and "0.25" in sweep
     title = " ".join(t.get_text() for t, _ in drawn_texts(drawn["study_trajectories"]))
     assert "current y = 0 m/s" in title.replace("\n", " ")
+
+
+def test_figures_without_runs_still_draw() -> None:
+    """A panel whose runs all failed to store a trace, or no panel at all, draws (a title)."""
+    for fig in (
+        figures.fig_3d_panels([], TITLE),
+        figures.fig_errors([("case", [("TDC", None)])], TITLE),
+        figures.fig_step_time([("TDC", [])], TITLE),
+    ):
+        assert clipped_texts(fig) == []
+        assert any(t.get_text().startswith("Trajectories") for t, _ in drawn_texts(fig))

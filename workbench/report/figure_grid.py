@@ -71,7 +71,7 @@ def figure_title(fig: Figure, title: str, axes: Sequence[Any], gap_in: float = 0
     """The figure's title, wrapped to the figure's width, above the highest panel title."""
     w_in, h_in = fig.get_size_inches()
     text = wrap(title, max(w_in - 0.4, 2.0), TITLE_FONT + 1)
-    top = max(ax.get_position().y1 for ax in axes) * h_in
+    top = max((ax.get_position().y1 for ax in axes), default=1.0) * h_in
     over = max((text_height(ax.get_title(), TITLE_FONT) for ax in axes), default=0.0)
     y = top + over + gap_in + 0.1
     fig.text(0.5, y / h_in, text, ha="center", va="bottom", fontsize=TITLE_FONT + 1)
@@ -86,7 +86,7 @@ def legend_below(
 ) -> None:
     """One legend for every panel, centred under the lowest row, in as many columns as its
     longest label allows on the figure's width (labels wrapped to 40 characters)."""
-    if not entries:
+    if not entries or not axes:
         return
     w_in, h_in = fig.get_size_inches()
     labels = [wrap(label, 40 * LEGEND_FONT * CHAR_W / 72, LEGEND_FONT) for label, _ in entries]
