@@ -206,3 +206,16 @@ def test_figures_without_runs_still_draw() -> None:
     ):
         assert clipped_texts(fig) == []
         assert any(t.get_text().startswith("Trajectories") for t, _ in drawn_texts(fig))
+
+
+def test_sweep_axis_goes_log_for_wide_positive_intervals() -> None:
+    values = [0.01, 0.02]
+    cols = [f"rms_steady_{a}" for a in "xyz"]
+    narrow = sweep_table("T", values, 2)
+    wide = narrow.copy()
+    wide["rms_steady_x_lo"] = wide["rms_steady_x_mean"] / 100
+    scales = [
+        [ax.get_yscale() for ax in fig_sweep(t, "T", values, cols, TITLE).axes[:3]]
+        for t in (narrow, wide)
+    ]
+    assert scales == [["linear"] * 3, ["log", "linear", "linear"]]

@@ -17,6 +17,7 @@ from workbench.report.study_tables import unit
 
 MAX_TICKS = 25  # labelled sweep values per axis; a longer sweep labels every k-th
 PANEL_W, PANEL_H = 3.0, 2.4  # inches
+LOG_SPAN = 30.0  # intervals spanning more than this factor are drawn on a log axis
 
 
 def _text(v: Any) -> str:
@@ -65,6 +66,7 @@ def fig_sweep(
                 ax.plot(x, mean, lw=0.9, label=name, **style)
                 ax.fill_between(x, mean - err[0], mean + err[1], color=style["color"], alpha=0.25,
                                 lw=0)  # fmt: skip
+        _scale(ax, table, col)
         ax.set_xticks(ticks)
         if flat:
             ax.set_xticklabels(tick_labels)
@@ -77,6 +79,15 @@ def fig_sweep(
     figure_title(fig, title, axes)
     legend_below(fig, axes, list(styles.items()), gap_in=0.75 if flat else 1.1)
     return fit_to_content(fig)
+
+
+def _scale(ax: Any, table: pd.DataFrame, col: str) -> None:
+    """A log y axis when every interval is positive and they span more than LOG_SPAN: the
+    log-scale intervals of a positive metric from few seeds, readable beside small means."""
+    lo, hi = (table[f"{col}_{s}"].to_numpy(float) for s in ("lo", "hi"))
+    lo, hi = lo[np.isfinite(lo)], hi[np.isfinite(hi)]
+    if len(lo) and len(hi) and lo.min() > 0 and hi.max() / lo.min() > LOG_SPAN:
+        ax.set_yscale("log")
 
 
 def _name(name: Any, others: list[str], shown: list[str]) -> str:
