@@ -96,6 +96,11 @@ def run_metrics(trace: Trace, saturation_limit: float | None = None) -> dict[str
         row[f"rms_whole_{axis}"] = float(whole[i])
         row[f"rms_steady_{axis}"] = float(ss[i])
         row[f"max_err_{axis}"] = float(np.max(np.abs(err[:, i]))) if len(err) else math.nan
+    for i, axis in enumerate(AXES):  # the bound a steady-state check (a search's stress) asks
+        tail_err = err[steady, i]
+        row[f"max_err_steady_{axis}"] = (
+            float(np.max(np.abs(tail_err))) if len(tail_err) else math.nan
+        )
     for start in WINDOW_STARTS:
         tail = rms(err[trace.t >= start - 1e-9])
         for i, axis in enumerate(AXES):
@@ -171,6 +176,7 @@ def _group_metrics(group: Sequence[Trace]) -> list[dict[str, Any]]:
     ss = _window_rms(squared, first.t, first.steady_start, whole.shape)
     tails = {w: _window_rms(squared, first.t, w, whole.shape) for w in WINDOW_STARTS}
     max_err = np.max(np.abs(err), axis=0)
+    max_steady = _window_max(err, first.t, first.steady_start, whole.shape)
     tau = np.stack([tr.tau for tr in group], axis=2)
     sq = tau**2
     per_step = (sq[:, 0] + sq[:, 1]) + sq[:, 2]  # (step, seed)
@@ -187,6 +193,8 @@ def _group_metrics(group: Sequence[Trace]) -> list[dict[str, Any]]:
         per_seed[f"rms_whole_{axis}"] = whole[i].tolist()
         per_seed[f"rms_steady_{axis}"] = ss[i].tolist()
         per_seed[f"max_err_{axis}"] = max_err[i].tolist()
+    for i, axis in enumerate(AXES):
+        per_seed[f"max_err_steady_{axis}"] = max_steady[i].tolist()
     for w in WINDOW_STARTS:
         for i, axis in enumerate(AXES):
             per_seed[window_column(w, axis)] = tails[w][i].tolist()
@@ -221,6 +229,17 @@ def _group_metrics(group: Sequence[Trace]) -> list[dict[str, Any]]:
             row[f"info_{key}"] = value
         out.append(row)
     return out
+
+
+def _window_max(
+    err: np.ndarray, t: np.ndarray, start_s: float, shape: tuple[int, ...]
+) -> np.ndarray:
+    """Largest |error| over the steps t >= start_s of (step, axis, seed) errors (NaN for an
+    empty window), as `run_metrics` computes it on one trace."""
+    inside = t >= start_s - 1e-9
+    if not inside.any():
+        return np.full(shape, np.nan)
+    return np.max(np.abs(err[inside]), axis=0)
 
 
 def _window_rms(

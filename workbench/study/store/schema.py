@@ -75,6 +75,7 @@ CORE: tuple[Column, ...] = (
     _nonneg("n_steps", "INTEGER"),
     _nonneg("duration"),
     *(_nonneg(f"{m}_{a}") for a in AXES for m in ("rms_whole", "rms_steady", "max_err")),
+    *(_nonneg(f"max_err_steady_{a}") for a in AXES),
     *(_nonneg(window_column(w, a)) for w in WINDOW_STARTS for a in AXES),
     _nonneg("effort"),
     Column("saturation", "REAL", '"saturation" BETWEEN 0 AND 1', "a share in [0, 1] or NULL"),
