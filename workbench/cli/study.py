@@ -37,7 +37,12 @@ def configure(parser: argparse.ArgumentParser) -> None:
 
 def execute(args: argparse.Namespace) -> int:
     from workbench.report.html import render_report
+    from workbench.study.search.api import is_search
 
+    if is_search(args.file):  # a [search] table: tune or stress (docs/search.md)
+        from workbench.cli import search
+
+        return search.execute(args)
     start = time.perf_counter()
     file = load_study(args.file)  # a bad file is one line before anything is checked or made
     out = args.out if args.out is not None else default_out(args.file)

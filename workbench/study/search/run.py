@@ -185,6 +185,7 @@ def common_meta(
         "run_s": ctx.runner.run_s,
         "wall_s": wall_s,
         "per_seed": dict(ctx.runner.per_seed),
+        "penalty": ctx.penalty,
     }
 
 

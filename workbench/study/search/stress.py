@@ -56,7 +56,13 @@ def conclude(ctx: SearchContext, studies: list[Searched]) -> dict[str, Any]:
     ctx.run(records)
     worst = best_trial(history(s), maximize=True)
     bound = ctx.file.search.bound
-    out: dict[str, Any] = {"use": "stress", "controller": controller.label, "bound": bound}
+    out: dict[str, Any] = {
+        "use": "stress",
+        "controller": controller.label,
+        "controller_name": controller.spec.name,
+        "controller_options": dict(controller.spec.options),
+        "bound": bound,
+    }
     if worst is None:
         return {**out, "worst": None, "falsified": None}
     rec = next(r for r in records if r.trial == worst["trial"])

@@ -80,8 +80,8 @@ def conclude(ctx: SearchContext, studies: list[Searched]) -> dict[str, Any]:
         )
         confirm.append(TrialRecord(s.name, None, PHASE_DEFAULT_TRAIN, {}, default))
         if best is not None:
-            tuned = ctx.cell_at(c, best["point"], ctx.heldout, traced=True,
-                                labels={"search": s.name, "trial": best["trial"], "phase": PHASE_TUNED})  # fmt: skip
+            labels = {"search": s.name, "trial": best["trial"], "phase": PHASE_TUNED}
+            tuned = ctx.cell_at(c, best["point"], ctx.heldout, traced=True, labels=labels)
             confirm.append(TrialRecord(s.name, best["trial"], PHASE_TUNED, best["point"], tuned))
         held = ctx.cell_at(
             c, {}, ctx.heldout, traced=True, labels={"search": s.name, "phase": PHASE_DEFAULT}
