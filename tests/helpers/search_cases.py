@@ -13,8 +13,8 @@ LIMITED = f"{HELPERS}:LimitedPD"
 HOLD: dict[str, Any] = {
     "label": "hold",
     "base": "paper-case1",
-    "T": 0.05,
-    "duration": 20.0,
+    "T": 0.1,
+    "duration": 14.0,
     "steady_start": 10.0,
     "divergence_bound": 2.0,
     "reference": {"kind": "step", "target": [0.0, 0.0, 0.0]},

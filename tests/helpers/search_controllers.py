@@ -11,9 +11,9 @@ paper's laws do; the tests use scenarios with a constant target and very small n
   `limit` N, and at the limit it gives up (commands nothing), so the current sweeps the
   vehicle away and the run diverges. It is at the limit then only when the drag the current
   puts on the plant exceeds the limit: drag_scale x (16 c + 229.4 c^2) > limit for a current
-  c along x (the paper vehicle's surge drag). `FAILURE_LIMIT` is that drag at drag_scale 1.7 and 0.5 m/s, so on
-  the box drag_scale 0.5..2, current 0..0.5 m/s it fails only where drag_scale > 1.7 and the
-  current exceeds 0.3 m/s (at drag_scale 2, above 0.458 m/s).
+  c along x (the paper vehicle's surge drag). `FAILURE_LIMIT` is that drag at drag_scale 1.7
+  and 0.5 m/s, so on the box drag_scale 0.5..2, current 0..0.5 m/s it fails only where
+  drag_scale > 1.7 and the current exceeds 0.3 m/s (at drag_scale 2, above 0.458 m/s).
 """
 
 from __future__ import annotations
@@ -94,3 +94,15 @@ class LimitedPD(_HoldPD):
         if np.any(np.abs(tau) >= self.options.limit):
             self.gave_up = True
         return np.zeros(3) if self.gave_up else tau
+
+
+class SlowShiftedPD(ShiftedPD):
+    """`ShiftedPD` that takes a while to start each run, so a signal lands mid-trial."""
+
+    name = "slow_shifted_pd"
+
+    def reset(self, ctx) -> None:
+        import time
+
+        time.sleep(0.1)
+        super().reset(ctx)

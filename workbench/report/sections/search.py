@@ -56,7 +56,9 @@ def _setup(study: dict[str, Any]) -> list[dict[str, Any]]:
         items.append(f"space of {label}: " + "; ".join(_param(p) for p in params))
     items.append(
         f"runs: {meta['simulated']} simulated, {meta['reused']} reused from the results "
-        f"database; {fmt(meta['run_s'], 3)} s running trials of {fmt(meta['wall_s'], 3)} s in all"
+        f"database; {fmt(meta['run_s'], 3)} s running trials and confirmations, "
+        f"{fmt(meta.get('search_s'), 3)} s in the sampler and its storage, "
+        f"{fmt(meta['wall_s'], 3)} s in all (wall clock, this run)"
     )
     blocks.append({"kind": "list", "items": items})
     return blocks

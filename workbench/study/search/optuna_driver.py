@@ -6,15 +6,17 @@ derived from (sampler seed, trial number), so trial n depends only on the seed a
 before it, never on how many processes asked before or whether the search was restarted.
 Trials are asked in rounds (`per_round` per study, every study of a tune in lockstep) and a
 round's cells run together (both cores, or several trials in one batch); the rounds are the
-same with or without a restart. A search killed mid-round leaves that round's trials RUNNING
-in the storage with their points; `--resume` runs those points again (their finished runs
-come from the results database) before asking new trials, so a resumed search has the same
-trials and best point as one that ran through.
+same with or without a restart: a trial of a round sees the trials of the earlier rounds only
+(TPE without its constant liar). A search killed mid-round leaves that round's trials RUNNING
+in the storage with their points; `--resume` asks the round's missing trials, runs the
+round (its finished runs come from the results database) and goes on, so a resumed search has
+the same trials and best point as one that ran through.
 """
 
 from __future__ import annotations
 
 import logging
+import time
 import warnings
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
@@ -65,8 +67,8 @@ def make_sampler(name: str, seed: int, params: Sequence[tuple[str, Param]]) -> A
     """A fresh sampler of the kind `name` seeded with `seed` (params: key -> Param, for the
     grid)."""
     optuna = quiet_optuna()
-    if name == "tpe":
-        return optuna.samplers.TPESampler(seed=seed)
+    if name == "tpe":  # no constant liar: a round's trials see exactly the earlier rounds
+        return optuna.samplers.TPESampler(seed=seed, constant_liar=False)
     if name == "cmaes":
         return optuna.samplers.CmaEsSampler(seed=seed, warn_independent_sampling=False)
     if name == "random":
@@ -147,34 +149,55 @@ def run_rounds(
     per_round: int,
     evaluate: Evaluate,
     on_round: Callable[[int], None] | None = None,
-) -> None:
+) -> float:
     """Ask, evaluate and tell until each study holds `trials` finished trials. Trials left
-    RUNNING by a killed search are evaluated first, with their stored points."""
-    optuna = quiet_optuna()
-    state = optuna.trial.TrialState
-    stale: list[Ask] = []
-    for s in searched:
-        for t in s.study.get_trials(deepcopy=False, states=(state.RUNNING, state.WAITING)):
-            point = s.point_of(t.params)
-            if point is None:  # killed between asking and its last parameter: no point
-                s.study.tell(t.number, state=state.FAIL)
-            else:
-                stale.append(Ask(s, t.number, point))
-    if stale:
-        _tell(stale, evaluate(stale))
-        if on_round is not None:
-            on_round(len(stale))
+    RUNNING by a killed search are evaluated first, with their stored points. Returns the
+    seconds spent in the sampler and the storage (asking and telling: the search's overhead)."""
+    quiet_optuna()
+    start = time.perf_counter()
+    spent = 0.0
+    stale = [a for s in searched for a in _unfinished_round(s, trials, per_round)]
     while True:
-        asks: list[Ask] = []
-        for s in searched:
-            done = _finished(s)
-            for _ in range(min(per_round, trials - done)):
-                asks.append(_ask(s))
+        asks: list[Ask] = stale
+        stale = []
         if not asks:
-            return
-        _tell(asks, evaluate(asks))
+            for s in searched:
+                done = _finished(s)
+                for _ in range(min(per_round, trials - done)):
+                    asks.append(_ask(s))
+        if not asks:
+            return spent + (time.perf_counter() - start)
+        spent += time.perf_counter() - start
+        values = evaluate(asks)
+        start = time.perf_counter()
+        _tell(asks, values)
         if on_round is not None:
             on_round(len(asks))
+
+
+def _unfinished_round(s: Searched, trials: int, per_round: int) -> list[Ask]:
+    """The round a killed search left unfinished, as it was asked: its RUNNING trials with
+    their stored points, a trial killed before its last parameter asked again (the same
+    sampler seed and history give the same point; only a random start-up trial that had
+    stored some of its parameters gets others), and the round's trials not yet asked."""
+    optuna = quiet_optuna()
+    state = optuna.trial.TrialState
+    every = s.study.get_trials(deepcopy=False)
+    running = [t for t in every if t.state in (state.RUNNING, state.WAITING)]
+    if not running:
+        return []
+    out = []
+    for t in running:
+        point = s.point_of(t.params)
+        if point is None:
+            s.study.sampler = make_sampler(s.sampler, trial_seed(s.seed, t.number), s.keyed)
+            trial = optuna.trial.Trial(s.study, t._trial_id)
+            point = s.space.suggest(trial, s.prefix)
+        out.append(Ask(s, t.number, point))
+    first = max(t.number for t in running) // per_round * per_round
+    for _ in range(len(every), min(first + per_round, trials)):
+        out.append(_ask(s))
+    return out
 
 
 def _finished(s: Searched) -> int:

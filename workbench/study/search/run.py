@@ -123,14 +123,14 @@ def execute_search(
         searched = use.searched(ctx)
         open_studies(out, searched, resume=settings.resume)
         try:
-            run_rounds(searched, trials, spec.per_round, use.evaluator(ctx), on_round)
+            search_s = run_rounds(searched, trials, spec.per_round, use.evaluator(ctx), on_round)
+            trials_s = ctx.runner.run_s
+            meta = use.conclude(ctx, searched)
         finally:
             if isinstance(executor, SearchPool):
-                pass
-        meta = use.conclude(ctx, searched)
-        if isinstance(executor, SearchPool):
-            executor.close()
+                executor.close()
         meta.update(common_meta(ctx, searched, settings, time.perf_counter() - start))
+        meta.update(search_s=search_s, trials_s=trials_s)
         study, outcome = outcome_of(ctx, meta, version)
         write_results(
             store,
