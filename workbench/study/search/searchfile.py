@@ -264,7 +264,7 @@ def _check_ends(spaces: dict[str, Space], study: StudyFile, fail: Any) -> None:
             where = f"[search.space.{label}] at {describe(point)}:"
             if fields:
                 data = scenario_data_at(entry.data, entry.scenario, fields)
-                _build(data, entry.default_name, study.steady_start, where)
+                _build(data, entry.default_name, study.steady_start, f"{study.path.name}: {where}")
             if not whole:
                 c = by_label[label]
                 spec = ControllerSpec(c.spec.name, options_at(c.spec.options, options), label)
