@@ -15,7 +15,8 @@ from workbench.study.search.objective import trial_value
 from workbench.study.search.optuna_driver import Ask
 from workbench.study.search.searchfile import SearchFile
 from workbench.study.search.space import options_at, plain_point, scenario_data_at, split_point
-from workbench.study.studyfile import ControllerEntry, _build
+from workbench.study.studyfile import ControllerEntry
+from workbench.study.studyfile_scenarios import build_scenario
 
 
 @dataclass
@@ -73,7 +74,7 @@ class SearchContext:
             entry = self.file.study.scenarios[0]
             data = scenario_data_at(entry.data, entry.scenario, fields)
             where = f"{self.file.path.name}: search point {plain_point(fields)}:"
-            sc = _build(data, entry.default_name, self.file.study.steady_start, where)
+            sc = build_scenario(data, entry.default_name, self.file.study.steady_start, where)
             self._scenarios[key] = shortened(sc) if self.quick else sc
         return self._scenarios[key]
 

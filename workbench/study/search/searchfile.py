@@ -42,15 +42,9 @@ from workbench.study.search.space import (
     scenario_data_at,
     split_point,
 )
-from workbench.study.studyfile import (
-    MAX_SEEDS,
-    StudyError,
-    StudyFile,
-    _build,
-    _check_controller,
-    parse_seeds,
-    parse_study,
-)
+from workbench.study.studyfile import MAX_SEEDS, StudyError, StudyFile, parse_seeds, parse_study
+from workbench.study.studyfile_controllers import check_controller
+from workbench.study.studyfile_scenarios import build_scenario
 from workbench.study.sweeps import check_scenario_field
 
 USES = ("tune", "stress")
@@ -264,8 +258,10 @@ def _check_ends(spaces: dict[str, Space], study: StudyFile, fail: Any) -> None:
             where = f"[search.space.{label}] at {describe(point)}:"
             if fields:
                 data = scenario_data_at(entry.data, entry.scenario, fields)
-                _build(data, entry.default_name, study.steady_start, f"{study.path.name}: {where}")
+                build_scenario(
+                    data, entry.default_name, study.steady_start, f"{study.path.name}: {where}"
+                )
             if not whole:
                 c = by_label[label]
                 spec = ControllerSpec(c.spec.name, options_at(c.spec.options, options), label)
-                _check_controller(spec, entries, where.rstrip(":"), fail)
+                check_controller(spec, entries, where.rstrip(":"), fail)
