@@ -1,5 +1,6 @@
-"""Optuna as the search engine: samplers, the study stored in SQLite inside the output
-directory (`data/search.sqlite`, beside the results database), and the ask/tell loop.
+"""Optuna as the search engine: samplers, in-memory optuna studies kept on disk by the trial
+store (`data/search.sqlite` inside the output directory, workbench.study.search.trial_store),
+and the ask/tell loop.
 
 Same sampler seed, same trials: before each trial the sampler is built again with a seed
 derived from (sampler seed, trial number), so trial n depends only on the seed and the trials
@@ -7,10 +8,11 @@ before it, never on how many processes asked before or whether the search was re
 Trials are asked in rounds (`per_round` per study, every study of a tune in lockstep) and a
 round's cells run together (both cores, or several trials in one batch); the rounds are the
 same with or without a restart: a trial of a round sees the trials of the earlier rounds only
-(TPE without its constant liar). A search killed mid-round leaves that round's trials RUNNING
-in the storage with their points; `--resume` asks the round's missing trials, runs the
-round (its finished runs come from the results database) and goes on, so a resumed search has
-the same trials and best point as one that ran through.
+(TPE without its constant liar). A round's asks are stored together before its runs start, so
+a search killed mid-round leaves that whole round RUNNING with its points; `--resume` rebuilds
+each study from its finished trials, asks that round again with the same points, runs it (its
+finished runs come from the results database) and goes on: a resumed search has the same
+trials and best point as one that ran through.
 """
 
 from __future__ import annotations
@@ -19,7 +21,7 @@ import logging
 import time
 import warnings
 from collections.abc import Callable, Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
@@ -27,9 +29,9 @@ import numpy as np
 
 from workbench.errors import UserError
 from workbench.study.search.space import Param, Space
+from workbench.study.search.trial_store import TrialStore, finished, frozen
 
 SAMPLERS = ("tpe", "cmaes", "random", "grid")
-STORAGE_FILE = "search.sqlite"
 GRID_POINTS = 5  # values per range parameter on the grid sampler's grid (without a `step`)
 
 
@@ -41,10 +43,6 @@ def quiet_optuna() -> Any:
     optuna.logging.disable_default_handler()
     warnings.filterwarnings("ignore", category=optuna.exceptions.ExperimentalWarning)
     return optuna
-
-
-def storage_path(out: Path) -> Path:
-    return Path(out) / "data" / STORAGE_FILE
 
 
 def trial_seed(seed: int, number: int) -> int:
@@ -88,7 +86,8 @@ class Searched:
     maximize: bool
     sampler: str
     seed: int
-    study: Any = None
+    study: Any = None  # the in-memory optuna study
+    stale: list[dict[str, Any]] = field(default_factory=list)  # a killed round's stored rows
 
     @property
     def keyed(self) -> list[tuple[str, Param]]:
@@ -104,31 +103,36 @@ class Searched:
         return out
 
 
-def open_studies(out: Path, searched: Sequence[Searched], *, resume: bool) -> None:
-    """Open (resume) or create afresh each study in `data/search.sqlite` of `out`."""
+def open_studies(out: Path, searched: Sequence[Searched], *, resume: bool) -> TrialStore:
+    """Each study as an in-memory optuna study, afresh or (resume) rebuilt from the search's
+    trial store in `out` (data/search.sqlite): its finished trials added in order; a round
+    left RUNNING is asked again by `run_rounds`."""
     optuna = quiet_optuna()
-    path = storage_path(out)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    storage = optuna.storages.RDBStorage(
-        f"sqlite:///{path}", engine_kwargs={"connect_args": {"timeout": 60}}
-    )
-    names = {s.study_name for s in optuna.study.get_all_study_summaries(storage)}
+    store = TrialStore(out)
     for s in searched:
-        if s.name in names and not resume:
-            optuna.delete_study(study_name=s.name, storage=storage)
-        s.study = optuna.create_study(
-            study_name=s.name,
-            storage=storage,
-            direction="maximize" if s.maximize else "minimize",
-            sampler=make_sampler(s.sampler, s.seed, s.keyed),
-            load_if_exists=True,
-        )
-        wanted = "MAXIMIZE" if s.maximize else "MINIMIZE"
-        if s.study.direction.name != wanted:
+        direction = "maximize" if s.maximize else "minimize"
+        info = store.study(s.name) if resume else None
+        if info is not None and info["direction"] != direction:
             raise UserError(
-                f"--resume: the stored search {s.name!r} was a {s.study.direction.name.lower()} "
-                "search; run without --resume (or with --force) to start it again"
+                f"--resume: the stored search {s.name!r} was a {info['direction']} search; run "
+                "without --resume to start it again"
             )
+        if info is None:
+            store.reset(s.name, direction, s.sampler, s.seed)
+        s.study = optuna.create_study(
+            direction=direction, sampler=make_sampler(s.sampler, s.seed, s.keyed)
+        )
+        rows = store.trials(s.name)
+        done = finished(rows)
+        if [r["number"] for r in done] != list(range(len(done))):
+            raise UserError(
+                f"--resume: the stored search {s.name!r} has gaps in its trials; run without "
+                "--resume to start it again"
+            )
+        for row in done:
+            s.study.add_trial(frozen(row))
+        s.stale = [r for r in rows if r["state"] == "RUNNING"]
+    return store
 
 
 @dataclass(frozen=True)
@@ -145,59 +149,68 @@ Evaluate = Callable[[list[Ask]], list[float]]
 
 def run_rounds(
     searched: Sequence[Searched],
+    store: TrialStore,
     trials: int,
     per_round: int,
     evaluate: Evaluate,
     on_round: Callable[[int], None] | None = None,
 ) -> float:
-    """Ask, evaluate and tell until each study holds `trials` finished trials. Trials left
-    RUNNING by a killed search are evaluated first, with their stored points. Returns the
-    seconds spent in the sampler and the storage (asking and telling: the search's overhead)."""
+    """Ask, evaluate and tell until each study holds `trials` finished trials, one round at a
+    time: the round's asks stored (RUNNING), its cells run, its results stored. A round a
+    killed search left RUNNING is run first, with its stored points. Returns the seconds
+    spent in the sampler and the trial store (the search's own overhead)."""
     quiet_optuna()
     start = time.perf_counter()
     spent = 0.0
-    stale = [a for s in searched for a in _unfinished_round(s, trials, per_round)]
+    stale = [a for s in searched for a in _ask_again(s)]
     while True:
         asks: list[Ask] = stale
-        stale = []
         if not asks:
             for s in searched:
-                done = _finished(s)
-                for _ in range(min(per_round, trials - done)):
+                for _ in range(min(per_round, trials - _finished(s))):
                     asks.append(_ask(s))
+            if asks:
+                store.put((a.searched.name, _frozen(a)) for a in asks)
+        stale = []
         if not asks:
             return spent + (time.perf_counter() - start)
         spent += time.perf_counter() - start
         values = evaluate(asks)
         start = time.perf_counter()
         _tell(asks, values)
+        store.put((a.searched.name, _frozen(a)) for a in asks)
         if on_round is not None:
             on_round(len(asks))
 
 
-def _unfinished_round(s: Searched, trials: int, per_round: int) -> list[Ask]:
-    """The round a killed search left unfinished, as it was asked: its RUNNING trials with
-    their stored points, a trial killed before its last parameter asked again (the same
-    sampler seed and history give the same point; only a random start-up trial that had
-    stored some of its parameters gets others), and the round's trials not yet asked."""
-    optuna = quiet_optuna()
-    state = optuna.trial.TrialState
-    every = s.study.get_trials(deepcopy=False)
-    running = [t for t in every if t.state in (state.RUNNING, state.WAITING)]
-    if not running:
-        return []
+def _ask_again(s: Searched) -> list[Ask]:
+    """The stored RUNNING round of a killed search, asked again with its points, numbers and
+    the sampler's attributes as they were."""
     out = []
-    for t in running:
-        point = s.point_of(t.params)
-        if point is None:
-            s.study.sampler = make_sampler(s.sampler, trial_seed(s.seed, t.number), s.keyed)
-            trial = optuna.trial.Trial(s.study, t._trial_id)
-            point = s.space.suggest(trial, s.prefix)
-        out.append(Ask(s, t.number, point))
-    first = max(t.number for t in running) // per_round * per_round
-    for _ in range(len(every), min(first + per_round, trials)):
-        out.append(_ask(s))
+    for row in s.stale:
+        number = len(s.study.get_trials(deepcopy=False))
+        if row["number"] != number:
+            raise UserError(
+                f"--resume: the stored search {s.name!r} has trial {row['number']} running "
+                f"after {number} trials; run without --resume to start it again"
+            )
+        s.study.enqueue_trial(row["params"])
+        trial = s.study.ask()
+        for key, value in row["system_attrs"].items():
+            if key != "fixed_params":
+                s.study._storage.set_trial_system_attr(trial._trial_id, key, value)
+        point = s.space.suggest(trial, s.prefix)
+        out.append(Ask(s, trial.number, point))
+    s.stale = []
     return out
+
+
+def _frozen(ask: Ask) -> Any:
+    return ask.searched.study._storage.get_trial(
+        ask.searched.study._storage.get_trial_id_from_study_id_trial_number(
+            ask.searched.study._study_id, ask.number
+        )
+    )
 
 
 def _finished(s: Searched) -> int:

@@ -121,12 +121,15 @@ def execute_search(
         ctx = SearchContext(file, runner, settings.quick, seeds, heldout, trials)
         use = USES[spec.use]
         searched = use.searched(ctx)
-        open_studies(out, searched, resume=settings.resume)
+        trial_store = open_studies(out, searched, resume=settings.resume)
         try:
-            search_s = run_rounds(searched, trials, spec.per_round, use.evaluator(ctx), on_round)
+            search_s = run_rounds(
+                searched, trial_store, trials, spec.per_round, use.evaluator(ctx), on_round
+            )
             trials_s = ctx.runner.run_s
             meta = use.conclude(ctx, searched)
         finally:
+            trial_store.close()
             if isinstance(executor, SearchPool):
                 executor.close()
         meta.update(common_meta(ctx, searched, settings, time.perf_counter() - start))
