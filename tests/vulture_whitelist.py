@@ -9,10 +9,12 @@ from filterpy.kalman import EnsembleKalmanFilter
 import workbench
 from controllers import base, estimators, qp_backends
 from tests import conftest, test_browser, test_estimator_options, test_hangs
+from tests.helpers import search_controllers
 from workbench import gym
 from workbench.report import experiment_figures
 from workbench.sim import step_core
 from workbench.study import experiments
+from workbench.study.search import trial_store
 
 base.Observation.eta_r_next  # interface fields: plug-in laws read the one-step preview
 base.Observation.a_r_next  # (ObservationBatch has the same fields for batched laws)
@@ -44,3 +46,8 @@ step_core.Settings.cos_psi
 step_core.Settings.sin_psi
 step_core.Settings.force_noise
 step_core.Settings.velocity_kick
+# search: the planted controllers are loaded by path (`file.py:Class`) by the search tests
+search_controllers.LimitedPD
+search_controllers.SlowShiftedPD
+# search: the stored trials as an optuna study, for a user's own analysis (docs/search.md)
+trial_store.optuna_study

@@ -9,6 +9,9 @@ stays light (no pandas, matplotlib or solvers until a function needs them):
     plot_trace(trace, path=None) -> the figure `python -m workbench plot` draws
     run_seeds(scenario, controller, seeds=range(20), jobs=1) -> pandas.DataFrame
     run_study(path_or_dict, *, seeds=None, quick=False, jobs=1, out=None) -> pandas.DataFrame
+    run_search(path_or_dict, *, quick=False, jobs=1, out=None) -> SearchRun (tune or stress)
+    assert_bounded(controller, space, bound, budget=..., seeds=...) -> the worst case found,
+        or AssertionError naming the case that leaves the bound (workbench.testing)
     load_results(out_dir) -> pandas.DataFrame (the runs of a compare or study output directory)
 
 The gymnasium environment is imported by name (it needs the optional extra `[gym]`):
@@ -24,11 +27,13 @@ from typing import Any
 __all__ = [
     "Scenario",
     "Trace",
+    "assert_bounded",
     "load_results",
     "load_scenario",
     "make_controller",
     "plot_trace",
     "run",
+    "run_search",
     "run_seeds",
     "run_study",
 ]
@@ -41,6 +46,8 @@ _WHERE = {
     "run_seeds": "workbench.api",
     "plot_trace": "workbench.api",
     "run_study": "workbench.study.api",
+    "run_search": "workbench.study.search.api",
+    "assert_bounded": "workbench.testing",
     "load_results": "workbench.study.store.frames",
     "Scenario": "workbench.sim.scenario",
     "Trace": "workbench.sim.trace",

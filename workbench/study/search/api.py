@@ -17,7 +17,13 @@ from typing import TYPE_CHECKING, Any
 
 from workbench.errors import UserError
 from workbench.study.search.run import SearchRun, execute_search
-from workbench.study.search.searchfile import SearchFile, has_search, parse_search, read_toml
+from workbench.study.search.searchfile import (
+    SearchFile,
+    has_search,
+    load_search_file,
+    parse_search,
+    read_toml,
+)
 from workbench.study.settings import run_settings
 from workbench.study.studyfile import MAX_SEEDS, StudyError
 
@@ -51,7 +57,7 @@ def load_search(source: str | Path | dict[str, Any] | SearchFile) -> SearchFile:
         raise UserError(f"study={source!r}: expected a path to a study file or a dict")
     if Path(source).is_dir():
         raise StudyError(f"study file {str(source)!r}: is a directory, expected a .toml file")
-    return parse_search(read_toml(source), Path(source))
+    return load_search_file(source)
 
 
 def run_search(

@@ -31,7 +31,7 @@ from workbench.study.search.context import SearchContext
 from workbench.study.search.evaluate import TrialRunner
 from workbench.study.search.optuna_driver import Searched, open_studies, run_rounds
 from workbench.study.search.pool import SearchPool
-from workbench.study.search.searchfile import SCENARIO_SPACE, SearchFile
+from workbench.study.search.searchfile import SearchFile
 from workbench.study.settings import RunSettings
 
 # use -> its module: `searched(ctx)`, `evaluator(ctx)`, `conclude(ctx, studies)`
@@ -218,7 +218,3 @@ def outcome_of(ctx: SearchContext, meta: dict[str, Any], version: str) -> tuple[
         wall_s=runner.run_s, provenance=provenance(),
     )  # fmt: skip
     return study, outcome
-
-
-def scenario_space(ctx: SearchContext) -> bool:
-    return SCENARIO_SPACE in ctx.file.search.spaces

@@ -7,11 +7,12 @@ the round's asked trials (RUNNING, with their points) before its runs start, the
 results. So a round is on disk whole or not at all; a killed search leaves at most one round
 RUNNING, which `--resume` runs again with the same points.
 
-Why not optuna's own RDB storage in this file: through SQLAlchemy it took about 0.1 s per trial
-here for two writes and 0.3-0.4 s for ask, six suggestions and tell, as long as a whole TDC
-trial of 20 seeds; optuna now samples on an in-memory study rebuilt from these rows
-(`optuna_study`), which costs milliseconds. WAL mode: readers (another process reading the
-history, `optuna_study(out, name)`) never block the one writer (the output directory's lock).
+Why not optuna's own RDB storage in this file: through SQLAlchemy, one trial's ask, suggestions
+and tell cost about as much as a whole TDC trial of 20 batched seeds on this machine, far over
+the search's overhead budget (`make bench`, section search); optuna samples on an in-memory
+study rebuilt from these rows instead (`optuna_study` gives one for optuna's own analysis).
+WAL mode: readers (another process reading the history, `optuna_study(out, name)`) never block
+the one writer (the output directory's lock).
 """
 
 from __future__ import annotations
