@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+import tomllib
 from html.parser import HTMLParser
 from pathlib import Path
 
@@ -16,7 +17,12 @@ from workbench.study.api import run_study
 from workbench.study.studyfile import StudyError, load_study_file, points, to_study
 
 ROOT = Path(__file__).resolve().parents[1]
-EXAMPLES = sorted((ROOT / "examples" / "studies").glob("*.toml"))
+# the grid studies (a file with a [search] table asks by search: tests/test_search_examples.py)
+EXAMPLES = sorted(
+    p
+    for p in (ROOT / "examples" / "studies").glob("*.toml")
+    if "search" not in tomllib.loads(p.read_text())
+)
 AXES = ("x", "y", "z")
 
 
