@@ -174,3 +174,18 @@ def test_objective_scores_a_failed_run_as_the_penalty():
     values = [o.seed_value(r, 100.0) for r in rows]
     assert values == [5.0, 100.0, 1.0]
     assert o.aggregate(values) == float(np.median(values))
+
+
+@pytest.mark.parametrize("sampler", ["cmaes", "random", "grid"])
+def test_every_sampler_runs_and_repeats_its_trials(tmp_path, sampler):
+    def points(name: str) -> list:
+        run = run_search(tune_study(6, sampler=sampler, per_round=3), out=tmp_path / name)
+        (s,) = run.study.meta["studies"]
+        assert [h["state"] for h in s["history"]] == ["complete"] * 6
+        return [h["point"] for h in s["history"]]
+
+    first = points("a")
+    assert first == points("b")
+    if sampler == "grid":  # a 5 x 5 grid on [0, 1]^2, no point twice
+        assert len({(p["a"], p["b"]) for p in first}) == 6
+        assert {p["a"] for p in first} <= {0.0, 0.25, 0.5, 0.75, 1.0}
