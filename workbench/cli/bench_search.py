@@ -67,12 +67,40 @@ def _one(study: dict[str, Any], quick: bool) -> dict[str, Any]:
     }
 
 
+def bare_trial_s(quick: bool, repeats: int = 3) -> float:
+    """One TDC trial's runs alone: 20 seeds of paper case 1 in one batch, in this process
+    (median of `repeats`): what a trial costs without the search, on this machine now."""
+    import statistics
+
+    from workbench.sim.batch import run_batch
+    from workbench.sim.registry import ControllerSpec, make_controller
+    from workbench.sim.scenario import builtin_scenario
+    from workbench.study.experiments import shortened
+
+    sc = builtin_scenario("paper-case1")
+    sc = shortened(sc) if quick else sc
+    spec = ControllerSpec("tdc", {"estimator": "raw"})
+    run_batch([sc] * 20, lambda: make_controller(spec), range(20))  # compiled, warm
+    times = []
+    for _ in range(repeats):
+        start = time.perf_counter()
+        run_batch([sc] * 20, lambda: make_controller(spec), range(20))
+        times.append(time.perf_counter() - start)
+    return statistics.median(times)
+
+
 def bench_search(quick: bool) -> dict[str, Any]:
-    """The two tunes of the targets (quick: a few short trials, a smoke test)."""
+    """The two tunes of the targets (quick: a few short trials, a smoke test), and one bare
+    TDC trial beside them (the wall time a busy machine gives a trial)."""
     tdc = tune_dict("TDC", "tdc", {"estimator": "raw"}, 100, 20)
     enkf = tune_dict("EnKF-TDE (N=100)", "enkf_tde",
                      {"estimator_options": {"n_ensemble": 100}}, 50, 10)  # fmt: skip
-    return {"tdc": _one(tdc, quick), "enkf": _one(enkf, quick)}
+    bare = bare_trial_s(quick)
+    out = {"tdc": _one(tdc, quick), "enkf": _one(enkf, quick), "bare_tdc_trial_s": bare}
+    trials = out["tdc"]["trials"]
+    # two trials run side by side: a round costs one bare trial on two free cores
+    out["tdc"]["wall_over_bare_trials"] = out["tdc"]["wall_s"] / (bare * trials / 2)
+    return out
 
 
 def search_targets(search: dict[str, Any]) -> list[tuple[str, float | None, float]]:
@@ -104,4 +132,10 @@ def search_markdown(search: dict[str, Any]) -> list[str]:
             f"| {label} | {r['trials']} x {r['seeds']} | {r['wall_s']:.1f} | "
             f"{r['trials_s']:.1f} | {r['search_s']:.2f} | {share} |"
         )
+    lines += [
+        "",
+        f"One TDC trial's runs alone (20 seeds in one batch, this process): "
+        f"{search['bare_tdc_trial_s']:.3f} s; the TDC tune took "
+        f"{search['tdc']['wall_over_bare_trials']:.2f}x its trials' bare time on two cores.",
+    ]
     return lines
