@@ -189,3 +189,19 @@ def test_every_sampler_runs_and_repeats_its_trials(tmp_path, sampler):
     if sampler == "grid":  # a 5 x 5 grid on [0, 1]^2, no point twice
         assert len({(p["a"], p["b"]) for p in first}) == 6
         assert {p["a"] for p in first} <= {0.0, 0.25, 0.5, 0.75, 1.0}
+
+
+def test_resume_continues_a_longer_budget_and_refuses_another_objective(tmp_path):
+    from workbench.errors import UserError
+
+    out = tmp_path / "report"
+    short = run_search(tune_study(4), out=out)
+    longer = run_search(tune_study(6), out=out, resume=True)
+    history = longer.study.meta["studies"][0]["history"]
+    assert [h["point"] for h in history[:4]] == [
+        h["point"] for h in short.study.meta["studies"][0]["history"]
+    ]
+    assert len(history) == 6 and longer.study.meta["reused"] > 0
+    other = tune_study(6, objective={"metric": "rms_whole", "axes": "x"})
+    with pytest.raises(UserError, match="--resume: the stored search 'tune:shifted' ran with"):
+        run_search(other, out=out, resume=True)

@@ -103,22 +103,30 @@ class Searched:
         return out
 
 
-def open_studies(out: Path, searched: Sequence[Searched], *, resume: bool) -> TrialStore:
+def open_studies(
+    out: Path, searched: Sequence[Searched], *, resume: bool, signature: str = ""
+) -> TrialStore:
     """Each study as an in-memory optuna study, afresh or (resume) rebuilt from the search's
     trial store in `out` (data/search.sqlite): its finished trials added in order; a round
-    left RUNNING is asked again by `run_rounds`."""
+    left RUNNING is asked again by `run_rounds`. `signature` is what the trials' values depend
+    on; a resume under another one is refused (its values would not be this search's)."""
     optuna = quiet_optuna()
     store = TrialStore(out)
     for s in searched:
         direction = "maximize" if s.maximize else "minimize"
         info = store.study(s.name) if resume else None
-        if info is not None and info["direction"] != direction:
+        mine = f"{direction}|{s.sampler}|{s.seed}|{signature}"
+        theirs = None if info is None else (
+            f"{info['direction']}|{info['sampler']}|{info['seed']}|{info['signature']}"
+        )  # fmt: skip
+        if theirs is not None and theirs != mine:
+            store.close()
             raise UserError(
-                f"--resume: the stored search {s.name!r} was a {info['direction']} search; run "
-                "without --resume to start it again"
+                f"--resume: the stored search {s.name!r} ran with another space, objective, "
+                "sampler, seeds or quick mode; run without --resume to start it again"
             )
         if info is None:
-            store.reset(s.name, direction, s.sampler, s.seed)
+            store.reset(s.name, direction, s.sampler, s.seed, signature)
         s.study = optuna.create_study(
             direction=direction, sampler=make_sampler(s.sampler, s.seed, s.keyed)
         )

@@ -12,6 +12,7 @@ best point, confirmation or worst case) is the study's `meta`, drawn by the repo
 
 from __future__ import annotations
 
+import json
 import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
@@ -121,7 +122,14 @@ def execute_search(
         ctx = SearchContext(file, runner, settings.quick, seeds, heldout, trials)
         use = USES[spec.use]
         searched = use.searched(ctx)
-        trial_store = open_studies(out, searched, resume=settings.resume)
+        signature = json.dumps(
+            {**spec.as_dict(), "seeds": list(seeds), "heldout_seeds": list(heldout),
+             "trials": None, "quick": settings.quick,
+             "scenario": study_file.scenarios[0].scenario.digest(),
+             "controllers": [c.spec.key() for c in study_file.controllers]},
+            sort_keys=True, default=repr,
+        )  # fmt: skip
+        trial_store = open_studies(out, searched, resume=settings.resume, signature=signature)
         try:
             search_s = run_rounds(
                 searched, trial_store, trials, spec.per_round, use.evaluator(ctx), on_round

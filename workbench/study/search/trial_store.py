@@ -26,7 +26,7 @@ from typing import Any
 FILE = "search.sqlite"
 SCHEMA = (
     "CREATE TABLE IF NOT EXISTS studies (study TEXT PRIMARY KEY, direction TEXT NOT NULL, "
-    "sampler TEXT NOT NULL, seed INTEGER NOT NULL)",
+    "sampler TEXT NOT NULL, seed INTEGER NOT NULL, signature TEXT NOT NULL)",
     "CREATE TABLE IF NOT EXISTS trials (study TEXT NOT NULL, number INTEGER NOT NULL, "
     "state TEXT NOT NULL, params TEXT NOT NULL, distributions TEXT NOT NULL, value REAL, "
     "system_attrs TEXT NOT NULL, PRIMARY KEY (study, number))",
@@ -54,16 +54,20 @@ class TrialStore:
 
     def study(self, name: str) -> dict[str, Any] | None:
         row = self.db.execute(
-            "SELECT direction, sampler, seed FROM studies WHERE study = ?", (name,)
+            "SELECT direction, sampler, seed, signature FROM studies WHERE study = ?", (name,)
         ).fetchone()
-        return None if row is None else {"direction": row[0], "sampler": row[1], "seed": row[2]}
+        if row is None:
+            return None
+        return {"direction": row[0], "sampler": row[1], "seed": row[2], "signature": row[3]}
 
-    def reset(self, name: str, direction: str, sampler: str, seed: int) -> None:
-        """Start the study afresh (its old trials dropped)."""
+    def reset(self, name: str, direction: str, sampler: str, seed: int, signature: str) -> None:
+        """Start the study afresh (its old trials dropped). `signature`: what its trials'
+        values depend on (space, objective, seeds, quick mode), checked on resume."""
         self.db.execute("BEGIN IMMEDIATE")
         self.db.execute("DELETE FROM trials WHERE study = ?", (name,))
         self.db.execute(
-            "INSERT OR REPLACE INTO studies VALUES (?, ?, ?, ?)", (name, direction, sampler, seed)
+            "INSERT OR REPLACE INTO studies VALUES (?, ?, ?, ?, ?)",
+            (name, direction, sampler, seed, signature),
         )
         self.db.execute("COMMIT")
 
