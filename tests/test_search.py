@@ -63,7 +63,9 @@ def test_tuned_vs_default_on_heldout_equals_a_computation_from_the_rows(tuned):
 
     half = stats.t.ppf(0.975, len(d) - 1) * d.std(ddof=1) / math.sqrt(len(d))
     row = table.iloc[0]
-    assert row["pairs"] == len(d) == 3
+    assert row["pairs"] == len(d) == 3 and row["tuned_better"] == 3
+    ratio = np.log(tuned_x / default_x.loc[tuned_x.index]).to_numpy()
+    assert row["ratio"] == pytest.approx(math.exp(ratio.mean()), rel=1e-12)
     assert row["diff_mean"] == pytest.approx(d.mean(), rel=1e-12)
     assert row["diff_lo"] == pytest.approx(d.mean() - half, rel=1e-9)
     assert row["diff_hi"] == pytest.approx(d.mean() + half, rel=1e-9)

@@ -5,8 +5,9 @@ Each seed's score is the search's own objective (`workbench.study.search.objecti
 to that seed's row, so every number here can be recomputed from the rows. The held-out
 confirmation pairs the tuned point's run and the default's run of the same seed (both see the
 same noise: common random numbers) and gives the mean per-seed difference (tuned - default)
-with its 95% t-interval (`workbench.report.tables.t_interval`, the interval the other paired
-tables use).
+and the geometric-mean ratio (tuned / default), each with its 95% interval, the seeds where the
+tuned point did better and the paired test's p-value: the shared paired statistics of every
+report (`workbench.report.intervals`).
 """
 
 from __future__ import annotations
@@ -14,10 +15,10 @@ from __future__ import annotations
 import math
 from typing import Any
 
-import numpy as np
 import pandas as pd
 
-from workbench.report.tables import Results, t_interval
+from workbench.report.intervals import Paired, paired_difference, paired_log_ratio
+from workbench.report.tables import Results
 from workbench.study.search.objective import Objective
 
 PHASE_TUNED = "heldout-tuned"
@@ -45,13 +46,11 @@ def seed_scores(res: Results, meta: dict[str, Any], record: dict[str, Any]) -> p
     return pd.Series(values, index=rows["seed"].astype(int).to_list(), dtype=float)
 
 
-def paired(a: pd.Series, b: pd.Series) -> tuple[float, float, float, int]:
-    """Mean of a - b over the seeds both have (finite), with its 95% t-interval, and n."""
-    both = pd.concat([a.rename("a"), b.rename("b")], axis=1, join="inner").dropna()
-    d = (both["a"] - both["b"]).to_numpy(float)
-    d = d[np.isfinite(d)]
-    mean, lo, hi = t_interval(d)
-    return mean, lo, hi, len(d)
+def paired(a: pd.Series, b: pd.Series, lower_is_better: bool = True) -> tuple[Paired, Paired]:
+    """(difference a - b, ratio a / b) over the seeds both have, paired by seed."""
+    both = pd.concat([a.rename("a"), b.rename("b")], axis=1, join="inner")
+    x, y = both["a"].to_numpy(float), both["b"].to_numpy(float)
+    return paired_difference(x, y, lower_is_better), paired_log_ratio(x, y, lower_is_better)
 
 
 def heldout_table(res: Results, study: dict[str, Any]) -> pd.DataFrame:
@@ -75,8 +74,10 @@ def heldout_table(res: Results, study: dict[str, Any]) -> pd.DataFrame:
         b = seed_scores(res, meta, default) if default else pd.Series(dtype=float)
         row["heldout_tuned"] = objective.aggregate(a.to_list()) if len(a) else math.nan
         row["heldout_default"] = objective.aggregate(b.to_list()) if len(b) else math.nan
-        mean, lo, hi, n = paired(a, b)
-        row.update(diff_mean=mean, diff_lo=lo, diff_hi=hi, pairs=n)
+        d, r = paired(a, b, not objective.maximize)
+        row.update(diff_mean=d.estimate, diff_lo=d.lo, diff_hi=d.hi, pairs=d.n)
+        row.update(ratio=r.estimate, ratio_lo=r.lo, ratio_hi=r.hi, tuned_better=d.n_better,
+                   p_value=d.p_value)  # fmt: skip
         rows.append(row)
     return pd.DataFrame(rows)
 
@@ -99,15 +100,19 @@ def verdict_table(res: Results, study: dict[str, Any]) -> pd.DataFrame:
     best = order[0]
     rows = []
     for k in order:
-        mean, lo, hi, n = paired(scores[k], scores[best])
+        d, r = paired(scores[k], scores[best])
         rows.append(
             {
                 "controller": k,
                 "heldout": values[k],
-                "vs_best_mean": mean,
-                "vs_best_lo": lo,
-                "vs_best_hi": hi,
-                "pairs": n,
+                "vs_best_mean": d.estimate,
+                "vs_best_lo": d.lo,
+                "vs_best_hi": d.hi,
+                "vs_best_ratio": r.estimate,
+                "vs_best_ratio_lo": r.lo,
+                "vs_best_ratio_hi": r.hi,
+                "pairs": d.n,
+                "p_value": d.p_value,
             }  # fmt: skip
         )
     return pd.DataFrame(rows)

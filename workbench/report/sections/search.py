@@ -111,8 +111,10 @@ def _tune(res: Results, w: Writer, study: dict[str, Any]) -> list[Block]:
         para(
             "Each controller was searched over its own options with the same number of trials "
             "on the training seeds; its best point then ran on the held-out seeds, beside its "
-            "default options. Difference = tuned - default per held-out seed (the same noise "
-            "for both), mean with its 95% t-interval."
+            "default options. Per held-out seed (the same noise for both): difference = tuned "
+            "- default (mean, 95% t-interval) and ratio = tuned / default (geometric mean, "
+            "95% interval on the log scale); the seeds where the tuned point did better, and "
+            "the paired t-test's p-value."
         )
     ]
     if not table.empty:
@@ -125,7 +127,9 @@ def _tune(res: Results, w: Writer, study: dict[str, Any]) -> list[Block]:
             "held-out: tuned",
             "held-out: default",
             "tuned - default [95% CI]",
-            "pairs",
+            "tuned / default [95% CI]",
+            "seeds tuned better",
+            "p",
         ]
         rows = [
             [
@@ -137,7 +141,9 @@ def _tune(res: Results, w: Writer, study: dict[str, Any]) -> list[Block]:
                 fmt(r.heldout_tuned),
                 fmt(r.heldout_default),
                 ci(r.diff_mean, r.diff_lo, r.diff_hi),
-                fmt(r.pairs),
+                ci(r.ratio, r.ratio_lo, r.ratio_hi),
+                f"{r.tuned_better}/{r.pairs}",
+                fmt(r.p_value, 2),
             ]  # fmt: skip
             for r in table.itertuples(index=False)
         ]
@@ -154,13 +160,16 @@ def _tune(res: Results, w: Writer, study: dict[str, Any]) -> list[Block]:
                 "above 0 is a difference beyond the seeds' luck."
             )
         )
-        head = ["controller (tuned)", "held-out value", "minus the best [95% CI]", "pairs"]
+        head = ["controller (tuned)", "held-out value", "minus the best [95% CI]",
+                "over the best [95% CI]", "pairs", "p"]  # fmt: skip
         rows = [
             [
                 r.controller,
                 fmt(r.heldout),
                 ci(r.vs_best_mean, r.vs_best_lo, r.vs_best_hi),
+                ci(r.vs_best_ratio, r.vs_best_ratio_lo, r.vs_best_ratio_hi),
                 fmt(r.pairs),
+                fmt(r.p_value, 2),
             ]  # fmt: skip
             for r in verdict.itertuples(index=False)
         ]
