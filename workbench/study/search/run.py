@@ -12,6 +12,7 @@ best point, confirmation or worst case) is the study's `meta`, drawn by the repo
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import time
 from collections.abc import Callable, Sequence
@@ -82,6 +83,8 @@ def execute_search(
     render: Callable[[Path], Any] | None = None,
 ) -> SearchRun:
     """Run the search of a study file into `settings.out` (resumable with settings.resume)."""
+    # no serial timing pass: a search scores accuracy; compute times belong to a study's pass
+    settings = dataclasses.replace(settings, timing_reps=None)
     out = settings.out
     owner = search_owner(file, from_dict)
     study_file = file.study
@@ -96,6 +99,7 @@ def execute_search(
         store = ResultStore(out)
         store.remove_stale_temporaries()
         store.upgrade()
+        store.remove_timing()  # an earlier study's timing document is not this search's
         entries = controller_entries(list(study_file.sources))
         executor = make_executor(settings)
         runner = TrialRunner(
