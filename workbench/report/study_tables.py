@@ -89,7 +89,7 @@ def _study_data(res: Results, study: dict[str, Any]) -> StudyData:
     runs = res.runs_of_cells(cells).copy()
     loaded, broken = MR.study_metrics(meta)
     metrics: list[MR.Metric] = []
-    for m in loaded:
+    for m in with_combined(loaded):
         if m.source == "timing":
             continue
         if m.name in broken:
@@ -111,6 +111,21 @@ def _study_data(res: Results, study: dict[str, Any]) -> StudyData:
                 runs[reason_column(c)] = ""
         metrics.append(m)
     return StudyData(metrics, runs, cells)
+
+
+def with_combined(metrics: list[MR.Metric]) -> list[MR.Metric]:
+    """The chosen metrics with the combined 3-D RMS (`rms_whole_3d`, ...) after each per-axis
+    RMS that has one, unless chosen already: one column that stands for the three axes,
+    derived from the rows (no re-run)."""
+    chosen = {m.name for m in metrics}
+    out: list[MR.Metric] = []
+    for m in metrics:
+        out.append(m)
+        combined = MR.BUILTINS.get(f"{m.name}_3d")
+        if m.origin == "built-in" and combined is not None and combined.name not in chosen:
+            out.append(combined)
+            chosen.add(combined.name)
+    return out
 
 
 def _trace_metric(
