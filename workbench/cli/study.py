@@ -28,8 +28,9 @@ from workbench.study.studyfile import MAX_SEEDS
 
 def configure(parser: argparse.ArgumentParser) -> None:
     parser.description = (
-        "Run a study file (TOML: scenarios, controllers, sweeps, seeds, baseline) and write its "
-        "report. Controller files it names are imported (executed): only load files you trust."
+        "Run a study file (TOML: scenarios, controllers, sweeps, seeds, baseline; or a [search] "
+        "table: tune or stress by search, docs/search.md) and write its report. Controller "
+        "files it names are imported (executed): only load files you trust."
     )
     parser.add_argument("file", help="study file (TOML), see docs/studies.md")
     add_run_arguments(parser, out_help="report directory (default <dir>/<stem>.report/)")
