@@ -9,6 +9,9 @@ stays light (no pandas, matplotlib or solvers until a function needs them):
     plot_trace(trace, path=None) -> the figure `python -m workbench plot` draws
     run_seeds(scenario, controller, seeds=range(20), jobs=1) -> pandas.DataFrame
     run_study(path_or_dict, *, seeds=None, quick=False, jobs=1, out=None) -> pandas.DataFrame
+    run_search(path_or_dict, *, quick=False, jobs=1, out=None) -> SearchRun (tune or stress)
+    assert_bounded(controller, space, bound, budget=..., seeds=...) -> the worst case found,
+        or AssertionError naming the case that leaves the bound (workbench.testing)
     load_results(out_dir) -> pandas.DataFrame (the runs of a compare or study output directory)
     metric(unit=..., lower_is_better=...) -> a decorator declaring a study metric (docs/studies.md)
 
@@ -25,12 +28,14 @@ from typing import Any
 __all__ = [
     "Scenario",
     "Trace",
+    "assert_bounded",
     "load_results",
     "load_scenario",
     "make_controller",
     "metric",
     "plot_trace",
     "run",
+    "run_search",
     "run_seeds",
     "run_study",
 ]
@@ -43,6 +48,8 @@ _WHERE = {
     "run_seeds": "workbench.api",
     "plot_trace": "workbench.api",
     "run_study": "workbench.study.api",
+    "run_search": "workbench.study.search.api",
+    "assert_bounded": "workbench.testing",
     "load_results": "workbench.study.store.frames",
     "metric": "workbench.study.metric_registry",
     "Scenario": "workbench.sim.scenario",

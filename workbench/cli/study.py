@@ -28,8 +28,9 @@ from workbench.study.studyfile import MAX_SEEDS
 
 def configure(parser: argparse.ArgumentParser) -> None:
     parser.description = (
-        "Run a study file (TOML: scenarios, controllers, sweeps, seeds, baseline) and write its "
-        "report. Controller files it names are imported (executed): only load files you trust."
+        "Run a study file (TOML: scenarios, controllers, sweeps, seeds, baseline; or a [search] "
+        "table: tune or stress by search, docs/search.md) and write its report. Controller "
+        "files it names are imported (executed): only load files you trust."
     )
     parser.add_argument("file", help="study file (TOML), see docs/studies.md")
     add_run_arguments(parser, out_help="report directory (default <dir>/<stem>.report/)")
@@ -37,7 +38,12 @@ def configure(parser: argparse.ArgumentParser) -> None:
 
 def execute(args: argparse.Namespace) -> int:
     from workbench.report.html import render_report
+    from workbench.study.search.api import is_search
 
+    if is_search(args.file):  # a [search] table: tune or stress (docs/search.md)
+        from workbench.cli import search
+
+        return search.execute(args)
     start = time.perf_counter()
     file = load_study(args.file)  # a bad file is one line before anything is checked or made
     out = args.out if args.out is not None else default_out(args.file)

@@ -177,6 +177,11 @@ def subheading(text: str) -> SubheadingBlock:
     return {"kind": "subheading", "text": text}
 
 
+def pre(text: str) -> PreBlock:
+    """Preformatted text shown as it is (a file's contents, e.g. a scenario file)."""
+    return {"kind": "pre", "text": text}
+
+
 def bullet_list(items: list[str]) -> ListBlock:
     return {"kind": "list", "items": list(items)}
 
