@@ -64,7 +64,7 @@ class Figure:
 
 
 # the parts of a report section an experiment can be shown in
-PARTS = ("paper", "reading", "beyond", "study")
+PARTS = ("paper", "reading", "beyond", "study", "fit")
 
 
 @dataclass(frozen=True)
