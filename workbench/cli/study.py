@@ -21,6 +21,7 @@ from workbench.cli.run_flags import (
     progress_bar,
     settings_from_args,
 )
+from workbench.study import fit_file
 from workbench.study.api import default_out, execute_study, load_study
 from workbench.study.engine import RunsInterrupted, all_failed
 from workbench.study.studyfile import MAX_SEEDS
@@ -39,6 +40,8 @@ def execute(args: argparse.Namespace) -> int:
     from workbench.report.html import render_report
 
     start = time.perf_counter()
+    if fit_file.is_fit(fit_file.read_toml(args.file)):
+        return execute_fit(args, start)
     file = load_study(args.file)  # a bad file is one line before anything is checked or made
     out = args.out if args.out is not None else default_out(args.file)
     settings = settings_from_args(args, out=out, seeds_max=MAX_SEEDS)
@@ -62,4 +65,30 @@ def execute(args: argparse.Namespace) -> int:
     if dead:
         print(f"error: every run of {', '.join(dead)} failed (see the report)", file=sys.stderr)
         return 1
+    return 0
+
+
+def execute_fit(args: argparse.Namespace, start: float) -> int:
+    """A study file with [search] use = "fit": the paper's readings fitted to its tables."""
+    from workbench.report.html import render_report
+
+    file = fit_file.load_fit_file(args.file)
+    out = args.out if args.out is not None else default_out(args.file)
+    settings = settings_from_args(args, out=out, seeds_max=MAX_SEEDS)
+    try:
+        run = fit_file.execute_fit(
+            file, settings, progress=progress_bar("fit"), notify=notify, render=render_report
+        )
+    except RunsInterrupted as exc:
+        print(interrupted_message(exc, settings.out / "data"), file=sys.stderr)
+        return 1
+    rows = run.outcome.rows.values()
+    n_div = sum(1 for r in rows if r.get("status") == "diverged")
+    n_failed = sum(1 for r in rows if r.get("status") == "failed")
+    print(
+        f"fit {file.name}: {len(run.outcome.tasks)} runs ({run.outcome.reused} reused, "
+        f"{n_failed} failed, {n_div} diverged) in {time.perf_counter() - start:.1f} s -> "
+        f"{settings.out / 'index.html'}"
+    )
+    print_per_seed(run.outcome.per_seed)
     return 0

@@ -100,10 +100,12 @@ def choose(
     return out
 
 
-def fit_study(req: FitRequest, plan: Plan, paper: pd.DataFrame, title: str) -> Study:
+def fit_study(
+    req: FitRequest, plan: Plan, paper: pd.DataFrame, title: str, description: str = ""
+) -> Study:
     """The grid alone (the first pass)."""
-    meta = request_meta(req)
-    return Study("fit", title, SECTION, tuple(fit_experiments(req, plan, paper)), meta=meta)
+    exps = tuple(fit_experiments(req, plan, paper))
+    return Study("fit", title, SECTION, exps, description, meta=request_meta(req))
 
 
 def with_confirmation(
@@ -135,6 +137,7 @@ def run_fit(
     *,
     title: str,
     owner: Owner,
+    description: str = "",
     progress: Any = None,
     notify: Any = None,
     extra: Any = None,
@@ -144,7 +147,7 @@ def run_fit(
     plan = Plan(seeds=req.confirm_seeds, quick=settings.quick)
     paper = paper_frame()
     entries = controller_entries([])
-    first = fit_study(req, plan, paper, title)
+    first = fit_study(req, plan, paper, title, description)
     studies, outcome = run_engine(
         Job([first], plan, entries, owner),
         settings,

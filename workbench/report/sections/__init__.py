@@ -9,13 +9,14 @@ from __future__ import annotations
 from collections.abc import Callable
 from typing import Any
 
-from workbench.report.sections import beyond_section, paper, study
+from workbench.report.sections import beyond_section, fit, paper, study
 
 Renderer = Callable[[Any, Any, dict[str, Any]], list[dict[str, Any]]]
 RENDERERS: dict[str, Renderer] = {
     "paper": paper.render,
     "beyond": beyond_section.render,
     "study": study.render,
+    "fit": fit.render,
 }
 
 

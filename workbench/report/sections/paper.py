@@ -8,7 +8,7 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
-from workbench.report import glance, tables, timing
+from workbench.report import fit_paper, glance, tables, timing
 from workbench.report.blocks import CHECK, Writer, ci, fmt, heading, para
 from workbench.report.experiment_display import experiment_blocks, label_columns
 from workbench.report.experiment_tables import build_table
@@ -292,6 +292,7 @@ def render(res: tables.Results, w: Writer, study: dict[str, Any]) -> list[dict[s
         reading.append(heading(exp["title"], exp["name"]))
         reading += experiment_blocks(res, exp, w)
         reading += audit.closer_blocks(res, exp)
+    reading += fit_paper.paper_blocks(w)
     reading += audit.window_blocks(res, w)
     sections.append({"id": "reproducing", "title": "Reproducing the paper", "blocks": reading})
     sections.insert(2, audit.unsettled_section(res, w))
