@@ -16,7 +16,10 @@ from workbench.study.api import run_study
 from workbench.study.studyfile import StudyError, load_study_file, points, to_study
 
 ROOT = Path(__file__).resolve().parents[1]
-EXAMPLES = sorted((ROOT / "examples" / "studies").glob("*.toml"))
+# the plain study files (a file with a [search] table is tested with its use: tests/test_fit.py)
+EXAMPLES = sorted(
+    p for p in (ROOT / "examples" / "studies").glob("*.toml") if "\n[search]" not in p.read_text()
+)
 AXES = ("x", "y", "z")
 
 

@@ -36,7 +36,6 @@ from workbench.study.outdir import Owner
 from workbench.study.settings import RunSettings
 
 SECTION = "fit"
-CONFIRMED = ("default", "best", "realizable")  # what the second pass re-runs, per table
 
 
 def paper_frame() -> pd.DataFrame:
