@@ -215,5 +215,18 @@ def test_space_keeps_the_tables_reading_first():
     space = fit_space("table5", {"position": ["measured", "dead_reckoned"]})
     assert space.choices == {"position": ("dead_reckoned", "measured")}
     assert space.combinations()[0] == {"position": "dead_reckoned"}
+    assert fit_space("table5", {"position": ["measured"]}).choices == space.choices
+
+
+def test_a_parameter_needs_its_reading():
+    space = fit_space(
+        "table5", {"position": ["dead_reckoned", "measured"], "position_sigma": [0.1]}
+    )
+    assert space.choices["position_sigma"] == (0.0, 0.1)
+    combos = space.combinations()
+    assert {"position": "dead_reckoned", "position_sigma": 0.1} not in combos  # no fix to blur
+    assert len(combos) == 3 and combos[0] == {"position": "dead_reckoned", "position_sigma": 0.0}
+    with pytest.raises(FitError, match=r"position_sigma: value -1: allowed numbers 0\.\.100 m"):
+        fit_space("table5", {"position_sigma": [-1]})
     with pytest.raises(FitError, match="disjoint"):
         FitRequest((space,), (1, 2), (2, 3))

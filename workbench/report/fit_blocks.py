@@ -12,7 +12,7 @@ from workbench.report.blocks import Writer, bullet_list, fmt, heading, para
 from workbench.report.fit_outcome import confirmed, grid_scores, steady_start
 from workbench.report.tables import Results
 from workbench.report.yardsticks import CONTROLLER_NAMES
-from workbench.study.fit import READINGS
+from workbench.study.fit import doc_of
 from workbench.study.fit_score import BAND
 
 TABLE_NAMES = {"table3": "Table 3", "table5": "Table 5", "table7": "Table 7"}
@@ -173,7 +173,7 @@ def table_blocks(
         name = TABLE_NAMES.get(table["table"], table["table"])
         blocks.append(heading(f"{name}: the fit", f"{prefix}{table['table']}"))
         space = "; ".join(
-            f"{k} ({READINGS[k].doc}): {', '.join(v)}" for k, v in table["choices"].items()
+            f"{k} ({doc_of(k)}): {', '.join(map(str, v))}" for k, v in table["choices"].items()
         )
         blocks.append(
             para(

@@ -107,6 +107,48 @@ READINGS: dict[str, Reading] = {
         ),
     )
 }
+
+
+@dataclass(frozen=True)
+class Parameter:
+    """A number the paper does not state, searched as a list of values (a scenario field):
+    `default` is the tables' value; a value other than it needs `needs` (a reading's values),
+    and a combination that breaks that is not run."""
+
+    name: str
+    lo: float
+    hi: float
+    default: float
+    unit: str
+    needs: tuple[str, tuple[str, ...]]
+    doc: str = ""
+
+
+PARAMETERS: dict[str, Parameter] = {
+    p.name: p
+    for p in (
+        Parameter(
+            "position_sigma",
+            0.0,
+            100.0,
+            0.0,
+            "m",
+            ("position", ("measured", "one_step")),
+            doc="std of the position fix per axis (0: an ideal position sensor)",
+        ),
+    )
+}
+
+
+def doc_of(name: str) -> str:
+    item = READINGS.get(name) or PARAMETERS.get(name)
+    return item.doc if item is not None else name
+
+
+def is_scenario_field(name: str) -> bool:
+    return name in PARAMETERS or READINGS[name].where == "scenario"
+
+
 # the default space leaves out two process-noise modes that equal 'none' to about four digits
 # (the 'process noise' reading of the report says why): they cannot move a fit
 DEFAULT_VALUES = {"process_noise": ("none", "per_step")}
@@ -127,16 +169,28 @@ class FitSpace:
     """The readings searched for one table (name -> values, the tables' own value first)."""
 
     table: str
-    choices: dict[str, tuple[str, ...]]
+    choices: dict[str, tuple[Any, ...]]
     windows: tuple[str, ...]
 
-    def combinations(self) -> list[dict[str, str]]:
-        """Every combination (a grid), the tables' own readings first."""
+    def combinations(self) -> list[dict[str, Any]]:
+        """Every valid combination (a grid), the tables' own readings first."""
         names = list(self.choices)
-        return [dict(zip(names, v, strict=True)) for v in itertools.product(*self.choices.values())]
+        grid = (dict(zip(names, v, strict=True)) for v in itertools.product(*self.choices.values()))
+        return [c for c in grid if valid(c)]
 
-    def default(self) -> dict[str, str]:
+    def default(self) -> dict[str, Any]:
         return {k: v[0] for k, v in self.choices.items()}
+
+
+def valid(combo: dict[str, Any]) -> bool:
+    """A parameter away from its default needs its reading (position_sigma: a position fix);
+    the tables' own reading is assumed where the combination does not choose it."""
+    for name, p in PARAMETERS.items():
+        if name in combo and combo[name] != p.default:
+            reading, values = p.needs
+            if combo.get(reading, READINGS[reading].values[0]) not in values:
+                return False
+    return True
 
 
 def check_table(table: Any, where: str = "table") -> str:
@@ -152,9 +206,10 @@ def check_table(table: Any, where: str = "table") -> str:
 def relevant(table: str) -> list[str]:
     """The readings that change some cell of the table (scenario readings always do)."""
     ctrls = set(TABLE_CONTROLLERS[table])
-    return [
+    readings = [
         r.name for r in READINGS.values() if r.where == "scenario" or ctrls & set(r.controllers)
     ]
+    return readings + list(PARAMETERS)
 
 
 def fit_space(
@@ -164,11 +219,12 @@ def fit_space(
     where: str = "space",
 ) -> FitSpace:
     """The space of one table: the default (every relevant reading) or the user's `choices`
-    (reading -> list of values; a reading left out keeps the tables' value)."""
+    (reading -> list of values; a reading left out keeps the tables' value, and a reading
+    listed always has the tables' value too, first)."""
     table = check_table(table)
     names = relevant(table)
     if choices is None:
-        chosen = {n: DEFAULT_VALUES.get(n, READINGS[n].values) for n in names}
+        chosen = {n: DEFAULT_VALUES.get(n, READINGS[n].values) for n in names if n in READINGS}
     else:
         if not isinstance(choices, dict):
             raise FitError(f"{where} = {choices!r}: expected a table of reading = [values]")
@@ -178,21 +234,34 @@ def fit_space(
                 raise FitError(
                     f"{where}.{name}: not a reading of {table}; allowed: {', '.join(names)}"
                 )
-            allowed = READINGS[name].values
             if not isinstance(values, list) or not values:
                 raise FitError(f"{where}.{name} = {values!r}: expected a non-empty list")
-            for v in values:
-                if v not in allowed:
-                    raise FitError(
-                        f"{where}.{name}: value {v!r}: allowed {', '.join(map(repr, allowed))}"
-                    )
+            if name in PARAMETERS:
+                p = PARAMETERS[name]
+                for v in values:
+                    if (
+                        isinstance(v, bool)
+                        or not isinstance(v, int | float)
+                        or not p.lo <= v <= p.hi
+                    ):
+                        raise FitError(
+                            f"{where}.{name}: value {v!r}: allowed numbers {p.lo:g}..{p.hi:g} "
+                            f"{p.unit}"
+                        )
+                values = [float(v) for v in values]
+                first = p.default
+            else:
+                allowed = READINGS[name].values
+                for v in values:
+                    if v not in allowed:
+                        raise FitError(
+                            f"{where}.{name}: value {v!r}: allowed {', '.join(map(repr, allowed))}"
+                        )
+                first = allowed[0]
             if len(set(values)) != len(values):
                 raise FitError(f"{where}.{name} = {values!r}: a value is listed twice")
-            # the tables' own value first, so the first combination is the tables' readings
-            first = allowed[0]
-            chosen[name] = tuple([first] if first in values else []) + tuple(
-                v for v in values if v != first
-            )
+            # the tables' own value always, first: the first combination is the tables' readings
+            chosen[name] = (first, *(v for v in values if v != first))
     return FitSpace(table, chosen, _windows(table, windows, f"{where} windows"))
 
 
@@ -205,15 +274,16 @@ def _windows(table: str, windows: Any, where: str) -> tuple[str, ...]:
     return tuple(dict.fromkeys(windows))
 
 
-def unrealizable(combo: dict[str, str]) -> list[str]:
+def unrealizable(combo: dict[str, Any]) -> list[str]:
     """The choices of a combination that use what no real vehicle has."""
-    return [f"{k} {v}" for k, v in combo.items() if v in READINGS[k].oracle]
+    return [f"{k} {v}" for k, v in combo.items() if k in READINGS and v in READINGS[k].oracle]
 
 
-def describe(combo: dict[str, str], default: dict[str, str] | None = None) -> str:
+def describe(combo: dict[str, Any], default: dict[str, Any] | None = None) -> str:
     """'forecast oracle, position measured' (only what differs from `default`, if given)."""
     items = [(k, v) for k, v in combo.items() if default is None or default.get(k) != v]
-    return ", ".join(f"{k} {v}" for k, v in items) or "the tables' readings"
+    text = ", ".join(f"{k} {v:g}" if isinstance(v, float) else f"{k} {v}" for k, v in items)
+    return text or "the tables' readings"
 
 
 # --- cells ----------------------------------------------------------------------------------------
@@ -232,7 +302,7 @@ def paper_cells(table: str, paper: Any) -> list[tuple[str, int, int | None]]:
     return out
 
 
-def _spec(plan: Plan, controller: str, n: int | None, combo: dict[str, str]) -> ControllerSpec:
+def _spec(plan: Plan, controller: str, n: int | None, combo: dict[str, Any]) -> ControllerSpec:
     """The controller of a paper cell under a combination: the tables' spec (as
     `workbench.study.experiments` builds it) with the readings that apply to it; a reading at
     the tables' value is left out, so the spec key is the tables' own."""
@@ -247,8 +317,10 @@ def _spec(plan: Plan, controller: str, n: int | None, combo: dict[str, str]) -> 
     )
     extra: dict[str, Any] = {}
     for name, value in combo.items():
+        if is_scenario_field(name):
+            continue
         r = READINGS[name]
-        if r.where == "scenario" or controller not in r.controllers or value == r.values[0]:
+        if controller not in r.controllers or value == r.values[0]:
             continue
         if r.where == "estimator":
             extra.setdefault(ESTIMATOR, {})[name] = value
@@ -260,13 +332,13 @@ def _spec(plan: Plan, controller: str, n: int | None, combo: dict[str, str]) -> 
 
 def combo_cells(
     table: str,
-    combo: dict[str, str],
+    combo: dict[str, Any],
     plan: Plan,
     paper: Any,
     seeds: tuple[int, ...],
 ) -> tuple[Cell, ...]:
     """The table's paper cells run under one combination, on `seeds`."""
-    fields = {k: v for k, v in combo.items() if READINGS[k].where == "scenario"}
+    fields = {k: v for k, v in combo.items() if is_scenario_field(k)}
     suffix = "-mpc" if table == "table7" else ""
     return tuple(
         Cell(
@@ -329,7 +401,7 @@ def fit_experiments(req: FitRequest, plan: Plan, paper: Any) -> list[Experiment]
 
 
 def confirm_experiment(
-    req: FitRequest, table: str, which: str, combo: dict[str, str], plan: Plan, paper: Any
+    req: FitRequest, table: str, which: str, combo: dict[str, Any], plan: Plan, paper: Any
 ) -> Experiment:
     """A combination's cells on the held-out seeds (`which`: default, best, realizable)."""
     return Experiment(
