@@ -38,10 +38,15 @@ def configure(parser: argparse.ArgumentParser) -> None:
 
 def execute(args: argparse.Namespace) -> int:
     from workbench.report.html import render_report
+    from workbench.study.search.api import is_search
 
     start = time.perf_counter()
-    if fit_file.is_fit(fit_file.read_toml(args.file)):
-        return execute_fit(args, start)
+    if is_search(args.file) and fit_file.is_fit(fit_file.read_toml(args.file)):
+        return execute_fit(args, start)  # [search] use = "fit": the paper's readings
+    if is_search(args.file):  # a [search] table: tune or stress (docs/search.md)
+        from workbench.cli import search
+
+        return search.execute(args)
     file = load_study(args.file)  # a bad file is one line before anything is checked or made
     out = args.out if args.out is not None else default_out(args.file)
     settings = settings_from_args(args, out=out, seeds_max=MAX_SEEDS)

@@ -9,7 +9,7 @@ from __future__ import annotations
 from collections.abc import Callable
 from typing import Any
 
-from workbench.report.sections import beyond_section, fit, paper, study
+from workbench.report.sections import beyond_section, fit, paper, search, study
 
 Renderer = Callable[[Any, Any, dict[str, Any]], list[dict[str, Any]]]
 RENDERERS: dict[str, Renderer] = {
@@ -17,6 +17,7 @@ RENDERERS: dict[str, Renderer] = {
     "beyond": beyond_section.render,
     "study": study.render,
     "fit": fit.render,
+    "search": search.render,
 }
 
 
