@@ -8,7 +8,7 @@ JOBS ?=
 # what a plain `pytest` selects (pyproject.toml addopts): a -m on the command line replaces it
 DEFAULT := not slow and not browser
 
-.PHONY: test test-one-process test-slow test-explore test-browser compare quick report bench lint format clean
+.PHONY: test test-one-process test-slow test-explore test-browser compare quick fit report bench lint format clean
 
 # .ci/constraints.txt pins every package to the versions last tested, so a new machine
 # resolves the same set (the ranges in pyproject.toml alone let a newer patch release in)
@@ -47,6 +47,12 @@ compare: $(STAMP)
 
 quick: $(STAMP)
 	$(PY) -m workbench compare --quick --out reports-quick
+
+# the paper's readings fitted to Tables 3, 5 and 7 (docs/search.md, "fit"): its own runs into
+# reports/fit/ (resumable), then the report re-rendered, which shows the outcome
+fit: $(STAMP)
+	$(PY) -m workbench study examples/studies/fit_paper.toml --out reports/fit --resume $(if $(JOBS),--jobs $(JOBS),)
+	$(PY) -m workbench report
 
 report: $(STAMP)
 	$(PY) -m workbench report
