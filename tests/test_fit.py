@@ -230,3 +230,44 @@ def test_a_parameter_needs_its_reading():
         fit_space("table5", {"position_sigma": [-1]})
     with pytest.raises(FitError, match="disjoint"):
         FitRequest((space,), (1, 2), (2, 3))
+
+
+def test_value_effects_are_the_smallest_distance_per_value(fitted):
+    from workbench.report.fit_outcome import value_effects
+
+    _, res = fitted
+    table = fit_meta(res)["tables"][0]
+    grid = grid_scores(res, table)
+    effects = value_effects(grid, table).set_index(["reading", "value"])
+    combos = dict(zip(table["trials"], table["combinations"], strict=True))
+    for value in ("tde", "oracle"):
+        mine = grid[[combos[t]["forecast"] == value for t in grid["trial"]]]
+        assert effects.loc[("forecast", value), "best distance"] == mine["distance"].min()
+    assert effects.loc[("window", "whole"), "best distance"] == (
+        grid.loc[grid["window"] == "whole", "distance"].min()
+    )
+
+
+def test_run_fit_file_from_a_dict(tmp_path):
+    from workbench.study.fit_file import run_fit_file
+
+    data = {
+        "title": "two positions",
+        "search": {
+            "use": "fit",
+            "tables": [7],
+            "seeds": [5],
+            "heldout_seeds": [0, 1],
+            "space": {"table7": {"position": ["measured"], "windows": ["steady"]}},
+        },
+    }
+    run = run_fit_file(data, quick=True, out=tmp_path / "o")
+    meta = run.study.meta
+    assert [t["combinations"] for t in meta["tables"]] == [
+        [{"position": "dead_reckoned"}, {"position": "measured"}]
+    ]
+    assert set(meta["chosen"]["table7"]) == {"default", "best", "realizable"}
+    res = Results.load(tmp_path / "o")
+    assert fit_meta(res)["confirm_seeds"] == [0, 1]
+    with pytest.raises(StudyError, match='needs \\[search\\] use = "fit"'):
+        run_fit_file({"title": "t", "search": {"use": "tune"}})

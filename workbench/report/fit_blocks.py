@@ -9,7 +9,7 @@ from typing import Any
 import pandas as pd
 
 from workbench.report.blocks import Writer, bullet_list, fmt, heading, para
-from workbench.report.fit_outcome import confirmed, grid_scores, steady_start
+from workbench.report.fit_outcome import confirmed, grid_scores, steady_start, value_effects
 from workbench.report.tables import Results
 from workbench.report.yardsticks import CONTROLLER_NAMES
 from workbench.study.fit import doc_of
@@ -76,8 +76,9 @@ def sentences(table: pd.DataFrame) -> list[str]:
                 if r["realizable"]
                 else f", not realizable ({r['oracle'] or 'used the true state'})"
             )
+            head = what if r["readings"] == what else f"{what}: {r['readings']}"
             parts.append(
-                f"{what}: {r['readings']} on the {r['window']} window, distance "
+                f"{head} on the {r['window']} window, distance "
                 f"{fmt(r['distance'], 3)} (a typical factor {fmt(r['typical factor'], 3)}), "
                 f"{r['reproduce']} of {r['values']} values within {BAND[0]:g}-{BAND[1]:g}"
                 f"{real}"
@@ -132,7 +133,8 @@ def method_text(meta: dict[str, Any]) -> str:
     fit, held = meta.get("fit_seeds", []), meta.get("confirm_seeds", [])
     return (
         "Each combination of the readings the paper leaves open is run on the table's paper "
-        f"cells on {len(fit)} fit seeds and scored on every window by the distance "
+        f"cells on {len(fit)} fit seed{'s' if len(fit) != 1 else ''} and scored on every "
+        "window by the distance "
         "d = sqrt(mean ln(ours/paper)^2) over the table's values (0: the paper exactly; "
         "exp(d) a typical factor; a cell with a failed or diverged run has no value, and its "
         "combination no finite distance). The tables' readings, the closest combination and "
@@ -216,6 +218,29 @@ def table_blocks(
             )
         grid = grid_scores(res, table)
         steady = steady_start(res, table["trials"][0])
+        effects = value_effects(grid, table)
+        if len(effects):
+            rows = [
+                [
+                    r["reading"],
+                    window_text(r["value"], steady)
+                    if r["reading"] == "window"
+                    else str(r["value"]),
+                    fmt(r["best distance"], 3),
+                    fmt(r["spread"], 3),
+                ]
+                for _, r in effects.iterrows()
+            ]
+            blocks.append(
+                w.table(
+                    f"{prefix}{table['table']}_effects",
+                    f"{name}: the smallest distance reachable with each value of each reading "
+                    "(fit seeds; spread: the reading's range of it)",
+                    ["reading", "value", "smallest distance", "spread"],
+                    rows,
+                    effects,
+                )
+            )
         if len(grid):
             cols = ["readings (as the tables, except)", "window", "distance", "reproduce"]
             cols.append("realizable")

@@ -101,3 +101,28 @@ def steady_start(res: Results, name: str) -> float:
     exp = res.experiment(name)
     cells = exp["cells"] if exp else []
     return float(cells[0]["steady_start"]) if cells else float("nan")
+
+
+def value_effects(grid: pd.DataFrame, table: dict[str, Any]) -> pd.DataFrame:
+    """Per reading (and parameter, and the window) and value: the smallest distance of any
+    combination with that value, on the fit seeds; `spread` is the reading's range of those
+    (how much the best reachable distance depends on it: a simple importance, 0 when the
+    reading cannot move the fit; infinite when some value never gives a finite distance)."""
+    if grid.empty:
+        return pd.DataFrame()
+    combos = dict(zip(table["trials"], table["combinations"], strict=True))
+    frame = grid[["trial", "window", "distance"]].copy()
+    names = list(table["choices"])
+    for name in names:
+        frame[name] = [combos[t][name] for t in frame["trial"]]
+    rows = []
+    for name in [*names, "window"]:
+        order = table["windows"] if name == "window" else table["choices"][name]
+        best = frame.groupby(name, sort=False)["distance"].min().reindex(order)
+        finite = best[best < float("inf")]
+        spread = float(best.max() - best.min()) if len(finite) == len(best) else float("inf")
+        for value, d in best.items():
+            rows.append(
+                {"reading": name, "value": value, "best distance": float(d), "spread": spread}
+            )
+    return pd.DataFrame(rows)
