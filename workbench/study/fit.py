@@ -96,7 +96,8 @@ READINGS: dict[str, Reading] = {
             "position",
             ("dead_reckoned", "measured", "one_step"),
             "scenario",
-            doc="what the controller knows of its position (measured: an ideal position fix)",
+            doc="what the controller knows of its position; measured: a fix of eta(k), ideal "
+            "unless position_sigma > 0",
         ),
         Reading(
             "measurement",

@@ -21,6 +21,8 @@ The cells are the paper's (Tables 3, 5 and 7 name them), so the file has no [[sc
 
 from __future__ import annotations
 
+import re
+import tempfile
 import tomllib
 from collections.abc import Callable
 from dataclasses import dataclass
@@ -31,7 +33,7 @@ from workbench.study.assumptions import study_assumptions
 from workbench.study.fit import FitError, FitRequest, check_table, fit_space
 from workbench.study.fit_run import FitRun, run_fit
 from workbench.study.outdir import Owner
-from workbench.study.settings import RunSettings
+from workbench.study.settings import RunSettings, run_settings
 from workbench.study.studyfile import MAX_SEEDS, StudyError, parse_seeds
 
 USE = "fit"
@@ -192,3 +194,46 @@ def execute_fit(
         },
         render=render,
     )
+
+
+def load_fit(source: str | Path | dict[str, Any] | FitFile) -> FitFile:
+    """A fit file, or a dict of the same shape (named after its title in the working
+    directory)."""
+    if isinstance(source, FitFile):
+        return source
+    if isinstance(source, dict):
+        title = source.get("title")
+        slug = re.sub(r"[^A-Za-z0-9_-]+", "_", title if isinstance(title, str) else "")[:60]
+        path = Path.cwd() / f"{slug.strip('_') or 'fit'}.toml"
+        if not is_fit(source):
+            raise StudyError(f'{path.name}: a fit needs [search] use = "fit"')
+        return parse_fit(source, path)
+    return load_fit_file(source)
+
+
+def run_fit_file(
+    source: str | Path | dict[str, Any] | FitFile,
+    *,
+    quick: bool = False,
+    jobs: int | None = 1,
+    out: str | Path | None = None,
+    render: Callable[[Path], Any] | None = None,
+    **settings: Any,
+) -> FitRun:
+    """Run a fit from Python (a file path or a dict of the same shape), checked as on the
+    command line: a bad file or setting is a UserError naming it before anything is written.
+    Without `out` the results go to a temporary directory that is removed. With `jobs` > 1,
+    call it under `if __name__ == "__main__":`."""
+    file = load_fit(source)
+
+    def go(directory: str | Path) -> FitRun:
+        checked = run_settings(
+            out=directory, seeds_max=MAX_SEEDS, quick=quick, jobs=jobs, timing_reps=None,
+            **settings,
+        )  # fmt: skip
+        return execute_fit(file, checked, render=render)
+
+    if out is not None:
+        return go(out)
+    with tempfile.TemporaryDirectory(prefix="fit-") as tmp:
+        return go(tmp)
