@@ -31,7 +31,7 @@ from workbench.study.search.context import SearchContext
 from workbench.study.search.evaluate import TrialRunner
 from workbench.study.search.optuna_driver import Searched, open_studies, run_rounds
 from workbench.study.search.pool import SearchPool
-from workbench.study.search.searchfile import SCENARIO_SPACE, SearchFile
+from workbench.study.search.searchfile import SearchFile
 from workbench.study.settings import RunSettings
 
 # use -> its module: `searched(ctx)`, `evaluator(ctx)`, `conclude(ctx, studies)`
@@ -121,16 +121,19 @@ def execute_search(
         ctx = SearchContext(file, runner, settings.quick, seeds, heldout, trials)
         use = USES[spec.use]
         searched = use.searched(ctx)
-        open_studies(out, searched, resume=settings.resume)
+        trial_store = open_studies(out, searched, resume=settings.resume)
         try:
-            run_rounds(searched, trials, spec.per_round, use.evaluator(ctx), on_round)
+            search_s = run_rounds(
+                searched, trial_store, trials, spec.per_round, use.evaluator(ctx), on_round
+            )
+            trials_s = ctx.runner.run_s
+            meta = use.conclude(ctx, searched)
         finally:
+            trial_store.close()
             if isinstance(executor, SearchPool):
-                pass
-        meta = use.conclude(ctx, searched)
-        if isinstance(executor, SearchPool):
-            executor.close()
+                executor.close()
         meta.update(common_meta(ctx, searched, settings, time.perf_counter() - start))
+        meta.update(search_s=search_s, trials_s=trials_s)
         study, outcome = outcome_of(ctx, meta, version)
         write_results(
             store,
@@ -215,7 +218,3 @@ def outcome_of(ctx: SearchContext, meta: dict[str, Any], version: str) -> tuple[
         wall_s=runner.run_s, provenance=provenance(),
     )  # fmt: skip
     return study, outcome
-
-
-def scenario_space(ctx: SearchContext) -> bool:
-    return SCENARIO_SPACE in ctx.file.search.spaces
