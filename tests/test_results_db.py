@@ -223,6 +223,28 @@ def test_a_new_key_becomes_a_column_and_reads_back_as_written(tmp_path: Path) ->
         store.save_results([{"row": _row("d", INFO_SOLVES=1.0), "trace": None}])
 
 
+def test_a_database_made_before_a_core_column_is_read_and_written(tmp_path: Path) -> None:
+    """A core column added to the schema later (max_err_steady_x) is NULL for the older rows,
+    read-only or not, and a new row stores it."""
+    store = ResultStore(tmp_path)
+    store.write_report([_row("old")], {"experiments": []})
+    store.close()
+    db = sqlite3.connect(tmp_path / "data" / "results.sqlite")
+    db.execute("DROP VIEW report")
+    db.execute('ALTER TABLE runs DROP COLUMN "max_err_steady_x"')  # as before the column
+    db.execute(S.TABLES[-1])  # the view again
+    db.commit()
+    db.close()
+    ro = ResultStore(tmp_path, readonly=True)
+    frame = ro.read_runs_table()
+    assert list(frame["run_id"]) == ["old"] and frame["max_err_steady_x"].isna().all()
+    ro.close()
+    store = ResultStore(tmp_path)
+    store.save_results([{"row": _row("new", max_err_steady_x=0.25), "trace": None}])
+    assert store.load_rows(["new"])["new"]["max_err_steady_x"] == 0.25
+    assert store.load_rows(["old"])["old"].get("max_err_steady_x") is None
+
+
 def test_resume_reads_the_cache_in_one_query(fresh: Path, monkeypatch) -> None:
     calls = []
     for name in ("load_rows", "traced", "load_trace", "read_all_runs"):

@@ -28,7 +28,8 @@ def frame(db: sqlite3.Connection, source: str = "report") -> Any:
     kinds = Q.extras(db)
     names = (*S.CORE_NAMES, *kinds)
     order = " ORDER BY scenario_digest, spec_key, seed" if source == "runs" else ""
-    cols = ", ".join(S.quote(n) for n in names)
+    absent = set(Q.missing_core(db))  # an older read-only database: those are empty
+    cols = ", ".join(f"NULL AS {S.quote(n)}" if n in absent else S.quote(n) for n in names)
     data = db.execute(f"SELECT {cols} FROM {source}{order}").fetchall()
     columns: dict[str, Any] = {}
     for i, name in enumerate(names):

@@ -52,6 +52,8 @@ def connect(path: Path, *, readonly: bool = False) -> sqlite3.Connection:
         if not readonly:
             db.execute("PRAGMA synchronous = NORMAL")
         _check_version(db, path)
+        if not readonly:
+            add_missing_core(db)
     except sqlite3.DatabaseError as exc:
         raise StoreError(f"{path}: damaged or not a results database ({short(exc)})") from None
     return db
@@ -110,6 +112,22 @@ def _check_version(db: sqlite3.Connection, path: Path) -> None:
             f"{path}: schema version {found}, this code reads version {S.SCHEMA_VERSION}; "
             "rerun `compare` or `study` into a new directory"
         )
+
+
+def missing_core(db: sqlite3.Connection) -> list[str]:
+    """The core columns the runs table lacks: added to the schema after the database was
+    made (a new metric such as max_err_steady_<axis>)."""
+    have = {row[1] for row in db.execute("PRAGMA table_info(runs)")}
+    return [name for name in S.CORE_NAMES if name not in have]
+
+
+def add_missing_core(db: sqlite3.Connection) -> None:
+    """Add the missing core columns, empty for the older rows, so an older database is read
+    and written as it always was (a reader of a read-only one selects them as NULL)."""
+    for name in missing_core(db):
+        with transaction(db):
+            if name in missing_core(db):  # another writer may have added it meanwhile
+                db.execute(f"ALTER TABLE runs ADD COLUMN {S.CORE_BY_NAME[name].ddl()}")
 
 
 @contextlib.contextmanager
