@@ -238,6 +238,7 @@ def test_a_database_made_before_a_core_column_is_read_and_written(tmp_path: Path
     ro = ResultStore(tmp_path, readonly=True)
     frame = ro.read_runs_table()
     assert list(frame["run_id"]) == ["old"] and frame["max_err_steady_x"].isna().all()
+    assert ro.validate() == {"experiments": []}  # `report` checks it before rendering
     ro.close()
     store = ResultStore(tmp_path)
     store.save_results([{"row": _row("new", max_err_steady_x=0.25), "trace": None}])

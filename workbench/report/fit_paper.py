@@ -25,7 +25,21 @@ def fit_results(out: Path) -> Results | None:
     return Results.load(out / FIT_DIR)
 
 
-def paper_blocks(w: Writer) -> list[dict[str, Any]]:
+def seeds_text(fit_seeds: list[int], report_seeds: list[int]) -> str:
+    """How the fit's held-out seeds relate to the paper report's own."""
+    if not report_seeds:
+        return ""
+    if fit_seeds == report_seeds:
+        return (
+            " Its held-out seeds are this report's, so its tables' readings are these tables' runs."
+        )
+    return (
+        f" Its held-out seeds ({len(fit_seeds)}) are not this report's ({len(report_seeds)}): "
+        "its counts for the tables' readings may differ from the tables above by seed luck."
+    )
+
+
+def paper_blocks(w: Writer, report_seeds: list[int] | None = None) -> list[dict[str, Any]]:
     blocks: list[dict[str, Any]] = [heading("All readings at once: the fit", "fit")]
     res = fit_results(w.out)
     meta = fit_meta(res) if res is not None else None
@@ -44,6 +58,7 @@ def paper_blocks(w: Writer) -> list[dict[str, Any]]:
             f"table. From the {len(res.runs)} runs of {FIT_DIR}/ (its data/results.sqlite, "
             f"exported to {FIT_DIR}/data/runs.csv; code version {settings.get('code_version')}"
             f"; its own report: {FIT_DIR}/index.html)."
+            + seeds_text(list(meta.get("confirm_seeds", [])), list(report_seeds or []))
         )
     )
     return blocks + fit_blocks.outcome_blocks(res, meta, w, "paper_fit_")

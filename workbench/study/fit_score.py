@@ -47,33 +47,52 @@ def log_distance(ours: Any, paper: Any) -> float:
     return float(np.sqrt(np.mean(np.log(a / b) ** 2)))
 
 
-def _key(controller: Any, case: Any, n: Any) -> tuple[str, int, int | None]:
-    return (str(controller), int(case), None if n is None or n != n else int(n))
+KEYS = ["trial", "controller", "noise_case", "ensemble_N"]
+NO_N = -1.0  # ensemble_N of a cell without an ensemble, as a join key (NaN never joins)
+
+
+def _normalized(frame: pd.DataFrame) -> pd.DataFrame:
+    """The cell key columns as join keys: controller text, case int, N float (NO_N: none)."""
+    out = frame.copy()
+    out["controller"] = out["controller"].astype(str)
+    out["noise_case"] = out["noise_case"].astype(int)
+    out["ensemble_N"] = pd.to_numeric(out["ensemble_N"], errors="coerce").fillna(NO_N)
+    return out
 
 
 def cell_means(runs: pd.DataFrame, windows: tuple[str, ...]) -> pd.DataFrame:
     """Per (trial, controller, case, N): seeds, ok seeds, oracle use and the mean of every
-    window's column on each axis over the ok seeds (NaN when any run of the cell is not ok).
+    window's column on each axis over the seeds (NaN when any run of the cell is not ok, or
+    the window starts after the run ends).
 
     `runs` has one row per run with columns trial, controller, noise_case, ensemble_N, status,
-    used_oracle (optional) and the window columns."""
-    rows = []
-    keys = ["trial", "controller", "noise_case", "ensemble_N"]
-    for key, g in runs.groupby(keys, sort=False, dropna=False):
-        ok = g[g["status"] == "ok"]
-        complete = len(ok) == len(g) and len(g) > 0
-        oracle = "used_oracle" in g and g["used_oracle"].astype(str).isin(["True", "true"]).any()
-        row: dict[str, Any] = dict(zip(keys, key, strict=True))
-        row.update(seeds=len(g), ok=len(ok), used_oracle=bool(oracle))
-        duration = float(g["duration"].min()) if "duration" in g else math.inf
-        for w in windows:
-            usable = complete and window_start(w) < duration
-            for ax in AXES:
-                col = window_column(w, ax)
-                vals = ok[col].astype(float) if col in ok else pd.Series(dtype=float)
-                row[f"{w}_{ax}"] = float(vals.mean()) if usable and len(vals) else math.nan
-        rows.append(row)
-    return pd.DataFrame(rows)
+    used_oracle and duration (optional) and the window columns."""
+    r = _normalized(runs)
+    r["_ok"] = r["status"] == "ok"
+    oracle = r["used_oracle"] if "used_oracle" in r else pd.Series(False, index=r.index)
+    r["_oracle"] = oracle.astype(str).isin(["True", "true"])
+    r["_duration"] = r["duration"].astype(float) if "duration" in r else math.inf
+    groups = r.groupby(KEYS, sort=False)
+    out = groups.agg(
+        seeds=("_ok", "size"),
+        ok=("_ok", "sum"),
+        used_oracle=("_oracle", "any"),
+        duration=("_duration", "min"),
+    )
+    complete = (out["ok"] == out["seeds"]) & (out["seeds"] > 0)
+    for w in windows:
+        usable = complete & (window_start(w) < out["duration"])
+        for ax in AXES:
+            col = window_column(w, ax)
+            if col not in r:
+                out[f"{w}_{ax}"] = math.nan
+                continue
+            mean = r[col].astype(float).groupby([r[k] for k in KEYS], sort=False).mean()
+            out[f"{w}_{ax}"] = mean.where(usable)
+    out = out.reset_index()
+    out["ok"] = out["ok"].astype(int)
+    out["used_oracle"] = out["used_oracle"].astype(bool)
+    return out.drop(columns="duration")
 
 
 def paper_values(paper: pd.DataFrame, table: str) -> pd.DataFrame:
@@ -82,38 +101,22 @@ def paper_values(paper: pd.DataFrame, table: str) -> pd.DataFrame:
     rows = rows[rows["value"].notna()]  # a value the paper does not print (linear z)
     out = rows[["controller", "noise_case", "ensemble_N", "axis"]].copy()
     out["paper"] = rows["value"].astype(float)
-    return out.reset_index(drop=True)
+    return _normalized(out.reset_index(drop=True))
 
 
 def value_ratios(means: pd.DataFrame, values: pd.DataFrame, window: str) -> pd.DataFrame:
-    """Per (trial, paper value): ours on the window, the paper's and the ratio."""
-    by_cell = {
-        (t, *_key(c, k, n)): r
-        for (t, c, k, n), r in zip(
-            means[["trial", "controller", "noise_case", "ensemble_N"]].itertuples(False, None),
-            means.to_dict("records"),
-            strict=True,
-        )
-    }
-    rows = []
-    for trial in dict.fromkeys(means["trial"]):
-        for v in values.itertuples(False):
-            cell = by_cell.get((trial, *_key(v.controller, v.noise_case, v.ensemble_N)))
-            ours = math.nan if cell is None else float(cell[f"{window}_{v.axis}"])
-            rows.append(
-                {
-                    "trial": trial,
-                    "window": window,
-                    "controller": v.controller,
-                    "noise_case": int(v.noise_case),
-                    "ensemble_N": v.ensemble_N,
-                    "axis": v.axis,
-                    "paper": float(v.paper),
-                    "ours": ours,
-                    "ratio": ours / float(v.paper) if math.isfinite(ours) else math.nan,
-                }
-            )
-    return pd.DataFrame(rows)
+    """Per (trial, paper value), trials in order and values in the paper's: ours on the
+    window, the paper's and the ratio (NaN where the cell has no value)."""
+    cols = {f"{window}_{a}": a for a in AXES}
+    long = means.melt(id_vars=KEYS, value_vars=list(cols), var_name="axis", value_name="ours")
+    long["axis"] = long["axis"].map(cols)
+    trials = pd.DataFrame({"trial": list(dict.fromkeys(means["trial"]))})
+    out = trials.merge(values, how="cross").merge(long, on=[*KEYS, "axis"], how="left")
+    out.insert(1, "window", window)
+    out["ours"] = out["ours"].astype(float)
+    out["ratio"] = out["ours"] / out["paper"]
+    out["ensemble_N"] = out["ensemble_N"].where(out["ensemble_N"] != NO_N)
+    return out[["trial", "window", *KEYS[1:], "axis", "paper", "ours", "ratio"]]
 
 
 def reproduces(ratio: Any) -> Any:
@@ -135,23 +138,34 @@ def scores(
     values = paper_values(paper, table)
     ratios = pd.concat([value_ratios(means, values, w) for w in windows], ignore_index=True)
     oracle_runs = set(means.loc[means["used_oracle"], "trial"])
-    rows = []
-    for (trial, window), g in ratios.groupby(["trial", "window"], sort=False):
-        good = reproduces(g["ratio"])
-        row = {
-            "trial": trial,
-            "window": window,
-            "distance": log_distance(g["ours"], g["paper"]),
-            "values": len(g),
-            "with value": int(np.isfinite(g["ratio"].astype(float)).sum()),
-            "reproduce": int(good.sum()),
-            "realizable": trial not in oracle_trials and trial not in oracle_runs,
-        }
-        for ctrl, h in g.groupby("controller", sort=False):
-            row[f"reproduce {ctrl}"] = int(reproduces(h["ratio"]).sum())
-            row[f"values {ctrl}"] = len(h)
-        rows.append(row)
-    table_scores = pd.DataFrame(rows)
+    r = ratios.copy()
+    ratio = r["ratio"].astype(float).to_numpy()
+    r["_has"] = np.isfinite(ratio) & (ratio > 0)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        r["_log2"] = np.where(r["_has"], np.log(np.where(r["_has"], ratio, 1.0)) ** 2, np.nan)
+    r["_good"] = reproduces(ratio)
+    keys = ["trial", "window"]
+    table_scores = r.groupby(keys, sort=False).agg(
+        values=("paper", "size"),
+        **{"with value": ("_has", "sum")},
+        reproduce=("_good", "sum"),
+        _mean=("_log2", "mean"),
+    )
+    full = table_scores["with value"] == table_scores["values"]
+    table_scores.insert(0, "distance", np.where(full, np.sqrt(table_scores["_mean"]), math.inf))
+    table_scores = table_scores.drop(columns="_mean").reset_index()
+    for col in ("with value", "reproduce"):
+        table_scores[col] = table_scores[col].astype(int)
+    realizable = ~table_scores["trial"].isin(set(oracle_trials) | oracle_runs)
+    table_scores["realizable"] = realizable.to_numpy()
+    per = r.groupby([*keys, "controller"], sort=False).agg(
+        reproduce=("_good", "sum"), values=("paper", "size")
+    )
+    for ctrl in dict.fromkeys(r["controller"]):
+        mine = per.xs(ctrl, level="controller")
+        for what in ("reproduce", "values"):
+            col = mine[what].reindex(pd.MultiIndex.from_frame(table_scores[keys]))
+            table_scores[f"{what} {ctrl}"] = col.fillna(0).astype(int).to_numpy()
     table_scores = table_scores.sort_values("distance", kind="stable").reset_index(drop=True)
     return table_scores, ratios
 

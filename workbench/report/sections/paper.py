@@ -292,7 +292,7 @@ def render(res: tables.Results, w: Writer, study: dict[str, Any]) -> list[dict[s
         reading.append(heading(exp["title"], exp["name"]))
         reading += experiment_blocks(res, exp, w)
         reading += audit.closer_blocks(res, exp)
-    reading += fit_paper.paper_blocks(w)
+    reading += fit_paper.paper_blocks(w, res.manifest.get("settings", {}).get("seed_list"))
     reading += audit.window_blocks(res, w)
     sections.append({"id": "reproducing", "title": "Reproducing the paper", "blocks": reading})
     sections.insert(2, audit.unsettled_section(res, w))

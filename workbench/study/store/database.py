@@ -190,8 +190,9 @@ class ResultStore:
                     f"{self.path}: damaged (no list of experiments); rerun `compare`"
                 )
             db = self._conn()
-            counts = db.execute(S.violations_sql()).fetchone()
-            for col, n in zip(S.violation_columns(), counts, strict=True):
+            absent = frozenset(Q.missing_core(db))  # an older read-only database
+            counts = db.execute(S.violations_sql(absent=absent)).fetchone()
+            for col, n in zip(S.violation_columns(absent), counts, strict=True):
                 if n:
                     raise Q.StoreError(
                         f"{self.path}: damaged ({n} runs with {col.name} outside "

@@ -240,11 +240,12 @@ def check_core(row: dict[str, Any]) -> str | None:
     return None
 
 
-def violations_sql(table: str = "runs") -> str:
+def violations_sql(table: str = "runs", absent: frozenset[str] = frozenset()) -> str:
     """One query: per core column, how many stored rows break its rule (0 for a database
-    written through the schema; a file edited around its checks shows here)."""
+    written through the schema; a file edited around its checks shows here). `absent`: core
+    columns an older database does not have (nothing to check)."""
     terms = []
-    for col in CORE:
+    for col in violation_columns(absent):
         rule = [f"coalesce(NOT ({col.check}), 0)"] if col.check else []
         if col.not_null:
             rule.append(f"({quote(col.name)} IS NULL)")
@@ -257,6 +258,10 @@ def violations_sql(table: str = "runs") -> str:
     return f"SELECT {', '.join(terms)} FROM {table}"
 
 
-def violation_columns() -> list[Column]:
+def violation_columns(absent: frozenset[str] = frozenset()) -> list[Column]:
     """The columns of `violations_sql`, in its order."""
-    return [c for c in CORE if c.check or c.not_null or (c.sql != "TEXT" and not c.flag)]
+    return [
+        c
+        for c in CORE
+        if (c.check or c.not_null or (c.sql != "TEXT" and not c.flag)) and c.name not in absent
+    ]
