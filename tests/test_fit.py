@@ -17,8 +17,9 @@ from workbench.report.blocks import Writer
 from workbench.report.fit_outcome import experiment_runs, fit_meta, grid_scores
 from workbench.report.fit_paper import FIT_DIR, paper_blocks
 from workbench.report.tables import Results, paper_tables
-from workbench.study.fit import FitError, FitRequest, fit_space, unrealizable
+from workbench.study.fit import FitError, FitRequest, fit_space
 from workbench.study.fit_file import parse_fit
+from workbench.study.fit_readings import unrealizable
 from workbench.study.fit_run import choose
 from workbench.study.fit_score import log_distance, scores
 from workbench.study.studyfile import StudyError

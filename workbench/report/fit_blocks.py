@@ -12,7 +12,7 @@ from workbench.report.blocks import Writer, bullet_list, fmt, heading, para
 from workbench.report.fit_outcome import confirmed, grid_scores, steady_start, value_effects
 from workbench.report.tables import Results
 from workbench.report.yardsticks import CONTROLLER_NAMES
-from workbench.study.fit import doc_of
+from workbench.study.fit_readings import doc_of
 from workbench.study.fit_score import BAND
 
 TABLE_NAMES = {"table3": "Table 3", "table5": "Table 5", "table7": "Table 7"}

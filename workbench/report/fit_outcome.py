@@ -11,7 +11,8 @@ from typing import Any
 import pandas as pd
 
 from workbench.report.tables import Results
-from workbench.study.fit import confirm_name, describe, unrealizable
+from workbench.study.fit import confirm_name
+from workbench.study.fit_readings import describe, unrealizable
 from workbench.study.fit_score import scores
 
 FIT_SECTION = "fit"

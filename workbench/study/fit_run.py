@@ -29,8 +29,8 @@ from workbench.study.fit import (
     confirm_experiment,
     fit_experiments,
     request_meta,
-    unrealizable,
 )
+from workbench.study.fit_readings import unrealizable
 from workbench.study.fit_score import closest, scores
 from workbench.study.outdir import Owner
 from workbench.study.settings import RunSettings
