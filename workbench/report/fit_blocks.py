@@ -85,15 +85,18 @@ def sentences(table: pd.DataFrame) -> list[str]:
             )
         seeds = int(g["seeds"].max())
         out.append(f"{name} ({seeds} held-out seeds): " + "; ".join(parts) + ".")
-    enkf = table[table["what"] == "closest"]
-    if len(enkf) and enkf["EnKF-TDE values"].sum():
-        base = table[table["what"] == "the tables' readings"]
-        out.append(
-            f"EnKF-TDE cells within the band over these tables: "
-            f"{int(base['EnKF-TDE reproduce'].sum())} of {int(base['EnKF-TDE values'].sum())} "
-            f"with the tables' readings, {int(enkf['EnKF-TDE reproduce'].sum())} of "
-            f"{int(enkf['EnKF-TDE values'].sum())} with each table's closest combination."
-        )
+    counts = []
+    for what, text in (
+        ("the tables' readings", "with the tables' readings"),
+        ("closest", "with each table's closest combination"),
+        ("closest realizable", "with each table's closest realizable one"),
+    ):
+        g = table[table["what"] == what]
+        if len(g) and g["EnKF-TDE values"].sum():
+            got, of = int(g["EnKF-TDE reproduce"].sum()), int(g["EnKF-TDE values"].sum())
+            counts.append(f"{got} of {of} {text}")
+    if counts:
+        out.append("EnKF-TDE cells within the band over these tables: " + ", ".join(counts) + ".")
     return out
 
 
