@@ -6,7 +6,6 @@ import math
 from html.parser import HTMLParser
 from pathlib import Path
 
-import numpy as np
 import pandas as pd
 import pytest
 
@@ -71,7 +70,7 @@ name = "tdc"
 [[controller]]
 label = "EnKF"
 name = "enkf_tde"
-options = { n_ensemble = 20 }
+estimator_options = { n_ensemble = 20 }
 """
 
 
@@ -119,9 +118,12 @@ def test_example_table_cell_recomputed_from_runs_csv(example_report):
     assert len(mine) == 2  # quick mode: 2 seeds
     values = mine["rms_steady_y"].to_numpy(float)
     mean = values.mean()
-    half = 12.706204736174707 * values.std(ddof=1) / math.sqrt(2)  # t(0.975, 1 dof)
+    # on the log scale (an RMS is positive): h = t(0.975, 1 dof) s / (mean sqrt(n))
+    h = 12.706204736174707 * values.std(ddof=1) / (mean * math.sqrt(2))
     assert row["rms_steady_y_mean"] == pytest.approx(mean, rel=1e-12)
-    assert row["rms_steady_y_lo"] == pytest.approx(mean - half, rel=1e-9)
+    assert row["rms_steady_y_lo"] == pytest.approx(mean * math.exp(-h), rel=1e-9)
+    assert row["rms_steady_y_hi"] == pytest.approx(mean * math.exp(h), rel=1e-9)
+    assert row["rms_steady_y_lo"] > 0
     md = (out / "tables" / "study_summary.md").read_text()
     assert f"{mean:.4g}" in md
 
@@ -148,13 +150,15 @@ name = "paper-case2"
 field = "T"
 values = [0.01, 0.02]
 [[sweep]]
-field = "controller.EnKF.n_ensemble"
+field = "controller.EnKF.estimator_options.n_ensemble"
 values = [10, 20, 40]
 """
     )
     study = load_study_file(write(tmp_path, text))
     assert points(study) == [
-        {"T": t, "controller.EnKF.n_ensemble": n} for t in (0.01, 0.02) for n in (10, 20, 40)
+        {"T": t, "controller.EnKF.estimator_options.n_ensemble": n}
+        for t in (0.01, 0.02)
+        for n in (10, 20, 40)
     ]
     cells = to_study(study).experiments[0].cells
     assert len(cells) == 2 * 3 * 2 * 2  # T x n_ensemble x scenarios x controllers
@@ -163,7 +167,7 @@ values = [10, 20, 40]
     assert ("case 2", 0.02, 40, "EnKF") in labels
     cell = next(c for c in cells if tuple(c.labels.values()) == ("case 2", 0.02, 40, "EnKF"))
     assert cell.scenario.T == 0.02 and cell.scenario.noise_case == 2
-    assert cell.spec.options == {"n_ensemble": 40}
+    assert cell.spec.options == {"estimator_options": {"n_ensemble": 40}}
     tdc = [c for c in cells if c.labels["controller"] == "TDC" and c.labels["T"] == 0.01]
     assert len({(c.scenario.digest(), c.spec.key()) for c in tdc}) == 2  # one run per scenario
 
@@ -210,11 +214,13 @@ def test_paired_comparison_matches_per_seed_rows(tmp_path):
     a = runs[runs["spec_key"] == row["spec_key"]].set_index("seed")["rms_whole_x"]
     b = runs[runs["spec_key"] == row["baseline_spec_key"]].set_index("seed")["rms_whole_x"]
     assert list(a.index) == list(b.index) == [0, 1, 2]
-    diff = [a[s] - b[s] for s in range(3)]
-    ratio = [a[s] / b[s] for s in range(3)]
-    assert row["diff_mean"] == pytest.approx(np.mean(diff), rel=1e-12)
-    assert (row["diff_lo"], row["diff_hi"]) == pytest.approx(t_interval(diff)[1:], rel=1e-9)
-    assert row["ratio_mean"] == pytest.approx(np.mean(ratio), rel=1e-12)
+    # an RMS is positive: the geometric mean of the per-seed ratios, a t-interval on the logs
+    logs = [math.log(a[s] / b[s]) for s in range(3)]
+    m, lo, hi = t_interval(logs)
+    assert row["ratio_mean"] == pytest.approx(math.exp(m), rel=1e-12)
+    assert (row["ratio_lo"], row["ratio_hi"]) == pytest.approx((math.exp(lo), math.exp(hi)))
+    assert math.isnan(row["diff_mean"])  # one statistic per quantity: no linear difference
+    assert row["n_better"] == sum(v < 0 for v in logs)
     assert row["pairs"] == 3
     assert row["controller"] == "EnKF" and row["baseline"] == "TDC"
 
@@ -233,15 +239,16 @@ BAD = {
         "[[sweep]] 1 field = 'T' value -0.5",
     ),
     "sweep option out of range": (
-        SMALL + '[[sweep]]\nfield = "controller.EnKF.n_ensemble"\nvalues = [20, 1]\n',
-        "[[sweep]] 1 field = 'controller.EnKF.n_ensemble' value 1",
+        SMALL
+        + '[[sweep]]\nfield = "controller.EnKF.estimator_options.n_ensemble"\nvalues = [20, 1]\n',
+        "[[sweep]] 1 field = 'controller.EnKF.estimator_options.n_ensemble' value 1",
     ),
     "unknown controller": (
         SMALL.replace('name = "enkf_tde"', 'name = "enkf_tdee"'),
         "[[controller]] 2 name = 'enkf_tdee': unknown controller",
     ),
     "unknown option": (
-        SMALL.replace("n_ensemble = 20 }", "n_ensemble = 20, gain = 2 }"),
+        SMALL.replace("estimator_options = {", "options = { gain = 2 }\nestimator_options = {"),
         "[[controller]] 2 ('EnKF') options",
     ),
     "option of the wrong type": (
@@ -398,4 +405,5 @@ def test_schema_matches_the_parser_and_the_examples():
         for key, fields in entry.items():
             for item in data.get(key, []):
                 assert set(item) <= set(fields), (path.name, key, item)
-        assert set(data.get("metrics", [])) <= set(props["metrics"]["items"]["enum"])
+        builtin = set(props["metrics"]["items"]["anyOf"][0]["enum"])
+        assert {m for m in data.get("metrics", []) if ".py:" not in m} <= builtin

@@ -13,6 +13,7 @@ stays light (no pandas, matplotlib or solvers until a function needs them):
     assert_bounded(controller, space, bound, budget=..., seeds=...) -> the worst case found,
         or AssertionError naming the case that leaves the bound (workbench.testing)
     load_results(out_dir) -> pandas.DataFrame (the runs of a compare or study output directory)
+    metric(unit=..., lower_is_better=...) -> a decorator declaring a study metric (docs/studies.md)
 
 The gymnasium environment is imported by name (it needs the optional extra `[gym]`):
 `import workbench.gym` -> `AUVEnv`, `PolicyController`. Plug-in controllers import from
@@ -31,6 +32,7 @@ __all__ = [
     "load_results",
     "load_scenario",
     "make_controller",
+    "metric",
     "plot_trace",
     "run",
     "run_search",
@@ -49,6 +51,7 @@ _WHERE = {
     "run_search": "workbench.study.search.api",
     "assert_bounded": "workbench.testing",
     "load_results": "workbench.study.store.frames",
+    "metric": "workbench.study.metric_registry",
     "Scenario": "workbench.sim.scenario",
     "Trace": "workbench.sim.trace",
 }

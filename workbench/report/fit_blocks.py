@@ -8,7 +8,7 @@ from typing import Any
 
 import pandas as pd
 
-from workbench.report.blocks import Writer, bullet_list, fmt, heading, para
+from workbench.report.blocks import Block, Writer, bullet_list, fmt, heading, para
 from workbench.report.fit_outcome import confirmed, grid_scores, steady_start, value_effects
 from workbench.report.tables import Results
 from workbench.report.yardsticks import CONTROLLER_NAMES
@@ -148,9 +148,7 @@ def method_text(meta: dict[str, Any]) -> str:
     )
 
 
-def outcome_blocks(
-    res: Results, meta: dict[str, Any], w: Writer, prefix: str
-) -> list[dict[str, Any]]:
+def outcome_blocks(res: Results, meta: dict[str, Any], w: Writer, prefix: str) -> list[Block]:
     """The method, one sentence per table and the summary table."""
     table = summary(res, meta)
     if table.empty:
@@ -169,11 +167,9 @@ def outcome_blocks(
     ]
 
 
-def table_blocks(
-    res: Results, meta: dict[str, Any], w: Writer, prefix: str
-) -> list[dict[str, Any]]:
+def table_blocks(res: Results, meta: dict[str, Any], w: Writer, prefix: str) -> list[Block]:
     """Per table: its space, the per-value ratios of the confirmed combinations and the grid."""
-    blocks: list[dict[str, Any]] = []
+    blocks: list[Block] = []
     for table in meta.get("tables", []):
         name = TABLE_NAMES.get(table["table"], table["table"])
         blocks.append(heading(f"{name}: the fit", f"{prefix}{table['table']}"))

@@ -7,10 +7,9 @@ reads that database (read only) and recomputes every number from its runs, namin
 from __future__ import annotations
 
 from pathlib import Path
-from typing import Any
 
 from workbench.report import fit_blocks
-from workbench.report.blocks import Writer, heading, para
+from workbench.report.blocks import Block, Writer, heading, para
 from workbench.report.fit_outcome import fit_meta
 from workbench.report.tables import Results
 from workbench.study.store import DB_NAME
@@ -39,8 +38,8 @@ def seeds_text(fit_seeds: list[int], report_seeds: list[int]) -> str:
     )
 
 
-def paper_blocks(w: Writer, report_seeds: list[int] | None = None) -> list[dict[str, Any]]:
-    blocks: list[dict[str, Any]] = [heading("All readings at once: the fit", "fit")]
+def paper_blocks(w: Writer, report_seeds: list[int] | None = None) -> list[Block]:
+    blocks: list[Block] = [heading("All readings at once: the fit", "fit")]
     res = fit_results(w.out)
     meta = fit_meta(res) if res is not None else None
     if res is None or meta is None:

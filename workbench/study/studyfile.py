@@ -5,14 +5,15 @@ Read with tomllib: nothing in the file is executed except the controller files i
 file, the key, the value and what is allowed; the scenario and controller validators are reused
 (each sweep value builds its scenario or controller at load time), never duplicated here.
 The reading is split by table: studyfile_model.py (keys and the result), studyfile_scenarios.py,
-studyfile_controllers.py, studyfile_sweeps.py, and studyfile_expand.py (the cells); their
+studyfile_controllers.py, studyfile_sweeps.py, studyfile_metrics.py, and studyfile_expand.py
+(the cells); their
 public names are importable from here.
 
     title = "Helix under a current"        # required
     description = "..."                     # optional
     seeds = 20                              # a count (seeds 0..n-1) or a list of seeds
     baseline = "TDC"                        # a controller label (default: the first controller)
-    metrics = ["rms_whole", "rms_steady"]   # see METRICS
+    metrics = ["rms_whole", "rms_steady"]   # see METRICS, or "my_metrics.py:function"
     steady_start = 20.0                     # optional: every scenario's steady window, s
     tau_max = 300.0                         # optional: one thrust limit (N) for plant and laws
     [[scenario]]
@@ -40,6 +41,7 @@ from typing import Any
 
 from workbench.study.studyfile_controllers import read_controllers
 from workbench.study.studyfile_expand import points, to_study
+from workbench.study.studyfile_metrics import read_metrics
 from workbench.study.studyfile_model import (
     CONTROLLER_KEYS,
     CONTROLLER_ORDER,
@@ -109,14 +111,7 @@ def parse_study(data: dict[str, Any], path: Path) -> StudyFile:
     if not isinstance(description, str):
         raise fail(f"description = {description!r}: expected a string")
     seeds = parse_seeds(data.get("seeds", 20), "seeds", fail)
-    metrics = data.get("metrics", list(DEFAULT_METRICS))
-    if not isinstance(metrics, list) or not metrics:
-        raise fail(f"metrics = {metrics!r}: expected a non-empty list of {', '.join(METRICS)}")
-    for m in metrics:
-        if m not in METRICS:
-            raise fail(f"metrics: {m!r}: unknown metric; allowed: {', '.join(METRICS)}")
-    if len(set(metrics)) != len(metrics):
-        raise fail(f"metrics = {metrics!r}: a metric is listed twice")
+    metrics, metric_specs = read_metrics(data.get("metrics", list(DEFAULT_METRICS)), path, fail)
     steady = data.get("steady_start")
     if steady is not None and (isinstance(steady, bool) or not isinstance(steady, int | float)):
         raise fail(f"steady_start = {steady!r}: expected a number of seconds")
@@ -146,6 +141,7 @@ def parse_study(data: dict[str, Any], path: Path) -> StudyFile:
         controllers=tuple(controllers),
         sweeps=tuple(sweeps),
         sources=tuple(sources),
+        metric_specs=metric_specs,
     )
 
 

@@ -10,18 +10,12 @@ from typing import Any
 from workbench.errors import UserError
 from workbench.sim.registry import ControllerSpec
 from workbench.sim.scenario import Scenario
+from workbench.study.metric_registry import BUILTINS, DEFAULT_METRICS, Metric
 from workbench.study.sweeps import ESTIMATOR_OPTIONS, Sweep
 
-# metric name -> (row columns, per axis?, unit, description)
-METRICS: dict[str, tuple[str, bool, str, str]] = {
-    "rms_whole": ("rms_whole", True, "m", "RMS position error over the whole run"),
-    "rms_steady": ("rms_steady", True, "m", "RMS position error over the steady window"),
-    "max_err": ("max_err", True, "m", "largest absolute position error"),
-    "effort": ("effort", False, "N", "RMS of |tau| over the run"),
-    "saturation": ("saturation", False, "share", "share of steps with an axis at the limit"),
-    "step_time": ("step_us_mean", False, "us", "mean per-step controller compute time"),
-}
-DEFAULT_METRICS = ("rms_whole", "rms_steady")
+# the built-in metrics (workbench.study.metric_registry: unit, direction, per axis, source);
+# a study may also name path.py:function or an installed metric (entry points)
+METRICS: dict[str, Metric] = BUILTINS
 MAX_SEEDS = 100_000
 MAX_CELLS = 20000
 
@@ -30,7 +24,8 @@ TOP_KEYS = {
     "description": "a paragraph shown under the title (text)",
     "seeds": f"a count 1..{MAX_SEEDS} (seeds 0..n-1) or a list of distinct seeds >= 0",
     "baseline": "the controller label every other controller is compared with, per seed",
-    "metrics": f"list of: {', '.join(METRICS)} (default: {', '.join(DEFAULT_METRICS)})",
+    "metrics": f"list of: {', '.join(METRICS)}, path.py:function or an installed metric "
+    f"(default: {', '.join(DEFAULT_METRICS)})",
     "steady_start": "start of the steady-state RMS window in s, for every scenario",
     "tau_max": "one thrust limit in N for the plant and every controller: each scenario's "
     "tau_max and the tau_limit option of a controller that has one (the MPC)",
@@ -70,12 +65,15 @@ class StudyFile:
     description: str
     seeds: tuple[int, ...]
     baseline: str
-    metrics: tuple[str, ...]
+    metrics: tuple[str, ...]  # metric names, in the file's order
     steady_start: float | None
     scenarios: tuple[ScenarioEntry, ...]
     controllers: tuple[ControllerEntry, ...]
     sweeps: tuple[Sweep, ...]
     sources: tuple[str, ...]  # controller files (absolute path:Class), for the registry
+    # (name, spec) of each metric that is not built-in: an absolute path.py:function or an
+    # entry point name, so a report re-rendered later loads the same function
+    metric_specs: tuple[tuple[str, str], ...] = ()
 
     @property
     def name(self) -> str:

@@ -6,17 +6,12 @@ from __future__ import annotations
 from typing import Any
 
 from workbench.report import fit_blocks
-from workbench.report.blocks import Writer
+from workbench.report.blocks import Section, Writer, section
 from workbench.report.tables import Results
 
 
-def render(res: Results, w: Writer, study: dict[str, Any]) -> list[dict[str, Any]]:
+def render(res: Results, w: Writer, study: dict[str, Any]) -> list[Section]:
     meta = study.get("meta", {})
-    return [
-        {
-            "id": "fit",
-            "title": "Which readings of the paper come closest to its tables",
-            "blocks": fit_blocks.outcome_blocks(res, meta, w, "fit_")
-            + fit_blocks.table_blocks(res, meta, w, "fit_"),
-        }
-    ]
+    blocks = fit_blocks.outcome_blocks(res, meta, w, "fit_")
+    blocks += fit_blocks.table_blocks(res, meta, w, "fit_")
+    return [section("fit", "Which readings of the paper come closest to its tables", blocks)]
