@@ -10,31 +10,30 @@ from __future__ import annotations
 from typing import Any
 
 from workbench.report import figures, search_tables
-from workbench.report.blocks import Writer, ci, fmt, para
+from workbench.report.blocks import Block, Section, Writer, bullet_list, ci, fmt, para, pre, section
 from workbench.report.search_figures import fig_history
 from workbench.report.tables import Results
 from workbench.study.search.space import describe
 
 
-def render(res: Results, w: Writer, study: dict[str, Any]) -> list[dict[str, Any]]:
+def render(res: Results, w: Writer, study: dict[str, Any]) -> list[Section]:
     meta = study["meta"]
     sections = [
-        {"id": "search_setup", "title": study["title"], "blocks": _setup(study)},
-        {"id": "search_history", "title": "Search", "blocks": _history(w, meta)},
+        section("search_setup", study["title"], _setup(study)),
+        section("search_history", "Search", _history(w, meta)),
     ]
     if meta.get("use") == "tune":
-        sections.append({"id": "search_tune", "title": "Tuned on training seeds, confirmed on "
-                         "held-out seeds", "blocks": _tune(res, w, study)})  # fmt: skip
+        title = "Tuned on training seeds, confirmed on held-out seeds"
+        sections.append(section("search_tune", title, _tune(res, w, study)))
     elif meta.get("use") == "stress":
-        sections.append({"id": "search_stress", "title": "Worst case",
-                         "blocks": _stress(res, w, meta)})  # fmt: skip
+        sections.append(section("search_stress", "Worst case", _stress(res, w, meta)))
     return sections
 
 
-def _setup(study: dict[str, Any]) -> list[dict[str, Any]]:
+def _setup(study: dict[str, Any]) -> list[Block]:
     meta = study["meta"]
     s = meta["search"]
-    blocks: list[dict[str, Any]] = [para(study["description"])] if study.get("description") else []
+    blocks: list[Block] = [para(study["description"])] if study.get("description") else []
     items = [
         f"study file: {meta['file']}; use: {s['use']}"
         + (
@@ -60,7 +59,7 @@ def _setup(study: dict[str, Any]) -> list[dict[str, Any]]:
         f"{fmt(meta.get('search_s'), 3)} s in the sampler and its storage, "
         f"{fmt(meta['wall_s'], 3)} s in all (wall clock, this run)"
     )
-    blocks.append({"kind": "list", "items": items})
+    blocks.append(bullet_list(items))
     return blocks
 
 
@@ -78,9 +77,9 @@ def _seeds(seeds: list[int]) -> str:
     return ", ".join(map(str, seeds))
 
 
-def _history(w: Writer, meta: dict[str, Any]) -> list[dict[str, Any]]:
+def _history(w: Writer, meta: dict[str, Any]) -> list[Block]:
     label = meta["search"]["objective"]["label"]
-    blocks: list[dict[str, Any]] = []
+    blocks: list[Block] = []
     title = f"Objective vs trial: {label}"
     blocks.append(w.figure("search_history", fig_history(meta["studies"], title, "value"), title))
     head, rows = ["search", "parameter", "importance"], []
@@ -105,10 +104,10 @@ def _history(w: Writer, meta: dict[str, Any]) -> list[dict[str, Any]]:
     return blocks
 
 
-def _tune(res: Results, w: Writer, study: dict[str, Any]) -> list[dict[str, Any]]:
+def _tune(res: Results, w: Writer, study: dict[str, Any]) -> list[Block]:
     meta = study["meta"]
     table = search_tables.heldout_table(res, study)
-    blocks: list[dict[str, Any]] = [
+    blocks: list[Block] = [
         para(
             "Each controller was searched over its own options with the same number of trials "
             "on the training seeds; its best point then ran on the held-out seeds, beside its "
@@ -186,7 +185,7 @@ def _trace(res: Results, rid: str) -> dict[str, Any] | None:
     return None if res.store is None else res.store.load_trace(rid)
 
 
-def _stress(res: Results, w: Writer, meta: dict[str, Any]) -> list[dict[str, Any]]:
+def _stress(res: Results, w: Writer, meta: dict[str, Any]) -> list[Block]:
     worst = meta.get("worst")
     if worst is None:
         return [para("No trial finished: no worst case.")]
@@ -199,7 +198,7 @@ def _stress(res: Results, w: Writer, meta: dict[str, Any]) -> list[dict[str, Any
         if meta["falsified"]
         else f"within the bound {fmt(bound)}: no trial falsified it"
     )
-    blocks: list[dict[str, Any]] = [
+    blocks: list[Block] = [
         para(
             f"{meta['controller']}: the largest {meta['search']['objective']['label']} found is "
             f"{fmt(meta['worst']['trial_value'])} (trial {worst['trial']}), at "
@@ -213,7 +212,7 @@ def _stress(res: Results, w: Writer, meta: dict[str, Any]) -> list[dict[str, Any
             f"(the file's `seed`), with the controller's options "
             f"{meta.get('controller_options') or 'at their defaults'}."
         ),
-        {"kind": "pre", "text": meta["scenario_toml"]},
+        pre(meta["scenario_toml"]),
     ]
     trace = _trace(res, worst["run_ids"][0]) if worst["run_ids"] else None
     title = f"Worst case: {describe(worst['point'])}, seed {worst['seed']}"
