@@ -272,3 +272,20 @@ def test_run_fit_file_from_a_dict(tmp_path):
     assert fit_meta(res)["confirm_seeds"] == [0, 1]
     with pytest.raises(StudyError, match='needs \\[search\\] use = "fit"'):
         run_fit_file({"title": "t", "search": {"use": "tune"}})
+
+
+def test_resume_reuses_every_run_and_chooses_the_same(fitted, tmp_path):
+    from workbench.study.fit_file import execute_fit, load_fit_file
+    from workbench.study.settings import run_settings
+    from workbench.study.studyfile import MAX_SEEDS
+
+    out, res = fitted
+    again = tmp_path / "again"
+    shutil.copytree(out, again)
+    todo: list[int] = []  # the runs each pass has to simulate
+    settings = run_settings(
+        out=again, seeds_max=MAX_SEEDS, quick=True, jobs=1, timing_reps=None, resume=True
+    )
+    run = execute_fit(load_fit_file(EXAMPLE), settings, progress=lambda n: todo.append(n))
+    assert todo == [0, 0] and run.outcome.reused == len(run.outcome.tasks)
+    assert fit_meta(Results.load(again))["chosen"] == fit_meta(res)["chosen"]
