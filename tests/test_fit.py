@@ -47,6 +47,11 @@ def test_example_runs_quick_and_reports_three_combinations(fitted):
     assert (summary["seeds"] == 2).all()
     text = (out / "index.html").read_text()
     assert "Which readings of the paper come closest" in text
+    trial_runs = pd.read_csv(out / "tables" / "fit_trial_runs.csv")
+    runs = pd.read_csv(out / "data" / "runs.csv")
+    assert set(trial_runs["run_id"]) == set(runs["run_id"])  # every run, under its trials
+    assert set(trial_runs["trial"]) == {e["name"] for e in res.experiments("fit")}
+    assert len(trial_runs[trial_runs["trial"] == "fit_table5_000"]) == 9  # 9 cells x 1 seed
     # the closest has the smallest distance of the grid on the fit seeds
     grid = grid_scores(res, meta["tables"][0])
     best = grid.iloc[0]
