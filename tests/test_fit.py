@@ -254,8 +254,10 @@ def test_value_effects_are_the_smallest_distance_per_value(fitted):
     )
 
 
-def test_run_fit_file_from_a_dict(tmp_path):
-    from workbench.study.fit_file import run_fit_file
+def test_run_fit_from_a_dict(tmp_path):
+    import workbench
+
+    run_fit = workbench.run_fit
 
     data = {
         "title": "two positions",
@@ -267,7 +269,7 @@ def test_run_fit_file_from_a_dict(tmp_path):
             "space": {"table7": {"position": ["measured"], "windows": ["steady"]}},
         },
     }
-    run = run_fit_file(data, quick=True, out=tmp_path / "o")
+    run = run_fit(data, quick=True, out=tmp_path / "o")
     meta = run.study.meta
     assert [t["combinations"] for t in meta["tables"]] == [
         [{"position": "dead_reckoned"}, {"position": "measured"}]
@@ -276,7 +278,7 @@ def test_run_fit_file_from_a_dict(tmp_path):
     res = Results.load(tmp_path / "o")
     assert fit_meta(res)["confirm_seeds"] == [0, 1]
     with pytest.raises(StudyError, match='needs \\[search\\] use = "fit"'):
-        run_fit_file({"title": "t", "search": {"use": "tune"}})
+        run_fit({"title": "t", "search": {"use": "tune"}})
 
 
 def test_resume_reuses_every_run_and_chooses_the_same(fitted, tmp_path):

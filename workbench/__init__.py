@@ -10,6 +10,8 @@ stays light (no pandas, matplotlib or solvers until a function needs them):
     run_seeds(scenario, controller, seeds=range(20), jobs=1) -> pandas.DataFrame
     run_study(path_or_dict, *, seeds=None, quick=False, jobs=1, out=None) -> pandas.DataFrame
     run_search(path_or_dict, *, quick=False, jobs=1, out=None) -> SearchRun (tune or stress)
+    run_fit(path_or_dict, *, quick=False, jobs=1, out=None) -> FitRun (the paper's readings
+        fitted to its tables, docs/search.md)
     assert_bounded(controller, space, bound, budget=..., seeds=...) -> the worst case found,
         or AssertionError naming the case that leaves the bound (workbench.testing)
     load_results(out_dir) -> pandas.DataFrame (the runs of a compare or study output directory)
@@ -35,6 +37,7 @@ __all__ = [
     "metric",
     "plot_trace",
     "run",
+    "run_fit",
     "run_search",
     "run_seeds",
     "run_study",
@@ -49,6 +52,7 @@ _WHERE = {
     "plot_trace": "workbench.api",
     "run_study": "workbench.study.api",
     "run_search": "workbench.study.search.api",
+    "run_fit": "workbench.study.fit_file",
     "assert_bounded": "workbench.testing",
     "load_results": "workbench.study.store.frames",
     "metric": "workbench.study.metric_registry",

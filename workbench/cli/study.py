@@ -21,7 +21,6 @@ from workbench.cli.run_flags import (
     progress_bar,
     settings_from_args,
 )
-from workbench.study import fit_file
 from workbench.study.api import default_out, execute_study, load_study
 from workbench.study.engine import RunsInterrupted, all_failed
 from workbench.study.studyfile import MAX_SEEDS
@@ -38,6 +37,7 @@ def configure(parser: argparse.ArgumentParser) -> None:
 
 def execute(args: argparse.Namespace) -> int:
     from workbench.report.html import render_report
+    from workbench.study import fit_file
     from workbench.study.search.api import is_search
 
     start = time.perf_counter()
@@ -76,6 +76,7 @@ def execute(args: argparse.Namespace) -> int:
 def execute_fit(args: argparse.Namespace, start: float) -> int:
     """A study file with [search] use = "fit": the paper's readings fitted to its tables."""
     from workbench.report.html import render_report
+    from workbench.study import fit_file
 
     file = fit_file.load_fit_file(args.file)
     out = args.out if args.out is not None else default_out(args.file)

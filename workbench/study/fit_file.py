@@ -31,7 +31,7 @@ from typing import Any
 
 from workbench.study.assumptions import study_assumptions
 from workbench.study.fit import FitError, FitRequest, check_table, fit_space
-from workbench.study.fit_run import FitRun, run_fit
+from workbench.study.fit_run import FitRun, run_passes
 from workbench.study.outdir import Owner
 from workbench.study.settings import RunSettings, run_settings
 from workbench.study.studyfile import MAX_SEEDS, StudyError, parse_seeds
@@ -180,7 +180,7 @@ def execute_fit(
             "--seeds: not used by a fit; give [search] seeds and heldout_seeds in the file"
         )
     owner = Owner("study", str(file.path.resolve()), file.title)
-    return run_fit(
+    return run_passes(
         req,
         settings,
         title=file.title,
@@ -211,7 +211,7 @@ def load_fit(source: str | Path | dict[str, Any] | FitFile) -> FitFile:
     return load_fit_file(source)
 
 
-def run_fit_file(
+def run_fit(
     source: str | Path | dict[str, Any] | FitFile,
     *,
     quick: bool = False,

@@ -130,7 +130,7 @@ class FitRun:
     outcome: Outcome
 
 
-def run_fit(
+def run_passes(
     req: FitRequest,
     settings: RunSettings,
     *,
