@@ -296,3 +296,10 @@ def test_resume_reuses_every_run_and_chooses_the_same(fitted, tmp_path):
     run = execute_fit(load_fit_file(EXAMPLE), settings, progress=lambda n: todo.append(n))
     assert todo == [0, 0] and run.outcome.reused == len(run.outcome.tasks)
     assert fit_meta(Results.load(again))["chosen"] == fit_meta(res)["chosen"]
+
+
+def test_seeds_flag_is_refused_before_anything_is_written(tmp_path, capsys):
+    code = main(["study", str(EXAMPLE), "--seeds", "3", "--out", str(tmp_path / "o")])
+    err = capsys.readouterr().err
+    assert code == 2 and "--seeds: not used by a fit" in err and "Traceback" not in err
+    assert not (tmp_path / "o").exists()
