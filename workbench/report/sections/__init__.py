@@ -10,13 +10,14 @@ from collections.abc import Callable
 from typing import Any
 
 from workbench.report.blocks import Section
-from workbench.report.sections import beyond_section, paper, search, study
+from workbench.report.sections import beyond_section, fit, paper, search, study
 
 Renderer = Callable[[Any, Any, dict[str, Any]], list[Section]]
 RENDERERS: dict[str, Renderer] = {
     "paper": paper.render,
     "beyond": beyond_section.render,
     "study": study.render,
+    "fit": fit.render,
     "search": search.render,
 }
 

@@ -8,7 +8,7 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
-from workbench.report import glance, tables, timing
+from workbench.report import fit_paper, glance, tables, timing
 from workbench.report.blocks import (
     CHECK,
     Block,
@@ -293,6 +293,7 @@ def render(res: tables.Results, w: Writer, study: dict[str, Any]) -> list[Sectio
         reading.append(heading(exp["title"], exp["name"]))
         reading += experiment_blocks(res, exp, w)
         reading += audit.closer_blocks(res, exp)
+    reading += fit_paper.paper_blocks(w, res.manifest.get("settings", {}).get("seed_list"))
     reading += audit.window_blocks(res, w)
     sections.append(section("reproducing", "Reproducing the paper", reading))
     sections.insert(2, audit.unsettled_section(res, w))

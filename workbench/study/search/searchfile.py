@@ -147,7 +147,7 @@ def parse_search(data: dict[str, Any], path: Path) -> SearchFile:
         raise fail(f"[search] {unknown[0]}: unknown key; allowed: {', '.join(SEARCH_KEYS)}")
     use = table.get("use")
     if use not in USES:
-        raise fail(f"[search] use = {use!r}: allowed {', '.join(USES)}")
+        raise fail(f"[search] use = {use!r}: allowed {', '.join(USES)}, fit")
     trials = _int(table.get("trials", 40), "[search] trials", 1, MAX_TRIALS, fail)
     sampler = table.get("sampler", "tpe")
     if sampler not in SAMPLERS:
