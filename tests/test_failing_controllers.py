@@ -4,6 +4,7 @@ the other cells of the compare are unchanged."""
 
 from __future__ import annotations
 
+import json
 import time
 from pathlib import Path
 
@@ -11,6 +12,7 @@ import pandas as pd
 import pytest
 
 import workbench.cli.compare as compare_mod
+import workbench.study.tasks as tasks_mod
 from tests.helpers import FAULTY
 from tests.helpers import faulty_controllers as fc
 from tests.helpers.cli import run_cli
@@ -112,6 +114,11 @@ FAILURES = {
     "EstimateWrongShape": (fc.FAIL_STEP, "estimate() returned"),
     "TextTauLimit": (0, "tau_limit='300 N'"),
     "ExitInStep": (fc.FAIL_STEP, "step raised SystemExit"),
+    "MaskedStep": (fc.FAIL_STEP, "masked array with masked entries"),
+    "EstimateSingleArray": (0, "expected a pair (eta_hat, v_hat)"),
+    "EstimateTriple": (0, "expected a pair (eta_hat, v_hat)"),
+    "ZeroDecisionPeriod": (0, "decision_period=0: must be an integer >= 1"),
+    "TextNeedsOracle": (0, "needs_oracle='no': must be True or False"),
 }
 
 
@@ -194,3 +201,40 @@ def test_a_hanging_controller_cannot_hang_a_compare(extra_compare: Path) -> None
     fails = pd.read_csv(extra_compare / "tables" / "failures.csv")
     assert set(fails["controller"]) == {"hang_step"} and len(fails) == 3
     assert fails["reason"].str.contains("deadline 3 s").all()
+
+
+@pytest.mark.parametrize(
+    ("cls", "reason"),
+    [
+        ("InfoRaises", "info() raised RuntimeError: no counters"),
+        ("InfoList", "info() returned list"),
+    ],
+)
+def test_an_info_that_raises_or_is_not_a_dict_fails_its_run(cls: str, reason: str) -> None:
+    trace = run(SHORT, getattr(fc, cls)())
+    assert trace.status == "failed" and reason in trace.reason, trace.reason
+    assert trace.fail_step == SHORT.n_steps  # every step ran: the trace is whole
+    assert trace.info == {}
+
+
+def test_run_json_reports_a_masked_command_and_a_single_array_estimate_as_failed(
+    short_toml: Path,
+) -> None:
+    for cls in ("MaskedStep", "EstimateSingleArray"):
+        argv = ["run", "--scenario", str(short_toml), "--controller", f"{FAULTY}:{cls}", "--json"]
+        rc, out, err = run_cli(argv)
+        assert rc == 1, (cls, err)
+        assert json.loads(out)["status"] == "failed"
+
+
+def test_a_run_that_breaks_after_construction_is_not_called_construction_failed(
+    monkeypatch,
+) -> None:
+    def broken(*args, **kwargs):
+        raise TypeError("runner bug")
+
+    monkeypatch.setattr(tasks_mod, "run", broken)
+    task = tasks_mod.RunTask("r", SHORT, ControllerSpec("tdc"), 0, False, ())
+    row = tasks_mod.run_task(task)["row"]
+    assert row["status"] == "failed"
+    assert "construction" not in row["reason"] and "TypeError: runner bug" in row["reason"]

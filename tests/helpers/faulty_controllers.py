@@ -219,3 +219,53 @@ class GatedStep(_PD):
                 while not Path(env["GATE_OPEN"]).exists() and time.monotonic() < deadline:
                     time.sleep(0.01)
         return self.law(obs)
+
+
+class MaskedStep(_PD):
+    """Returns a masked array; at FAIL_STEP one force is masked (not a number)."""
+
+    name = "masked_step"
+
+    def step(self, obs):
+        tau = self.law(obs)
+        return np.ma.masked_array(tau, mask=[False, obs.k == FAIL_STEP, False])
+
+
+class EstimateSingleArray(_PD):
+    """estimate() returns one array, not the pair (eta_hat, v_hat)."""
+
+    name = "estimate_single_array"
+
+    def estimate(self):
+        return self.eta_hat
+
+
+class EstimateTriple(_PD):
+    name = "estimate_triple"
+
+    def estimate(self):
+        return self.eta_hat, obs_free_velocity(), 0.0
+
+
+class InfoRaises(_PD):
+    name = "info_raises"
+
+    def info(self):
+        raise RuntimeError("no counters")
+
+
+class InfoList(_PD):
+    name = "info_list"
+
+    def info(self):
+        return [1.0, 2.0]
+
+
+class ZeroDecisionPeriod(_PD):
+    name = "zero_decision_period"
+    decision_period = 0
+
+
+class TextNeedsOracle(_PD):
+    name = "text_needs_oracle"
+    needs_oracle = "no"

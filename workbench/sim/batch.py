@@ -37,7 +37,14 @@ import numpy as np
 
 from controllers.base import ObservationBatch
 from workbench.sim.batch_plant import BatchWorld, ReferenceRows
-from workbench.sim.runner import _options_of, control_context, run, streams
+from workbench.sim.runner import (
+    _options_of,
+    control_context,
+    declared_needs,
+    declared_period,
+    run,
+    streams,
+)
 from workbench.sim.scenario import Scenario
 from workbench.sim.step_core import World, batchable, divergence_reason, lane_key, lane_vehicle
 from workbench.sim.trace import Trace
@@ -160,14 +167,15 @@ def _batch_loop(scenarios: list[Scenario], controller: Any, seeds: list[int]) ->
     estimate = getattr(controller, "estimate_batch", None)
     lanes = _Lanes(b, n, estimate is not None)
     core.start(pos_r[0], *(log[0].reshape(-1) for log in (lanes.eta, lanes.nu, lanes.z)))
-    wants_oracle = bool(getattr(controller, "needs_oracle", False))
     try:
+        wants_oracle = declared_needs(controller)[0]
         controller.reset_batch(
             [
                 control_context(sc, controller, r["controller"])
                 for sc, r in zip(scenarios, rngs, strict=True)
             ]
         )
+        declared_period(controller)
     except Exception:  # noqa: BLE001 - per-seed runs give each seed its own failure
         return [None] * b
     bound = core.settings.bound
@@ -298,7 +306,7 @@ def _meta(scenario: Scenario, controller: Any) -> dict[str, Any]:
         "controller_options": _options_of(controller),
         "T": scenario.T,
         "steady_start": scenario.steady_start,
-        "decision_period": int(getattr(controller, "decision_period", 1) or 1),
+        "decision_period": declared_period(controller),
         "used_oracle": bool(getattr(controller, "needs_oracle", False)),
         "tau_limit": float(
             min(scenario.tau_max, float(getattr(controller, "tau_limit", math.inf)))

@@ -166,8 +166,7 @@ def run(
     est_log: list = []
 
     name = str(getattr(controller, "name", type(controller).__name__))
-    wants_oracle = bool(getattr(controller, "needs_oracle", False))
-    wants_model = bool(getattr(controller, "needs_nominal_model", False))  # as control_context
+    wants_oracle = wants_model = False
     status, reason, fail_step, tb_text = "ok", "", None, ""
     start = time.perf_counter()
     began = start if deadline_start is None else deadline_start
@@ -179,6 +178,7 @@ def run(
     try:
         if deadline_s is not None and timed:
             arm(deadline_at - time.perf_counter())
+        wants_oracle, wants_model = declared_needs(controller)  # as control_context reads them
         controller.reset(control_context(scenario, controller, rngs["controller"]))
         if deadline_s is not None and timed:
             disarm()
@@ -196,6 +196,7 @@ def run(
         status, fail_step = "failed", 0
         tb_text = "" if isinstance(exc, _BadDeclaration) else _traceback_text(exc)
         tau_limit, decision_period = math.inf, 1
+        wants_oracle = wants_model = False
         n_run = 0
     else:
         n_run = n
@@ -322,13 +323,17 @@ def run(
     info_fn = getattr(controller, "info", None)
     info: dict[str, float] = {}
     if info_fn is not None and n_run:
+        bad_info = ""
         try:
-            info = {str(key): float(val) for key, val in dict(info_fn()).items()}
-        except BaseException as exc:  # noqa: BLE001
+            info, bad_info = _info_floats(info_fn())
+        except BaseException as exc:  # noqa: BLE001 - a broken info() fails its run, as documented
             if isinstance(exc, KeyboardInterrupt) and is_user_interrupt():
                 raise
-            info = {}
-            reason = reason or _raised("info()", exc, controller)
+            info, bad_info = {}, _raised("info()", exc, controller)
+            if status == "ok":
+                tb_text = _traceback_text(exc)
+        if bad_info and status == "ok":
+            status, fail_step, reason = "failed", done, bad_info
     return Trace(
         t=t[: done + 1].copy(),
         eta=_rows(eta_log[: done + 1]),
@@ -372,10 +377,46 @@ def _declared(controller: Any) -> tuple[float, int]:
         raise _BadDeclaration(f"tau_limit={limit!r}: must be a number > 0 (inf: no limit)")
     if not float(limit) > 0:
         raise _BadDeclaration(f"tau_limit={limit!r}: must be a number > 0 (inf: no limit)")
-    period = getattr(controller, "decision_period", 1) or 1
+    return float(limit), declared_period(controller)
+
+
+def declared_period(controller: Any) -> int:
+    """`decision_period` (1 when absent or None); 0, a fraction or text is refused: the
+    compute-time statistics would silently count every step."""
+    period = getattr(controller, "decision_period", None)
+    if period is None:
+        return 1
     if isinstance(period, bool) or not isinstance(period, (int, np.integer)) or period < 1:
         raise _BadDeclaration(f"decision_period={period!r}: must be an integer >= 1")
-    return float(limit), int(period)
+    return int(period)
+
+
+def declared_needs(controller: Any) -> tuple[bool, bool]:
+    """(needs_oracle, needs_nominal_model), each True or False (absent: False). Anything else
+    is refused: `needs_oracle = "no"` would otherwise read as true."""
+    flags = []
+    for attr in ("needs_oracle", "needs_nominal_model"):
+        value = getattr(controller, attr, False)
+        if not isinstance(value, (bool, np.bool_)):
+            raise _BadDeclaration(f"{attr}={value!r}: must be True or False")
+        flags.append(bool(value))
+    return flags[0], flags[1]
+
+
+def _info_floats(info: Any) -> tuple[dict[str, float], str]:
+    """info()'s result as {str: float}, or {} and why it is not a dict of real numbers."""
+    if not isinstance(info, dict):
+        return {}, f"info() returned {type(info).__name__}, not a dict of numbers"
+    out = {}
+    for key, val in info.items():
+        bad = isinstance(val, (str, bytes, complex, np.complexfloating))
+        try:
+            out[str(key)] = math.nan if bad else float(val)
+        except (TypeError, ValueError):
+            bad = True
+        if bad:
+            return {}, f"info() value {key!r}={_describe(val)} is not a real number"
+    return out, ""
 
 
 def _timeout_reason(deadline_hit: bool, budget_s: float | None, deadline_s: float | None) -> str:
@@ -411,6 +452,8 @@ def _estimates(est: list, done: int) -> tuple[np.ndarray, np.ndarray, tuple[int,
         nan = np.full((done, 3), np.nan)
         return nan, nan, None
     try:
+        if not all(isinstance(e, (tuple, list)) and len(e) == 2 for e in est):
+            raise ValueError("not a pair")
         eta_hat, v_hat = _real_rows([e[0] for e in est]), _real_rows([e[1] for e in est])
     except Exception:  # noqa: BLE001 - find the first bad one (slow path, failures only)
         pass
@@ -418,7 +461,7 @@ def _estimates(est: list, done: int) -> tuple[np.ndarray, np.ndarray, tuple[int,
         return eta_hat, v_hat, None
     for j, e in enumerate(est):
         try:
-            _real_rows([e[0]]), _real_rows([e[1]])
+            _estimate_pair(e)
         except Exception as exc:  # noqa: BLE001
             good = est[:j]
             rows = (_real_rows([g[0] for g in good]), _real_rows([g[1] for g in good]))
@@ -426,7 +469,18 @@ def _estimates(est: list, done: int) -> tuple[np.ndarray, np.ndarray, tuple[int,
     raise AssertionError("unreachable: some estimate failed to convert")
 
 
+def _estimate_pair(e: Any) -> None:
+    """Raises unless `e` is (eta_hat, v_hat): a tuple or list of two arrays of 3 numbers."""
+    if not isinstance(e, (tuple, list)) or len(e) != 2:
+        raise ValueError("expected a pair (eta_hat, v_hat), each 3 real numbers")
+    _real_rows([e[0]]), _real_rows([e[1]])
+
+
 def _real_rows(rows: list) -> np.ndarray:
+    if not rows:
+        return np.zeros((0, 3))
+    if any(isinstance(r, np.ma.MaskedArray) and np.ma.is_masked(r) for r in rows):
+        raise ValueError("masked entries are not numbers")
     arr = np.array(rows)
     if arr.dtype.kind not in "fiu" or arr.shape != (len(rows), 3):
         raise ValueError("expected (eta_hat, v_hat), each 3 real numbers")
@@ -446,7 +500,11 @@ def _rows(rows: list) -> np.ndarray:
 
 def _command_floats(tau: Any) -> list[float] | str:
     """tau as 3 finite floats, or the problem in words (wrong type, shape or non-finite)."""
-    if isinstance(tau, np.ndarray) and tau.shape == (3,) and tau.dtype.kind == "f":
+    if isinstance(tau, np.ma.MaskedArray):
+        if np.ma.is_masked(tau):
+            return "step returned a masked array with masked entries, not 3 real forces"
+        tau = np.asarray(tau.data)
+    if tau.__class__ is np.ndarray and tau.shape == (3,) and tau.dtype.kind == "f":
         values = tau.tolist()
     else:
         try:
@@ -458,7 +516,7 @@ def _command_floats(tau: Any) -> list[float] | str:
             return f"step returned {type(tau).__name__} of {kind}, not 3 real forces"
         if arr.shape != (3,):
             return f"step returned shape {arr.shape}, expected (3,)"
-        values = arr.astype(float).tolist()
+        values = np.asarray(arr, dtype=float).view(np.ndarray).tolist()
     a, b, c = values
     if not (math.isfinite(a) and math.isfinite(b) and math.isfinite(c)):
         return f"step returned a non-finite command {values}"

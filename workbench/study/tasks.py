@@ -38,6 +38,10 @@ def run_task(task: RunTask) -> dict[str, Any]:
     base = _labels(task)
     try:
         controller = make_controller(task.spec, controller_entries(list(task.sources)))
+    except Exception as exc:  # noqa: BLE001 - a broken controller is a result, not a crash
+        why = str(exc) if isinstance(exc, ControllerError) else f"{type(exc).__name__}: {exc}"
+        return _failed(base, task, f"construction failed: {why}")
+    try:
         trace = run(
             task.scenario,
             controller,
@@ -45,9 +49,8 @@ def run_task(task: RunTask) -> dict[str, Any]:
             step_budget_s=task.step_budget_s,
             deadline_s=task.deadline_s,
         )
-    except Exception as exc:  # noqa: BLE001 - a broken controller is a result, not a crash
-        why = str(exc) if isinstance(exc, ControllerError) else f"{type(exc).__name__}: {exc}"
-        return _failed(base, task, f"construction failed: {why}")
+    except Exception as exc:  # noqa: BLE001 - built, then the run itself broke: not construction
+        return _failed(base, task, f"the run stopped unexpectedly: {type(exc).__name__}: {exc}")
     return task_result(task, trace)
 
 
