@@ -192,7 +192,8 @@ _TRUE, _FALSE = ("true", "1", "yes"), ("false", "0", "no")
 
 
 def convert_text(hint: Any, text: str) -> Any:
-    """A command-line string as a value of the field's type (ASCII digits only: '٣' is no 3).
+    """A command-line string as a value of the field's type (ASCII digits only: '٣' is no 3,
+    and no '_' digit separator: '5_0' is no 50).
 
     Raises ValueError for text that is not of the type; make_options then checks ranges."""
     if hint is bool:
@@ -200,7 +201,7 @@ def convert_text(hint: Any, text: str) -> Any:
             raise ValueError(text)
         return text.lower() in _TRUE
     if hint in (int, float):
-        if not text.isascii() or not text.strip():
+        if not text.isascii() or not text.strip() or "_" in text:
             raise ValueError(text)
         if hint is int:
             return int(text)

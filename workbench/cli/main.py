@@ -105,6 +105,11 @@ def option_texts(texts: list[str], names: list[str]) -> dict[str, dict[str, str]
                 f"--controller-opt {text!r}: controller {target!r} is not among the "
                 f"--controller given ({', '.join(names)})" + did_you_mean(target, names)
             )
+        if key in out[target]:
+            raise UserError(
+                f"--controller-opt {text!r}: option {key!r} of {target!r} is already given "
+                f"({key}={out[target][key]}); give each option once"
+            )
         out[target][key] = value
     return out
 
