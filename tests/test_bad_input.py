@@ -311,3 +311,13 @@ def test_bad_cli_arguments_give_one_line(tmp_path) -> None:
         )
         assert rc == 2, (argv, err)
         assert len(err.strip().splitlines()) == 1 and word in err, (argv, err)
+
+
+def test_an_executor_that_breaks_before_any_run_names_no_saved_directory() -> None:
+    from workbench.cli.run_flags import interrupted_message
+    from workbench.study.engine import RunsInterrupted
+
+    text = interrupted_message(RunsInterrupted("no scheduler at tcp://x:1", 0), "/nowhere/data")
+    assert "/nowhere" not in text and "nothing was saved" in text and "--resume" not in text
+    text = interrupted_message(RunsInterrupted("worker lost", 3), "/r/data")
+    assert "3 finished runs are saved in /r/data" in text and "--resume" in text

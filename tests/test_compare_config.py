@@ -8,6 +8,7 @@ from pathlib import Path
 
 import pytest
 
+from tests.helpers.cli import one_line, run_cli
 from tests.helpers.controller_files import EXAMPLE, GOOD, write
 from workbench.sim.registry import ControllerSpec, controller_entries, make_controller
 from workbench.study.compare_config import (
@@ -99,3 +100,12 @@ def test_compare_config_never_executes(tmp_path: Path) -> None:
     cfg = write(tmp_path, f'extra_controllers = ["{ctrl}:C"]\n', "c.toml")
     assert load_compare_config(cfg).controller_sources == [f"{ctrl}:C"]
     assert not marker.exists()
+
+
+def test_an_unknown_extra_controller_is_named_as_the_config_key(tmp_path: Path) -> None:
+    cfg = write(tmp_path, 'extra_controllers = ["nope"]\n', "c.toml")
+    out = tmp_path / "r"
+    rc, _, err = run_cli(["compare", "--config", str(cfg), "--quick", "--out", str(out)])
+    line = one_line(err)
+    assert rc == 2 and "extra_controllers[0]='nope'" in line and "--controller" not in line
+    assert not out.exists()

@@ -9,6 +9,7 @@ import subprocess
 import sys
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 import workbench
@@ -55,6 +56,16 @@ def test_overrides_are_checked_like_the_file() -> None:
         workbench.load_scenario("paper-case1", T=-1.0)
     helix = workbench.load_scenario("noise-free", reference={"kind": "helix", "radius": 2.0})
     assert helix.reference.kind == "helix" and helix.reference.radius == 2.0
+
+
+def test_numpy_numbers_are_numbers_in_overrides() -> None:
+    sc = workbench.load_scenario(
+        "paper-case1", duration=np.float32(30.0), seed=np.int64(3), kp=(np.int64(1), 2.5, 3)
+    )
+    assert sc.duration == 30.0 and type(sc.duration) is float and sc.seed == 3
+    assert type(sc.seed) is int and sc.kp == (1.0, 2.5, 3.0)
+    with pytest.raises(ScenarioError, match="duration=True: expected a number"):
+        workbench.load_scenario("paper-case1", duration=True)
 
 
 def test_run_accepts_names_and_a_failed_controller_does_not_raise() -> None:

@@ -5,6 +5,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from workbench.api import load_scenario
+from workbench.errors import ScenarioError
 from workbench.sim.reference import (
     HelixReference,
     PaperReference,
@@ -48,3 +50,10 @@ def test_waypoints_arrive_at_their_times_at_rest():
     pos, vel, _ = ref.sample(np.array(ref.times))
     np.testing.assert_allclose(pos, np.array(ref.points), atol=1e-12)
     np.testing.assert_allclose(vel, 0.0, atol=1e-12)
+
+
+def test_a_too_fast_reference_names_the_duration_as_given() -> None:
+    ramp = {"kind": "ramp", "velocity": [200.0, 0.0, 0.0]}
+    with pytest.raises(ScenarioError) as info:
+        load_scenario("paper-case1", duration=1.0, steady_start=0.5, reference=ramp)
+    assert "within duration=1 s (and the 0.02 s previewed past it)" in str(info.value)

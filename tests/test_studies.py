@@ -256,6 +256,15 @@ BAD = {
     "baseline not a label": (SMALL.replace('baseline = "TDC"', 'baseline = "tdc"'), "baseline"),
     "duplicated label": (SMALL.replace('label = "EnKF"', 'label = "TDC"'), "duplicated label"),
     "bad scenario field": (SMALL.replace("duration = 4.0", "duration = -4.0"), "duration"),
+    "missing title": (SMALL.replace('title = "small"', ""), "title: missing"),
+    "controller sweep without an option": (
+        SMALL + '[[sweep]]\nfield = "controller.TDC"\nvalues = [1, 2]\n',
+        "[[sweep]] 1 field = 'controller.TDC': expected controller.LABEL.OPTION",
+    ),
+    "missing controller file": (
+        SMALL + '[[controller]]\nlabel = "mine"\nname = "nowhere.py:Mine"\n',
+        "[[controller]] 3 name = 'nowhere.py:Mine': file not found",
+    ),
 }
 
 
@@ -396,3 +405,15 @@ def test_schema_matches_the_parser_and_the_examples():
             for item in data.get(key, []):
                 assert set(item) <= set(fields), (path.name, key, item)
         assert set(data.get("metrics", [])) <= set(props["metrics"]["items"]["enum"])
+
+
+def test_quick_keeps_at_least_two_steps_of_a_long_sampling_time(tmp_path):
+    """--quick of a 5-s run at T = 1 s would be 0.5 s, shorter than one step."""
+    text = SMALL.replace(
+        "duration = 4.0\nsteady_start = 2.0", "T = 1.0\nduration = 5.0\nsteady_start = 2.0"
+    )
+    path = write(tmp_path, text.replace("seeds = 3", "seeds = 1"))
+    out = tmp_path / "out"
+    assert main(["study", str(path), "--quick", "--no-timing", "--out", str(out)]) == 0
+    runs = pd.read_csv(out / "data" / "runs.csv")
+    assert (runs["status"] == "ok").all() and (runs["n_steps"] == 2).all()

@@ -141,7 +141,7 @@ def run_seeds(
     import pandas as pd
 
     seed_list = check_seeds(seeds)
-    if isinstance(jobs, bool) or not isinstance(jobs, int) or not 1 <= jobs <= 256:
+    if isinstance(jobs, bool) or not isinstance(jobs, numbers.Integral) or not 1 <= jobs <= 256:
         raise UserError(f"jobs={jobs!r}: allowed integers 1..256")
     if not isinstance(scenario, Scenario):
         scenario = load_scenario(scenario)

@@ -166,11 +166,17 @@ def build_plan(args: argparse.Namespace, config: CompareConfig, settings: RunSet
                 where = f"--mpc-backend={args.mpc_backend!r}"
             _check_options(ControllerSpec(name, opts), entries, where)
     names = []
-    for text in sources:
+    n_config = len(config.controller_sources)
+    for i, text in enumerate(sources):
         name = entry_name(text, entries)
         if name not in entries:
+            what = (
+                f"compare config {args.config!r}: extra_controllers[{i}]={text!r}"
+                if i < n_config
+                else f"--controller={text!r}"
+            )
             raise UserError(
-                f"--controller={text!r}: unknown controller; available: "
+                f"{what}: unknown controller; available: "
                 f"{', '.join(sorted(entries))} (or give path/to/file.py:ClassName)"
                 + did_you_mean(text, entries)
             )

@@ -100,6 +100,8 @@ def notify(text: str) -> None:
 
 
 def interrupted_message(exc: Any, out: Any) -> str:
+    if not exc.saved:  # nothing to resume from (DIR may not even exist)
+        return f"error: {exc}; no run had finished, so nothing was saved"
     return (
         f"error: {exc}; {exc.saved} finished runs are saved in {out}: rerun with --resume to "
         "continue"

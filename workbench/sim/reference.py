@@ -58,9 +58,10 @@ def _times(a: float, b: float) -> float:
     return 0.0 if a == 0 or b == 0 else abs(a) * abs(b)
 
 
-def check_extent(ref: object, duration: float) -> None:
-    """Raise ValueError naming the reference's fields if it exceeds REFERENCE_LIMITS."""
-    pos, vel, acc = ref.extent(duration)  # type: ignore[attr-defined]
+def check_extent(ref: object, duration: float, preview: float = 0.0) -> None:
+    """Raise ValueError naming the reference's fields if it exceeds REFERENCE_LIMITS within
+    `duration` plus the `preview` time the controller reads past its end."""
+    pos, vel, acc = ref.extent(duration + preview)  # type: ignore[attr-defined]
     for quantity, value in (("position", pos), ("velocity", vel), ("acceleration", acc)):
         limit = REFERENCE_LIMITS[quantity]
         if not value <= limit:  # NaN too
@@ -72,7 +73,9 @@ def check_extent(ref: object, duration: float) -> None:
             unit = _UNITS[quantity]
             raise ValueError(
                 f"reference (kind {ref.kind!r}: {fields_text}): its {quantity} reaches "  # type: ignore[attr-defined]
-                f"{value:.3g} {unit} within duration={duration:g} s; allowed at most "
+                f"{value:.3g} {unit} within duration={duration:g} s"
+                + (f" (and the {preview:g} s previewed past it)" if preview else "")
+                + "; allowed at most "
                 f"{limit:g} {unit}"
             )
 

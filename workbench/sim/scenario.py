@@ -317,7 +317,7 @@ def _validate_derived(s: Scenario) -> None:
                 f"noise.{name}={list(values)!r}: allowed variances <= {MAX_VARIANCE:g}"
             )
     try:
-        check_extent(s.reference, s.duration + 2 * s.T)  # the controller previews one step
+        check_extent(s.reference, s.duration, 2 * s.T)  # the controller previews one step
     except ValueError as exc:
         raise ScenarioError(str(exc)) from None
 

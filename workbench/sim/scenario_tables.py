@@ -6,8 +6,11 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import numbers
 from dataclasses import replace
 from typing import TYPE_CHECKING, Any
+
+import numpy as np
 
 from workbench.errors import ScenarioError, did_you_mean
 from workbench.sim.model import VehicleParams
@@ -28,9 +31,9 @@ def coerce_top(key: str, value: Any, default: Any) -> Any:
     if isinstance(default, bool) or key in ("seed", "noise_case"):
         if key == "noise_case" and value is None:
             return None
-        if not isinstance(value, int) or isinstance(value, bool):
+        if not isinstance(value, numbers.Integral) or isinstance(value, (bool, np.bool_)):
             raise ScenarioError(f"{key}={value!r}: expected an integer")
-        return value
+        return int(value)  # numpy integers from a Python caller included
     if isinstance(default, float):
         return as_number(key, value)
     if isinstance(default, str) and not isinstance(value, str):
@@ -39,7 +42,8 @@ def coerce_top(key: str, value: Any, default: Any) -> Any:
 
 
 def as_number(key: str, value: Any) -> float:
-    if isinstance(value, bool) or not isinstance(value, (int, float)):
+    """A real number as a float (numpy's np.float32 / np.int64 included, bool not)."""
+    if isinstance(value, (bool, np.bool_)) or not isinstance(value, numbers.Real):
         raise ScenarioError(f"{key}={value!r}: expected a number")
     return float(value)
 

@@ -89,9 +89,12 @@ class Experiment:
 
 
 def shortened(sc: Scenario) -> Scenario:
-    """The quick-mode scenario: duration x QUICK_FACTOR, steady window at most the second half."""
-    duration = round(sc.duration * QUICK_FACTOR / sc.T) * sc.T
-    return sc.with_(duration=duration, steady_start=min(sc.steady_start, duration / 2))
+    """The quick-mode scenario: duration x QUICK_FACTOR (at least two steps of T, never longer
+    than the scenario), steady window at most the second half."""
+    steps = min(sc.n_steps, max(2, round(sc.duration * QUICK_FACTOR / sc.T)))
+    duration = steps * sc.T
+    steady = min(sc.steady_start, duration / 2, duration - sc.T)
+    return sc.with_(duration=duration, steady_start=steady)
 
 
 @dataclass(frozen=True)

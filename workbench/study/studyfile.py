@@ -155,6 +155,8 @@ def parse_study(data: dict[str, Any], path: Path) -> StudyFile:
     if unknown:
         raise fail(f"{unknown[0]}: unknown key; allowed: {', '.join(TOP_KEYS)}")
     title = data.get("title")
+    if title is None:
+        raise fail("title: missing; every study needs a title (a non-empty string)")
     if not isinstance(title, str) or not title.strip():
         raise fail(f"title = {title!r}: expected a non-empty string")
     description = data.get("description", "")
@@ -333,7 +335,10 @@ def _controllers(value: Any, path: Path, fail: Any, limit: float | None = None):
             raise fail(f"[[controller]] {i} name = {name!r}: expected a name or path.py:Class")
         file, sep, cls = name.rpartition(":")
         if sep and file.endswith(".py"):
-            sources.append(f"{(path.parent / file).resolve()}:{cls}")
+            found = (path.parent / file).resolve()
+            if not found.is_file():
+                raise fail(f"[[controller]] {i} name = {name!r}: file not found ({found})")
+            sources.append(f"{found}:{cls}")
     try:
         entries = controller_entries(sources)
     except ControllerError as exc:
@@ -440,6 +445,12 @@ def _sweeps(value, scenarios, controllers, entries, steady, fail) -> list[Sweep]
         sweep = Sweep(name, tuple(values))
         if sweep.controller is not None:
             label, option = sweep.controller
+            if not label:
+                first = next(iter(labels))
+                raise fail(
+                    f"{where}: expected controller.LABEL.OPTION (e.g. controller.{first}.lam, "
+                    "or controller.LABEL.estimator_options.KEY)"
+                )
             if label not in labels or not option:
                 raise fail(
                     f"{where}: unknown controller label {label!r}; labels: {', '.join(labels)}"
@@ -492,7 +503,10 @@ def to_study(
                     data = with_field(data, sc, name, value)
                     sc = _build(data, entry.default_name, study.steady_start, where)
             if quick:
-                sc = shortened(sc)
+                try:
+                    sc = shortened(sc)
+                except ScenarioError as exc:
+                    raise StudyError(f"{where}: with --quick: {exc}") from None
             for k, ctrl in enumerate(study.controllers):
                 opts = dict(ctrl.spec.options)
                 for sweep in study.sweeps:
