@@ -256,6 +256,13 @@ BAD = {
     "baseline not a label": (SMALL.replace('baseline = "TDC"', 'baseline = "tdc"'), "baseline"),
     "duplicated label": (SMALL.replace('label = "EnKF"', 'label = "TDC"'), "duplicated label"),
     "bad scenario field": (SMALL.replace("duration = 4.0", "duration = -4.0"), "duration"),
+    "MPC ts not a multiple of a swept T": (
+        SMALL
+        + '[[controller]]\nlabel = "MPC"\nname = "mpc"\noptions = { ts = 0.05 }\n'
+        + '[[sweep]]\nfield = "T"\nvalues = [0.01, 0.02]\n',
+        "[[controller]] 'MPC' on [[scenario]] 'case 1' (T = 0.02 s): controller mpc: "
+        "option ts=0.05",
+    ),
     "missing title": (SMALL.replace('title = "small"', ""), "title: missing"),
     "controller sweep without an option": (
         SMALL + '[[sweep]]\nfield = "controller.TDC"\nvalues = [1, 2]\n',

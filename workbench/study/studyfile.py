@@ -37,10 +37,19 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+import numpy as np
+
 from controllers.base import ControllerError
 from workbench.errors import ScenarioError, UserError
 from workbench.sim.controller_options import options_schema
-from workbench.sim.registry import ControllerSpec, controller_entries, option_error
+from workbench.sim.registry import (
+    ControllerSpec,
+    builtin_entries,
+    controller_entries,
+    make_controller,
+    option_error,
+)
+from workbench.sim.runner import control_context
 from workbench.sim.scenario import (
     Scenario,
     builtin_scenario,
@@ -136,10 +145,14 @@ def load_study_file(path: str | Path) -> StudyFile:
     """Read and validate a study file; every value of every sweep is built once here."""
     path = Path(path)
     where = path.name
+    if path.is_dir():
+        raise StudyError(f"study file {str(path)!r}: is a directory, expected a .toml file")
     try:
         data = tomllib.loads(path.read_text())
     except FileNotFoundError:
         raise StudyError(f"study file {str(path)!r}: not found") from None
+    except OSError as exc:
+        raise StudyError(f"study file {str(path)!r}: cannot be read ({exc.strerror})") from None
     except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
         raise StudyError(f"{where}: not valid TOML ({exc})") from None
     return parse_study(data, path)
@@ -188,7 +201,7 @@ def parse_study(data: dict[str, Any], path: Path) -> StudyFile:
         n_cells *= len(s.values)
     if n_cells > MAX_CELLS:
         raise fail(f"sweep: {n_cells} cells: allowed at most {MAX_CELLS}")
-    return StudyFile(
+    study = StudyFile(
         path=path,
         title=title.strip(),
         description=description.strip(),
@@ -201,6 +214,53 @@ def parse_study(data: dict[str, Any], path: Path) -> StudyFile:
         sweeps=tuple(sweeps),
         sources=tuple(sources),
     )
+    _check_resets(study, entries, fail)
+    return study
+
+
+def _check_resets(study: StudyFile, entries: dict[str, Any], fail: Any) -> None:
+    """Reset each built-in controller once per distinct control context of its cells: an
+    option that does not fit a scenario (an MPC `ts` that is no multiple of the scenario's T)
+    is a ControllerError in reset, and is one line here instead of every run failing. Other
+    controllers are not run in this process (their reset is checked per run)."""
+    builtin = builtin_entries()
+    built: dict[str, Any] = {}
+    seen: set[tuple[str, str]] = set()
+    for cell in to_study(study).experiments[0].cells:
+        name = cell.spec.name
+        if name not in builtin or entries.get(name) != builtin[name]:
+            continue
+        key = cell.spec.key()
+        if key not in built:
+            try:
+                built[key] = make_controller(cell.spec, entries)
+            except Exception:  # noqa: BLE001 - reported per run, with the reason
+                built[key] = None
+        controller = built[key]
+        if controller is None:
+            continue
+        ctx = control_context(cell.scenario, controller, np.random.default_rng(0))
+        if (key, _context_key(ctx)) in seen:
+            continue
+        seen.add((key, _context_key(ctx)))
+        try:
+            controller.reset(ctx)
+        except ControllerError as exc:
+            labels = dict(cell.labels)
+            label, scenario = labels.pop("controller"), labels.pop("scenario")
+            point = "".join(f", {k} = {v!r}" for k, v in labels.items() if k != "T")
+            raise fail(
+                f"[[controller]] {label!r} on [[scenario]] {scenario!r} (T = {ctx.T:g} s{point}): "
+                f"{exc}"
+            ) from None
+        except Exception:  # noqa: BLE001 - any other failure is the runs' to report
+            continue
+
+
+def _context_key(ctx: Any) -> str:
+    """What a reset can depend on in a control context (its random generator aside)."""
+    fields = [v for k, v in vars(ctx).items() if k != "rng"]
+    return repr([np.asarray(v).tolist() if isinstance(v, np.ndarray) else v for v in fields])
 
 
 def parse_seeds(value: Any, key: str, fail: Any) -> tuple[int, ...]:
