@@ -321,3 +321,50 @@ def test_an_executor_that_breaks_before_any_run_names_no_saved_directory() -> No
     assert "/nowhere" not in text and "nothing was saved" in text and "--resume" not in text
     text = interrupted_message(RunsInterrupted("worker lost", 3), "/r/data")
     assert "3 finished runs are saved in /r/data" in text and "--resume" in text
+
+
+# --- every output path is checked before any work -----------------------------------------------
+
+
+def _a_file(tmp_path: Path) -> Path:
+    path = tmp_path / "a_file"
+    path.write_text("x")
+    return path
+
+
+def test_plot_under_a_file_is_one_line(tmp_path: Path, short_toml: Path) -> None:
+    trace = tmp_path / "t.npz"
+    rc, _, err = run_cli(
+        ["run", "--scenario", str(short_toml), "--controller", "tdc", "--out", str(trace)]
+    )
+    assert rc == 0, err
+    target = _a_file(tmp_path) / "x.svg"
+    rc, out, err = run_cli(["plot", str(trace), "-o", str(target)])
+    assert rc == 2 and "-o=" in one_line(err) and "is not a directory" in err and out == ""
+
+
+@pytest.mark.parametrize(
+    "argv",
+    [
+        ["docs", "--out", "{f}/reference.md"],
+        ["new-controller", "my_law", "--out", "{f}/my_law.py"],
+        ["bench", "--quick", "--sections", "plant", "--out", "{f}/bench.json"],
+    ],
+    ids=["docs", "new-controller", "bench"],
+)
+def test_an_output_file_under_a_file_is_refused_before_any_work(tmp_path: Path, argv) -> None:
+    f = _a_file(tmp_path)
+    rc, out, err = run_cli([a.format(f=f) for a in argv])
+    assert rc == 2 and "--out=" in one_line(err) and "is not a directory" in err
+    assert out == ""  # the benchmark did not run
+
+
+def test_a_very_long_controller_name_is_one_line(tmp_path: Path) -> None:
+    rc, out, err = run_cli(["new-controller", "a" * 300, "--out", str(tmp_path / "x.py")])
+    assert rc == 2 and "allowed 1..64 characters" in one_line(err)
+    assert not (tmp_path / "x.py").exists()
+
+
+def test_a_directory_given_as_the_study_file_is_one_line(tmp_path: Path) -> None:
+    rc, _, err = run_cli(["study", str(tmp_path)])
+    assert rc == 2 and "is a directory" in one_line(err)

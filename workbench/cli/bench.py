@@ -36,6 +36,7 @@ from controllers.base import ControlContext
 from workbench.cli.bench_batch import batch_markdown, bench_batch, rng_floor
 from workbench.cli.bench_store import bench_store, store_markdown
 from workbench.cli.bench_targets import TARGET_STUDY_S, check_targets, target
+from workbench.cli.checks import out_file
 from workbench.sim.model import Plant, VehicleParams, rhs_4dof, rk4_step
 from workbench.sim.registry import ControllerSpec, make_controller
 from workbench.sim.runner import run
@@ -96,6 +97,8 @@ def execute(args: argparse.Namespace) -> int:
     for flag, value in (("--batch-seeds", args.batch_seeds), ("--enkf-seeds", args.enkf_seeds)):
         if not 1 <= value <= 100_000:
             raise UserError(f"{flag}={value}: allowed integers 1..100000")
+    out_file("--out", args.out)  # before the benchmark runs, not after
+    out_file("--out", str(Path(args.out).with_suffix(".md")))
     result = benchmark(args.repeats, args.quick, sections, args.batch_seeds, args.enkf_seeds)
     if args.study:
         result["study"] = bench_study(args.study, args.quick)

@@ -30,6 +30,9 @@ def budget_ms(flag: str, value: float | None) -> float | None:
     return float(value)
 
 
+NAME_MAX = 255  # bytes in one path component on the usual file systems
+
+
 def _writable_parent(flag: str, text: str, path: Path) -> None:
     """The nearest existing ancestor of `path` must be a directory we may create files in."""
     parent = path.parent
@@ -78,5 +81,7 @@ def out_file(flag: str, text: str | None) -> Path:
     path = Path(text)
     if path.is_dir() or text.endswith(("/", os.sep)):
         raise UserError(f"{flag}={text!r}: is a directory; give a file path (e.g. run.npz)")
+    if len(os.fsencode(path.name)) > NAME_MAX:
+        raise UserError(f"{flag}={text!r}: file name longer than {NAME_MAX} bytes")
     _writable_parent(flag, text, path)
     return path

@@ -5,6 +5,8 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
+from workbench.cli.checks import out_file
+
 
 def configure(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--out", default="docs/reference.md", help="default docs/reference.md")
@@ -17,8 +19,8 @@ def execute(args: argparse.Namespace) -> int:
     from workbench.sim.docs import reference_markdown
     from workbench.study.results import atomic_write_text
 
+    out = Path(args.out) if args.check else out_file("--out", args.out)
     text = reference_markdown()
-    out = Path(args.out)
     if args.check:
         same = out.is_file() and out.read_text() == text
         state = "up to date" if same else "out of date: run `python -m workbench docs`"

@@ -12,6 +12,10 @@ import re
 import string
 from pathlib import Path
 
+from workbench.cli.checks import out_file
+
+MAX_NAME = 64  # a CLI word, a table label, and a file name ./NAME.py
+
 SKELETON = string.Template('''\
 """$cls: a new controller for auv-workbench (written by `python -m workbench new-controller`).
 
@@ -111,6 +115,8 @@ def execute(args: argparse.Namespace) -> int:
     from workbench.sim.registry import NAME_PATTERN, controller_entries
 
     name = args.name
+    if len(name) > MAX_NAME:
+        raise UserError(f"new-controller name={name[:20]}...: allowed 1..{MAX_NAME} characters")
     if not NAME_PATTERN.fullmatch(name):
         raise UserError(
             f"new-controller name={name!r}: allowed letters, digits, _ or -, starting with a letter"
@@ -121,6 +127,7 @@ def execute(args: argparse.Namespace) -> int:
     out = Path(args.out) if args.out else Path(f"{name.replace('-', '_')}.py")
     if out.suffix != ".py":
         raise UserError(f"--out={str(out)!r}: must end in .py")
+    out_file("--out", str(out))
     if out.exists() and not args.force:
         raise UserError(f"--out={str(out)!r}: file exists; use --force to overwrite")
     out.parent.mkdir(parents=True, exist_ok=True)

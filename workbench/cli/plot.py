@@ -9,6 +9,7 @@ import argparse
 import zipfile
 from pathlib import Path
 
+from workbench.cli.checks import out_file
 from workbench.errors import UserError
 
 
@@ -24,6 +25,7 @@ def execute(args: argparse.Namespace) -> int:
     src, out = Path(args.trace), Path(args.out)
     if out.suffix.lower().lstrip(".") not in FORMATS:
         raise UserError(f"-o={args.out!r}: allowed suffixes .svg, .png")
+    out_file("-o", args.out)  # before the trace is read and drawn
     if src.suffix.lower() != ".npz":
         raise UserError(f"trace={args.trace!r}: expected a .npz trace (`run --out FILE.npz`)")
     if not src.is_file():

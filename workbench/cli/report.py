@@ -14,6 +14,7 @@ import sys
 from pathlib import Path
 
 from workbench.errors import UserError
+from workbench.study.outdir import read_owner
 from workbench.study.results import ResultStore
 
 
@@ -24,6 +25,27 @@ def configure(parser: argparse.ArgumentParser) -> None:
 def check_data(out: str) -> None:
     """The results database holds a manifest, every run it counts, and values that mean what
     their columns say (the schema's rules)."""
+    try:
+        _check_data(out)
+    except UserError as exc:
+        raise UserError(for_owner(str(exc), out)) from None
+
+
+def for_owner(text: str, out: str) -> str:
+    """Advice to rerun `compare` rewritten for the directory's owner: a study's report is
+    rebuilt by its study (a compare into it would be refused, or with --force replace it)."""
+    owner = read_owner(Path(out))
+    if owner is None or owner.kind != "study":
+        return text
+    if owner.identity.startswith("python:"):
+        command, resume = "run_study(...)", "run_study(..., resume=True)"
+    else:
+        command = f"study {owner.identity} --out {out}"
+        resume = f"{command} --resume"
+    return text.replace("`compare --resume`", f"`{resume}`").replace("`compare`", f"`{command}`")
+
+
+def _check_data(out: str) -> None:
     store = ResultStore(out, readonly=True)
     if not store.exists():
         raise UserError(
@@ -48,10 +70,17 @@ def execute(args: argparse.Namespace) -> int:
     check_data(args.out)
     try:
         path = render_report(args.out)
-    except (OSError, ValueError, KeyError, TypeError, AttributeError, IndexError) as exc:
+    except OSError as exc:  # writing the report failed (a full disk, a read-only file): no damage
+        where = f": {exc.filename}" if exc.filename else ""
         raise UserError(
+            f"--out={args.out!r}: cannot write the report ({exc.strerror or _short(exc)}{where}); "
+            "the data is untouched: free space or fix the permissions, then rerun `report`"
+        ) from exc
+    except (ValueError, KeyError, TypeError, AttributeError, IndexError) as exc:
+        text = (
             f"--out={args.out!r}: the report data is damaged or from another version "
             f"({_short(exc)}); rerun `compare` (--resume reuses the finished runs)"
-        ) from exc
+        )
+        raise UserError(for_owner(text, args.out)) from exc
     print(f"report: {path}")
     return 0

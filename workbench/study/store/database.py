@@ -189,6 +189,9 @@ class ResultStore:
                 raise Q.StoreError(
                     f"{self.path}: damaged (no list of experiments); rerun `compare`"
                 )
+            damage = S.manifest_damage(manifest)
+            if damage is not None:
+                raise Q.StoreError(f"{self.path}: damaged ({damage}); rerun `compare`")
             db = self._conn()
             counts = db.execute(S.violations_sql()).fetchone()
             for col, n in zip(S.violation_columns(), counts, strict=True):

@@ -54,6 +54,9 @@ def read_old_format(data: Path) -> OldFormat:
         manifest = _json_file(manifest_path)
         if not isinstance(manifest, dict) or not isinstance(manifest.get("experiments"), list):
             raise StoreError(f"{manifest_path}: damaged (no list of experiments); rerun `compare`")
+        damage = S.manifest_damage(manifest)
+        if damage is not None:
+            raise StoreError(f"{manifest_path}: damaged ({damage}); rerun `compare`")
         old.manifest = manifest
         old.files.append(manifest_path)
     timing_path = data / "timing.json"
@@ -89,7 +92,13 @@ def _cached_rows(directory: Path, files: list[Path]) -> dict[str, dict[str, Any]
 
 def _table_rows(path: Path, manifest: dict[str, Any] | None) -> list[dict[str, Any]]:
     """The report's rows from runs.csv, as the engine wrote them (None where the CSV is empty)."""
+    expected = ((manifest or {}).get("settings") or {}).get("runs")
     if not path.is_file():
+        if isinstance(expected, int) and expected > 0:  # the manifest is there, its runs are not
+            raise StoreError(
+                f"{path}: missing (the report's list of runs; the manifest counts {expected}); "
+                "rerun `compare --resume` to rebuild it from the saved runs"
+            )
         return []
     import pandas as pd
 
@@ -98,7 +107,6 @@ def _table_rows(path: Path, manifest: dict[str, Any] | None) -> list[dict[str, A
         frame = pd.read_csv(path, dtype=text)
     except (OSError, ValueError) as exc:
         raise StoreError(f"{path}: damaged ({short(exc)}); rerun `compare`") from None
-    expected = ((manifest or {}).get("settings") or {}).get("runs")
     if isinstance(expected, int) and len(frame) != expected:
         raise StoreError(
             f"{path}: damaged ({len(frame)} rows, the manifest counts {expected} runs); rerun "

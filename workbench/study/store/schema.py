@@ -259,3 +259,26 @@ def violations_sql(table: str = "runs") -> str:
 def violation_columns() -> list[Column]:
     """The columns of `violations_sql`, in its order."""
     return [c for c in CORE if c.check or c.not_null or (c.sql != "TEXT" and not c.flag)]
+
+
+# the manifest's parts and the type each must have (what the report reads them as)
+MANIFEST_PARTS: dict[str, type] = {
+    "experiments": list,
+    "studies": list,
+    "controllers": list,
+    "scenarios": list,
+    "actuator_limits": list,
+    "assumptions": list,
+    "provenance": dict,
+    "settings": dict,
+}
+
+
+def manifest_damage(manifest: dict[str, Any]) -> str | None:
+    """Which part of a manifest has the wrong type, in words, or None."""
+    for part, kind in MANIFEST_PARTS.items():
+        if part in manifest and not isinstance(manifest[part], kind):
+            return (
+                f"the manifest's {part} is a {type(manifest[part]).__name__}, not a {kind.__name__}"
+            )
+    return None

@@ -1,0 +1,103 @@
+"""`report` on data that is damaged, incomplete or cannot be written: one line that names what
+is wrong and gives advice that fits the directory (a study's report is rebuilt by its study,
+never by `compare`), exit 2, nothing lost."""
+
+from __future__ import annotations
+
+import errno
+import shutil
+import sqlite3
+from pathlib import Path
+
+import pytest
+
+import workbench.report.html as html_mod
+from tests.helpers.cli import one_line, run_cli
+
+HERE = Path(__file__).parent
+OLD = HERE / "data" / "old_format"
+
+STUDY = """
+title = "tiny"
+seeds = 1
+[[scenario]]
+label = "a"
+base = "paper-case1"
+duration = 1.0
+steady_start = 0.5
+[[controller]]
+label = "TDC"
+name = "tdc"
+"""
+
+
+@pytest.fixture(scope="module")
+def study_report(tmp_path_factory) -> tuple[Path, Path]:
+    """(the study file, its report directory)."""
+    root = tmp_path_factory.mktemp("study")
+    path = root / "tiny.toml"
+    path.write_text(STUDY)
+    out = root / "out"
+    rc, _, err = run_cli(["study", str(path), "--no-timing", "--jobs", "1", "--out", str(out)])
+    assert rc == 0, err
+    return path, out
+
+
+def _copy(out: Path, tmp_path: Path) -> Path:
+    dest = tmp_path / "copy"
+    shutil.copytree(out, dest)
+    return dest
+
+
+def _set_part(out: Path, part: str, body: str) -> None:
+    db = sqlite3.connect(out / "data" / "results.sqlite")
+    with db:
+        db.execute("UPDATE documents SET body = ? WHERE part = ?", (body, part))
+    db.close()
+
+
+@pytest.mark.parametrize(("part", "kind"), [("settings", "dict"), ("provenance", "dict")])
+def test_a_manifest_part_of_the_wrong_type_is_one_line_naming_it(
+    study_report, tmp_path: Path, part: str, kind: str
+) -> None:
+    out = _copy(study_report[1], tmp_path)
+    _set_part(out, part, "[1, 2]")
+    rc, _, err = run_cli(["report", "--out", str(out)])
+    line = one_line(err)
+    assert rc == 2 and f"the manifest's {part} is a list, not a {kind}" in line
+
+
+def test_damage_in_a_study_directory_advises_rerunning_the_study_not_compare(
+    study_report, tmp_path: Path
+) -> None:
+    path, original = study_report
+    out = _copy(original, tmp_path)
+    _set_part(out, "settings", '"x"')
+    rc, _, err = run_cli(["report", "--out", str(out)])
+    line = one_line(err)
+    assert rc == 2 and f"study {path}" in line and "compare" not in line
+
+
+def test_a_report_that_cannot_be_written_is_not_called_damaged(
+    study_report, tmp_path: Path, monkeypatch
+) -> None:
+    out = _copy(study_report[1], tmp_path)
+
+    def full(*args, **kwargs):
+        raise OSError(errno.ENOSPC, "No space left on device", str(out / "index.html"))
+
+    monkeypatch.setattr(html_mod, "render_report", full)
+    rc, _, err = run_cli(["report", "--out", str(out)])
+    line = one_line(err)
+    assert rc == 2 and "No space left on device" in line and "index.html" in line
+    assert "damaged" not in line
+
+
+def test_an_old_layout_without_its_runs_table_names_the_missing_file(tmp_path: Path) -> None:
+    out = tmp_path / "old"
+    shutil.copytree(OLD, out)
+    (out / "data" / "runs.csv").unlink()
+    rc, _, err = run_cli(["report", "--out", str(out)])
+    line = one_line(err)
+    assert rc == 2 and "runs.csv: missing" in line and "manifest counts 2" in line
+    assert (out / "data" / "manifest.json").exists()  # nothing converted, nothing removed
