@@ -5,6 +5,8 @@ from __future__ import annotations
 
 import io
 import json
+import subprocess
+import sys
 from pathlib import Path
 
 import numpy as np
@@ -158,3 +160,27 @@ def test_line_progress_every_tenth_or_interval() -> None:
     bar.update(1)
     assert stream.getvalue().splitlines()[-1].startswith("compare: 26/100 runs (26%)")
     assert len(stream.getvalue().splitlines()) == 3
+
+
+def test_a_controller_that_prints_cannot_spoil_run_json(short_toml: Path) -> None:
+    """Python prints and writes to descriptor 1 in __init__, reset and step go to stderr."""
+    cmd = [sys.executable, "-m", "workbench", "run", "--scenario", str(short_toml)]
+    cmd += ["--controller", f"{FAULTY}:Chatty", "--json"]
+    proc = subprocess.run(cmd, cwd=ROOT, capture_output=True, text=True, timeout=120)
+    assert proc.returncode == 0, proc.stderr
+    assert json.loads(proc.stdout)["status"] == "ok"
+    for said in ("chatty: built", "chatty: reset", "chatty: step 0"):
+        assert said in proc.stderr and said not in proc.stdout
+
+
+def test_a_controller_that_prints_in_a_study_worker_writes_to_stderr(tmp_path: Path) -> None:
+    study = tmp_path / "s.toml"
+    study.write_text(
+        'title = "t"\nseeds = 1\n[[scenario]]\nlabel = "a"\nbase = "paper-case1"\n'
+        'duration = 1.0\nsteady_start = 0.5\n[[controller]]\nlabel = "c"\n'
+        f'name = "{FAULTY}:Chatty"\n'
+    )
+    cmd = [sys.executable, "-m", "workbench", "study", str(study), "--no-timing", "--jobs", "1"]
+    proc = subprocess.run(cmd, cwd=ROOT, capture_output=True, text=True, timeout=180)
+    assert proc.returncode == 0, proc.stderr
+    assert "chatty" not in proc.stdout and "chatty: step 0" in proc.stderr

@@ -269,3 +269,21 @@ class ZeroDecisionPeriod(_PD):
 class TextNeedsOracle(_PD):
     name = "text_needs_oracle"
     needs_oracle = "no"
+
+
+class Chatty(_PD):
+    """Prints in every call (a debugging print left in), from Python and from C (descriptor 1)."""
+
+    name = "chatty"
+
+    def __init__(self) -> None:
+        print("chatty: built")
+
+    def reset(self, ctx) -> None:
+        super().reset(ctx)
+        os.write(1, b"chatty: reset\n")
+
+    def step(self, obs):
+        if obs.k < 3:
+            print("chatty: step", obs.k)
+        return self.law(obs)

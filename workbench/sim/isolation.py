@@ -48,6 +48,18 @@ def die_with_parent(parent: int) -> None:
         os._exit(1)
 
 
+def stdout_to_stderr() -> None:
+    """In a child or worker process: whatever user code prints (print, or a C library writing to
+    descriptor 1) goes to stderr. Such a process answers through a pipe, never on stdout, so
+    the tool's stdout (`run --json`, one line per check) stays the tool's own."""
+    try:
+        sys.stdout.flush()
+        os.dup2(sys.stderr.fileno(), 1)
+    except (OSError, ValueError, AttributeError):  # no usable descriptors: Python level only
+        pass
+    sys.stdout = sys.stderr
+
+
 def _watch_parent(parent: int) -> None:
     while os.getppid() == parent:
         time.sleep(1.0)
@@ -129,6 +141,7 @@ def _end(proc: Any, grace_s: float) -> None:
 def _child_main(parent: int, conn: Any, target: Callable[..., Any], args: tuple) -> None:
     interrupts.install(ignore=True)  # here every KeyboardInterrupt is the controller's
     die_with_parent(parent)
+    stdout_to_stderr()
 
     def send(message: Any) -> None:
         conn.send(("message", message))

@@ -21,6 +21,7 @@ process, which re-imports the module or re-executes the file on first use.
 
 from __future__ import annotations
 
+import contextlib
 import dataclasses
 import hashlib
 import importlib
@@ -277,12 +278,21 @@ def _field_default(schema: type, name: str) -> Any:
     return None
 
 
+def user_prints_to_stderr() -> Any:
+    """While user code is imported or built in the tool's own process, its print() goes to
+    stderr: stdout is the tool's (`run --json`, the lines of `study`)."""
+    if sys.stderr is None:
+        return contextlib.nullcontext()
+    return contextlib.redirect_stdout(sys.stderr)
+
+
 def build(target: Any, options: dict[str, Any], name: str, where: str, strict_name: bool) -> Any:
     """Validate options, construct, and check what came out."""
     owner = f"controller {name} ({where})"
     converted = validate_options(target, options, owner)
     try:
-        obj = target(**converted)
+        with user_prints_to_stderr():
+            obj = target(**converted)
     except (ControllerError, StepTimeout):
         raise  # StepTimeout: the caller's time limit on construction (interrupts.time_limit)
     except BaseException as exc:  # noqa: BLE001 - SystemExit too: the controller's, not ours
@@ -513,7 +523,8 @@ def load_file_module(path_text: str, shown: str = "") -> Any:
     module = importlib.util.module_from_spec(spec)
     sys.modules[mod_name] = module  # dataclasses and pickle look classes up here
     try:
-        spec.loader.exec_module(module)
+        with user_prints_to_stderr():
+            spec.loader.exec_module(module)
     except BaseException as exc:  # noqa: BLE001 - the user's file, reported in one line
         del sys.modules[mod_name]
         if isinstance(exc, StepTimeout) or (

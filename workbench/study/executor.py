@@ -44,7 +44,12 @@ from dataclasses import dataclass, field
 from typing import Any, Protocol
 
 from workbench.sim import interrupts
-from workbench.sim.isolation import deadline_grace, die_with_parent, exit_text
+from workbench.sim.isolation import (
+    deadline_grace,
+    die_with_parent,
+    exit_text,
+    stdout_to_stderr,
+)
 
 POLL_S = 0.5  # how often the main process checks run deadlines
 
@@ -98,6 +103,7 @@ def _init_worker(parent: int, starts: Any) -> None:
     _starts = starts
     interrupts.install(ignore=True)  # here every KeyboardInterrupt is a controller's
     die_with_parent(parent)
+    stdout_to_stderr()  # a controller's prints never mix into the tool's stdout
 
 
 def _announced(fn: Callable[[Any], Any], i: int, item: Any) -> Any:
