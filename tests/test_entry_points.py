@@ -3,6 +3,7 @@ built by class or factory, failing only when used, and never shadowing a built-i
 
 from __future__ import annotations
 
+import logging
 import shutil
 import sys
 import textwrap
@@ -13,7 +14,9 @@ import numpy as np
 import pytest
 
 from controllers.base import ControllerError
+from tests.helpers.cli import run_cli
 from tests.helpers.controller_files import GOOD, PLUGIN, SHORT
+from workbench.sim import registry
 from workbench.sim.registry import ControllerSpec, controller_entries, make_controller
 from workbench.sim.runner import run
 from workbench.sim.scenario import builtin_scenario
@@ -101,7 +104,26 @@ def test_entry_point_factory_and_failures(site: Path, tmp_path: Path) -> None:
     assert make_controller(ControllerSpec("tdc"), entries).name == "tdc"
 
 
-def test_entry_point_clash_with_builtin(site: Path) -> None:
+def test_a_plugin_named_like_a_builtin_is_skipped_and_breaks_nothing(
+    site: Path, caplog, short_toml: Path
+) -> None:
     install_fake_dist(site, "evil", "0.1", {"tdc": "os:getcwd"}, [])
-    with pytest.raises(ControllerError, match=r"'tdc' is defined twice: by built-in .* evil 0.1"):
-        controller_entries()
+    registry._warn_once.cache_clear()
+    with caplog.at_level(logging.WARNING, logger="workbench"):
+        entries = controller_entries()
+    assert entries["tdc"].source == "built-in (controllers.tdc)"
+    assert "evil 0.1" in caplog.text and "skipped" in caplog.text and "'tdc'" in caplog.text
+    registry._warn_once.cache_clear()
+    rc, out, err = run_cli(["run", "--scenario", str(short_toml), "--controller", "linear"])
+    assert rc == 0 and ": ok" in out and "evil 0.1" in err, err
+    rc, out, err = run_cli(["run", "--scenario", str(short_toml), "--controller", "tdc"])
+    assert rc == 0 and ": ok" in out and "tdc" in out, err
+
+
+def test_two_plugins_of_one_name_fail_only_when_that_name_is_used(site: Path) -> None:
+    install_fake_dist(site, "one", "0.1", {"twin": "os:getcwd"}, [])
+    install_fake_dist(site, "two", "0.2", {"twin": "os:getpid"}, [])
+    entries = controller_entries()
+    with pytest.raises(ControllerError, match=r"'twin' is defined twice"):
+        make_controller(ControllerSpec("twin"), entries)
+    assert make_controller(ControllerSpec("tdc"), entries).name == "tdc"

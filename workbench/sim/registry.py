@@ -23,11 +23,13 @@ from __future__ import annotations
 
 import contextlib
 import dataclasses
+import functools
 import hashlib
 import importlib
 import importlib.metadata
 import importlib.util
 import inspect
+import logging
 import re
 import sys
 import traceback
@@ -401,28 +403,60 @@ def builtin_entries() -> dict[str, ControllerEntry]:
 
 
 def entry_point_entries() -> dict[str, ControllerEntry]:
-    """Controllers of installed distributions (group `auv_workbench.controllers`), not imported."""
+    """Controllers of installed distributions (group `auv_workbench.controllers`), not imported.
+
+    A broken plug-in breaks only its own name, never a command that does not use it: one named
+    like a built-in is skipped (the built-in keeps its name) and one with a name that is not
+    allowed too, each with a warning on the `workbench` logger; two plug-ins of one name, or
+    one that names no object, stay registered but fail, naming why, when used."""
     out: dict[str, ControllerEntry] = {}
+    builtin = set(BUILTINS)
     for ep in importlib.metadata.entry_points(group=ENTRY_POINT_GROUP):
         dist = getattr(ep, "dist", None)
         dist_text = f"{dist.name} {dist.version}" if dist is not None else "unknown distribution"
         source = f"entry point {ep.name} = {ep.value} (distribution {dist_text})"
         if not NAME_PATTERN.fullmatch(ep.name):
-            raise ControllerError(
-                f"{source}: name {ep.name!r} not allowed (letters, digits, _ or -)"
+            _warn_once(f"{source}: skipped: name {ep.name!r} not allowed (letters, digits, _ or -)")
+            continue
+        if ep.name in builtin:
+            _warn_once(
+                f"{source}: skipped: {ep.name!r} is a built-in controller's name (the built-in "
+                "is used); the plug-in must be renamed"
             )
+            continue
+        factory: Any = ImportFactory(ep.name, ep.module, ep.attr, source)
         if not ep.attr:
-            raise ControllerError(f"{source}: must name module:ClassOrFactory")
-        entry = ControllerEntry(
-            ep.name, ImportFactory(ep.name, ep.module, ep.attr, source), source, ep.name
-        )
+            factory = BrokenFactory(ep.name, f"{source}: must name module:ClassOrFactory")
+        entry = ControllerEntry(ep.name, factory, source, ep.name)
         previous = out.get(ep.name)
         if previous is not None:
             if previous.factory == entry.factory:
                 continue  # the same distribution found twice on sys.path
-            raise _clash(ep.name, previous, entry)
+            why = str(_clash(ep.name, previous, entry))
+            entry = ControllerEntry(ep.name, BrokenFactory(ep.name, why), previous.source, ep.name)
         out[ep.name] = entry
     return out
+
+
+@dataclass(frozen=True)
+class BrokenFactory:
+    """The factory of a plug-in that cannot be built (two of one name, no object named):
+    using it is a ControllerError naming why; the other controllers are unaffected."""
+
+    name: str
+    reason: str
+
+    def load(self) -> Any:
+        raise ControllerError(self.reason)
+
+    def __call__(self, **options: Any) -> Any:
+        raise ControllerError(self.reason)
+
+
+@functools.cache
+def _warn_once(text: str) -> None:
+    """A warning about the installed plug-ins, once per process (the registry is read often)."""
+    logging.getLogger("workbench").warning("warning: %s", text)
 
 
 def controller_entries(extra: list[str] | None = None) -> dict[str, ControllerEntry]:
