@@ -2,8 +2,10 @@
 
 from __future__ import annotations
 
+import ast
 import importlib
 import json
+import os
 import re
 import subprocess
 import sys
@@ -15,6 +17,7 @@ import pytest
 import workbench
 from workbench.cli.main import main
 from workbench.errors import ScenarioError
+from workbench.sim import isolation
 
 ROOT = Path(__file__).resolve().parent.parent
 DOC = ROOT / "docs" / "python-api.md"
@@ -105,3 +108,47 @@ def test_the_old_api_module_still_works_and_names_the_new_place(monkeypatch) -> 
         workbench.make_controller,
         workbench.run,
     )
+
+
+UNGUARDED = """
+from workbench.study.api import run_study
+
+study = {
+    "title": "t", "seeds": 1,
+    "scenario": [{"label": "a", "base": "paper-case1", "duration": 1.0, "steady_start": 0.5}],
+    "controller": [{"label": "TDC", "name": "tdc"}, {"label": "L", "name": "linear"}],
+}
+runs = run_study(study, jobs=2)
+"""
+
+
+def test_run_study_with_workers_unguarded_in_a_script_is_one_clear_error(tmp_path: Path) -> None:
+    script = tmp_path / "my_study.py"
+    script.write_text(UNGUARDED)
+    proc = subprocess.run(
+        [sys.executable, str(script)],
+        cwd=tmp_path,
+        capture_output=True,
+        text=True,
+        timeout=120,
+        env={**os.environ, "PYTHONPATH": str(ROOT)},
+    )
+    assert proc.returncode == 1
+    last = proc.stderr.strip().splitlines()[-1]
+    assert "UserError" in last and f"{script}, line 9" in last, proc.stderr
+    assert 'if __name__ == "__main__":' in last
+    assert "bootstrapping phase" not in proc.stderr  # no worker was started
+
+
+@pytest.mark.parametrize(
+    ("text", "guarded"),
+    [
+        ('if __name__ == "__main__":\n    pass\n', True),
+        ('if "__main__" == __name__:\n    pass\n', True),
+        ('if __name__ != "__main__":\n    pass\n', False),
+        ("main()\n", False),
+    ],
+)
+def test_the_main_guard_is_recognised(text: str, guarded: bool) -> None:
+    node = ast.parse(text).body[0]
+    assert isolation._is_main_guard(node) is guarded

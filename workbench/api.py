@@ -208,6 +208,9 @@ def _in_workers(
             "run_seeds(jobs > 1): the controller factory cannot be sent to a worker process "
             "(a lambda or a local function); give a name, file.py:Class or a module-level class"
         ) from None
+    from workbench.sim.isolation import check_main_guard
+
+    check_main_guard("run_seeds(jobs > 1)")
     ctx = multiprocessing.get_context("spawn")
     with ProcessPoolExecutor(len(chunks), mp_context=ctx) as pool:
         futures = [

@@ -12,6 +12,7 @@ leaves nothing computing. Pool workers (workbench.study.executor) use the same t
 
 from __future__ import annotations
 
+import ast
 import ctypes
 import multiprocessing
 import os
@@ -21,8 +22,10 @@ import threading
 import time
 from collections.abc import Callable
 from dataclasses import dataclass
+from pathlib import Path
 from typing import Any
 
+from workbench.errors import UserError
 from workbench.sim import interrupts
 
 PR_SET_PDEATHSIG = 1  # linux/prctl.h
@@ -58,6 +61,64 @@ def stdout_to_stderr() -> None:
     except (OSError, ValueError, AttributeError):  # no usable descriptors: Python level only
         pass
     sys.stdout = sys.stderr
+
+
+def check_main_guard(what: str) -> None:
+    """Refuse to start spawned processes from an unguarded call at the top level of a script.
+
+    A spawned process imports the main script again (as `__mp_main__`), so a call such as
+    `run_study(..., jobs=2)` at the script's top level would run again in every worker, which
+    fails there. The main module is re-run unless it is a package's `__main__` (python -m
+    workbench, pytest) or interactive; then the module-level statement that made this call
+    must be `if __name__ == "__main__":`."""
+    where = unguarded_main_call()
+    if where is not None:
+        raise UserError(
+            f"{what}: called at the top level of the script {where} without "
+            '`if __name__ == "__main__":`; worker processes import the script again, so put '
+            "the call under that guard"
+        )
+
+
+def unguarded_main_call() -> str | None:
+    """'path, line N' of the main script's top-level statement that leads to this call, when a
+    spawned process would re-run it (not under the __main__ guard), else None."""
+    main = sys.modules.get("__main__")
+    name = getattr(getattr(main, "__spec__", None), "name", None)
+    if name is not None and (name == "__main__" or name.endswith(".__main__")):
+        return None  # multiprocessing does not re-run a package's __main__
+    path = getattr(main, "__file__", None)
+    if main is None or not path:
+        return None  # interactive, or a notebook
+    frame = sys._getframe(1)
+    while frame is not None and not (
+        frame.f_globals is vars(main) and frame.f_code.co_name == "<module>"
+    ):
+        frame = frame.f_back
+    if frame is None:
+        return None
+    line = frame.f_lineno
+    try:
+        tree = ast.parse(Path(path).read_text(encoding="utf-8"))
+    except (OSError, SyntaxError, ValueError):
+        return None
+    for node in tree.body:
+        if node.lineno <= line <= (node.end_lineno or node.lineno):
+            return None if _is_main_guard(node) else f"{path}, line {line}"
+    return None
+
+
+def _is_main_guard(node: ast.stmt) -> bool:
+    """`if __name__ == "__main__":` (either order of the comparison)."""
+    if not isinstance(node, ast.If) or not isinstance(node.test, ast.Compare):
+        return False
+    test = node.test
+    if len(test.ops) != 1 or not isinstance(test.ops[0], ast.Eq):
+        return False
+    sides = [test.left, test.comparators[0]]
+    names = [s.id for s in sides if isinstance(s, ast.Name)]
+    texts = [s.value for s in sides if isinstance(s, ast.Constant)]
+    return names == ["__name__"] and texts == ["__main__"]
 
 
 def _watch_parent(parent: int) -> None:

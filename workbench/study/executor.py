@@ -45,6 +45,7 @@ from typing import Any, Protocol
 
 from workbench.sim import interrupts
 from workbench.sim.isolation import (
+    check_main_guard,
     deadline_grace,
     die_with_parent,
     exit_text,
@@ -148,6 +149,7 @@ class ProcessExecutor:
         self.on_death = on_death
 
     def imap(self, fn: Callable[[Any], Any], items: Sequence[Any]) -> Iterator[tuple[int, Any]]:
+        check_main_guard("worker processes (jobs > 1, or a controller that is not built-in)")
         items = list(items)
         todo = collections.deque(range(len(items)))
         suspects: collections.deque = collections.deque()  # in flight when a worker died
