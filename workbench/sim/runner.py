@@ -44,7 +44,8 @@ from typing import Any
 
 import numpy as np
 
-from controllers.base import ControlContext, Controller, NominalModel, Observation
+from controllers.base import Controller, Observation
+from workbench.sim.context import control_context, nominal_model  # noqa: F401 - re-exported
 from workbench.sim.interrupts import (
     StepTimeout,
     alarm_handler,
@@ -82,36 +83,6 @@ def streams(seed: int) -> dict[str, np.random.Generator]:
         name: np.random.Generator(np.random.PCG64(c))
         for name, c in zip(STREAMS, children, strict=True)
     }
-
-
-def nominal_model(scenario: Scenario) -> NominalModel:
-    """What a model-based controller is told: the *nominal* vehicle, never the scaled plant."""
-    v = scenario.vehicle
-    return NominalModel(
-        mass=v.mass(),
-        linear_drag=v.linear_drag(),
-        quadratic_drag=v.quadratic_drag(),
-        restoring=v.restoring(),
-    )
-
-
-def control_context(
-    scenario: Scenario, controller: Any, rng: np.random.Generator
-) -> ControlContext:
-    wants_model = bool(getattr(controller, "needs_nominal_model", False))
-    return ControlContext(
-        T=scenario.T,
-        m_rb=scenario.vehicle.m,
-        kp=np.asarray(scenario.kp, float),
-        kd=np.asarray(scenario.kd, float),
-        q=scenario.noise.q_array,
-        r=scenario.noise.r_array,
-        tau_max=np.full(3, scenario.tau_max),
-        psi_c=scenario.psi_c,
-        n_steps=scenario.n_steps,
-        rng=rng,
-        nominal=nominal_model(scenario) if wants_model else None,
-    )
 
 
 def _options_of(controller: Any) -> dict[str, Any]:

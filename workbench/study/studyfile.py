@@ -41,6 +41,7 @@ import numpy as np
 
 from controllers.base import ControllerError
 from workbench.errors import ScenarioError, UserError
+from workbench.sim.context import control_context
 from workbench.sim.controller_options import options_schema
 from workbench.sim.registry import (
     ControllerSpec,
@@ -49,7 +50,6 @@ from workbench.sim.registry import (
     make_controller,
     option_error,
 )
-from workbench.sim.runner import control_context
 from workbench.sim.scenario import (
     Scenario,
     builtin_scenario,
