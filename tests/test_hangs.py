@@ -16,6 +16,7 @@ import pytest
 
 from tests.helpers import fatal_controllers as fatal
 from workbench.cli.main import main
+from workbench.sim.contract import CHECKS
 from workbench.sim.registry import ControllerSpec
 from workbench.sim.scenario import builtin_scenario
 
@@ -67,7 +68,8 @@ def test_check_controller_ends_at_its_deadline_naming_where_the_controller_hung(
     fail = [ln for ln in lines if ln.startswith("FAIL")]
     assert len(fail) == 1 and fail[0].startswith("FAIL deadline: the controller " + where), lines
     assert "deadline 1 s was spent (stopped)" in fail[0]
-    assert lines[-1].startswith("0/7 checks passed; failed: deadline; 7 not run"), lines
+    n = len(CHECKS)
+    assert lines[-1].startswith(f"0/{n} checks passed; failed: deadline; {n} not run"), lines
     assert took < 30
 
 
@@ -99,7 +101,8 @@ def test_check_controller_deadline_is_a_positive_number() -> None:
 def test_check_controller_of_a_good_controller_still_passes_in_its_child_process() -> None:
     rc, out, err = run_cli(["check-controller", f"{FATAL}:Healthy"])
     assert rc == 0, out + err
-    assert out.strip().splitlines()[-1] == "7/7 checks passed"
+    last = out.strip().splitlines()[-1]
+    assert last.startswith(f"{len(CHECKS)}/{len(CHECKS)} checks passed (the checks do not cover")
 
 
 # --- run ------------------------------------------------------------------------------------------

@@ -3,6 +3,8 @@ Each is the plain PD law of `_PD`, correct but for the one rule it breaks."""
 
 from __future__ import annotations
 
+import time
+
 import numpy as np
 
 
@@ -82,3 +84,58 @@ class ClaimsOracle(_PD):
 
     name = "claims_oracle"
     needs_oracle = True
+
+
+_steps_taken = 0  # module-level: shared by every instance and every run in one process
+
+
+class ModuleCounter(_PD):
+    """Counts its steps in a module variable, and its gain drifts with the count."""
+
+    name = "module_counter"
+
+    def step(self, obs) -> np.ndarray:
+        global _steps_taken
+        _steps_taken += 1
+        return self.law(obs, obs.z) * (1.0 + 1e-9 * _steps_taken)
+
+
+class GlobalRandom(_PD):
+    """Dithers its command with numpy's global random state instead of ctx.rng (seeded here, so
+    its runs are reproducible in a fresh process: only the global state gives it away)."""
+
+    name = "global_random"
+
+    def reset(self, ctx) -> None:
+        super().reset(ctx)
+        np.random.seed(0)
+
+    def step(self, obs) -> np.ndarray:
+        return self.law(obs, obs.z) + 1e-6 * np.random.standard_normal(3)
+
+
+class WallClockGap(_PD):
+    """Treats a long wall-clock gap between two steps as a missed sample (halves its gain)."""
+
+    name = "wall_clock_gap"
+
+    def reset(self, ctx) -> None:
+        super().reset(ctx)
+        self.last = None
+
+    def step(self, obs) -> np.ndarray:
+        now = time.perf_counter()
+        gap = self.last is not None and now - self.last > 0.3
+        self.last = now
+        tau = self.law(obs, obs.z)
+        return 0.5 * tau if gap else tau
+
+
+class LateNaN(_PD):
+    """Correct for 5 s, then returns NaN: only a run longer than the old 2-s default sees it."""
+
+    name = "late_nan"
+
+    def step(self, obs) -> np.ndarray:
+        tau = self.law(obs, obs.z)
+        return np.full(3, np.nan) if obs.t >= 5.0 else tau

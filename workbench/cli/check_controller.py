@@ -18,7 +18,7 @@ import sys
 import warnings
 from typing import Any
 
-DEADLINE_S = 60.0  # all checks together; the default runs take a few seconds in all
+DEADLINE_S = 120.0  # all checks together, on runs as long as the paper's transient
 STOPS = ("deadline", "process")  # the last line of checks that were stopped
 
 
@@ -32,7 +32,11 @@ def configure(parser: argparse.ArgumentParser) -> None:
         help="controller option (repeatable)",
     )
     parser.add_argument(
-        "--duration", type=float, default=None, help="seconds per check run (default 2)"
+        "--duration",
+        type=float,
+        default=None,
+        help="seconds per check run (default: the paper's transient, up to paper case 1's "
+        "steady_start)",
     )
     parser.add_argument(
         "--deadline-s",
@@ -46,7 +50,7 @@ def configure(parser: argparse.ArgumentParser) -> None:
 def execute(args: argparse.Namespace) -> int:
     from controllers.api import API_VERSION
     from workbench.errors import UserError
-    from workbench.sim.contract import CHECKS, DURATION, Check, hung_reason
+    from workbench.sim.contract import CHECKS, DURATION, Check, hung_reason, scope
     from workbench.sim.isolation import call_in_child, deadline_grace, exit_text
 
     duration = DURATION if args.duration is None else args.duration
@@ -87,20 +91,23 @@ def execute(args: argparse.Namespace) -> int:
         why += f"{where['now']}; no further check was run"
         checks.append(Check("process", False, why))
         print(checks[-1].line())
-    print(summary(checks, len(CHECKS)))
+    print(summary(checks, len(CHECKS), scope(duration)))
     return 0 if checks and all(c.ok for c in checks) else 1
 
 
-def summary(checks: list[Any], n_checks: int) -> str:
-    """'5/7 checks passed; failed: shape, reset', and when the checks were stopped, how many
-    were not run."""
-    failed = [c.name for c in checks if not c.ok]
-    text = f"{len(checks) - len(failed)}/{n_checks} checks passed"
+def summary(checks: list[Any], n_checks: int, scope_text: str = "") -> str:
+    """'7/9 checks passed; failed: shape; not checked: step-time', when the checks were
+    stopped how many were not run, and what no check covers (`scope_text`)."""
+    failed = [c.name for c in checks if not c.ok and not getattr(c, "skipped", False)]
+    skipped = [c.name for c in checks if getattr(c, "skipped", False)]
+    passed = sum(1 for c in checks if c.ok)
+    text = f"{passed}/{n_checks} checks passed"
     text += f"; failed: {', '.join(failed)}" if failed else ""
+    text += f"; not checked: {', '.join(skipped)}" if skipped else ""
     if checks and checks[-1].name in STOPS:
         text += f"; {n_checks - len(checks) + 1} not run"
         text += "; --deadline-s sets the deadline" if checks[-1].name == "deadline" else ""
-    return text
+    return text + (f" ({scope_text})" if scope_text else "")
 
 
 def _check_in_child(
