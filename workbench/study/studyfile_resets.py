@@ -37,9 +37,10 @@ def check_resets(study: StudyFile, entries: dict[str, Any], fail: Any) -> None:
         if controller is None:
             continue
         ctx = control_context(cell.scenario, controller, np.random.default_rng(0))
-        if (key, _context_key(ctx)) in seen:
+        ident = (key, _context_key(ctx))
+        if ident in seen:
             continue
-        seen.add((key, _context_key(ctx)))
+        seen.add(ident)
         try:
             controller.reset(ctx)
         except ControllerError as exc:
@@ -54,7 +55,14 @@ def check_resets(study: StudyFile, entries: dict[str, Any], fail: Any) -> None:
             continue
 
 
-def _context_key(ctx: Any) -> str:
-    """What a reset can depend on in a control context (its random generator aside)."""
-    fields = [v for k, v in vars(ctx).items() if k != "rng"]
-    return repr([np.asarray(v).tolist() if isinstance(v, np.ndarray) else v for v in fields])
+def _context_key(ctx: Any) -> bytes:
+    """What a reset can depend on in a control context (its random generator aside), as
+    bytes: arrays by their values, the nominal model by its fields."""
+    parts: list[bytes] = []
+    for name, value in vars(ctx).items():
+        if name == "rng":
+            continue
+        inner = vars(value).values() if hasattr(value, "__dict__") else (value,)
+        for v in inner:
+            parts.append(np.asarray(v).tobytes() if isinstance(v, np.ndarray) else repr(v).encode())
+    return b"\0".join(parts)
