@@ -41,13 +41,16 @@ def test_unicode_digits_are_not_numbers_on_the_command_line(short_toml: Path) ->
     assert "n_ensemble" not in err and ": ok" in out
 
 
-@pytest.mark.parametrize("value", ["5_0", "1_0.5"])
-def test_digit_separators_are_not_numbers_on_the_command_line(short_toml: Path, value: str) -> None:
-    argv = ["run", "--scenario", str(short_toml), "--controller", "enkf_tde"]
-    rc, out, err = run_cli([*argv, "--controller-opt", f"n_ensemble={value}"])
-    assert rc == 2 and "n_ensemble" in one_line(err) and out == ""
-    rc, out, err = run_cli([*argv, "--controller-opt", f"estimator.q_scale={value}"])
-    assert rc == 2 and "q_scale" in one_line(err) and out == ""
+@pytest.mark.parametrize(
+    ("controller", "key", "value"), [("enkf_tde", "n_ensemble", "5_0"), ("mpc", "rc", "1_0.5")]
+)
+def test_digit_separators_are_not_numbers_on_the_command_line(
+    short_toml: Path, controller: str, key: str, value: str
+) -> None:
+    """Python's int('5_0') is 50 and float('1_0.5') 10.5, both in range: still refused."""
+    argv = ["run", "--scenario", str(short_toml), "--controller", controller]
+    rc, out, err = run_cli([*argv, "--controller-opt", f"{key}={value}"])
+    assert rc == 2 and key.split(".")[-1] in one_line(err) and out == ""
 
 
 def test_a_controller_option_given_twice_is_refused_naming_both_values(short_toml: Path) -> None:
