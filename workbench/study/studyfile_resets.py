@@ -1,6 +1,7 @@
 """A study file's built-in controllers against its cells' scenarios: each is reset once per
-distinct control context, so an option that does not fit a scenario (an MPC `ts` that is no
-multiple of a swept `T`) is one line when the file is read, not a failure of every run."""
+distinct sampling time, run length and thrust limit of its cells, so an option that does not
+fit a scenario (an MPC `ts` that is no multiple of a swept `T`) is one line when the file is
+read, not a failure of every run."""
 
 from __future__ import annotations
 
@@ -16,7 +17,7 @@ from workbench.study.studyfile_model import StudyFile
 
 
 def check_resets(study: StudyFile, entries: dict[str, Any], fail: Any) -> None:
-    """Reset each built-in controller once per distinct control context of its cells: an
+    """Reset each built-in controller once per distinct `_context_key` of its cells: an
     option that does not fit a scenario (an MPC `ts` that is no multiple of the scenario's T)
     is a ControllerError in reset, and is one line here instead of every run failing. Other
     controllers are not run in this process (their reset is checked per run)."""
@@ -55,14 +56,8 @@ def check_resets(study: StudyFile, entries: dict[str, Any], fail: Any) -> None:
             continue
 
 
-def _context_key(ctx: Any) -> bytes:
-    """What a reset can depend on in a control context (its random generator aside), as
-    bytes: arrays by their values, the nominal model by its fields."""
-    parts: list[bytes] = []
-    for name, value in vars(ctx).items():
-        if name == "rng":
-            continue
-        inner = vars(value).values() if hasattr(value, "__dict__") else (value,)
-        for v in inner:
-            parts.append(np.asarray(v).tobytes() if isinstance(v, np.ndarray) else repr(v).encode())
-    return b"\0".join(parts)
+def _context_key(ctx: Any) -> tuple[float, int, bytes]:
+    """The part of a control context that a built-in's options are checked against in reset:
+    the sampling time (an MPC's ts), the run length (its horizon) and the thrust limit. One
+    reset per distinct key keeps a large grid's check short (an MPC reset builds its QP)."""
+    return float(ctx.T), int(ctx.n_steps), np.asarray(ctx.tau_max, float).tobytes()
