@@ -4,6 +4,7 @@ never by `compare`), exit 2, nothing lost."""
 
 from __future__ import annotations
 
+import csv
 import errno
 import shutil
 import sqlite3
@@ -101,3 +102,28 @@ def test_an_old_layout_without_its_runs_table_names_the_missing_file(tmp_path: P
     line = one_line(err)
     assert rc == 2 and "runs.csv: missing" in line and "manifest counts 2" in line
     assert (out / "data" / "manifest.json").exists()  # nothing converted, nothing removed
+
+
+def test_resume_over_text_where_a_number_belongs_is_one_line_advising_the_study(
+    tmp_path: Path,
+) -> None:
+    """An old-layout cache row and runs.csv holding 'abc' as an RMS: refused before any run,
+    the file untouched, and the advice reruns the study (not compare)."""
+    out = tmp_path / "old"
+    shutil.copytree(OLD, out)
+    manifest = out / "data" / "manifest.json"
+    manifest.write_text(manifest.read_text().replace("/tmp/oldfmt", str(out)))
+    runs = out / "data" / "runs.csv"
+    rows = list(csv.DictReader(runs.open()))
+    rows[0]["rms_whole_x"] = "abc"
+    with runs.open("w", newline="") as f:
+        writer = csv.DictWriter(f, fieldnames=list(rows[0]))
+        writer.writeheader()
+        writer.writerows(rows)
+    before = runs.read_text()
+    argv = ["study", str(out / "study.toml"), "--out", str(out), "--resume", "--no-timing"]
+    rc, _, err = run_cli(argv)
+    line = one_line(err)
+    assert rc == 2 and "rms_whole_x = 'abc'" in line and "runs.csv" in line
+    assert f"study {out / 'study.toml'}" in line and "compare" not in line
+    assert runs.read_text() == before

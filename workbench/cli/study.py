@@ -13,6 +13,7 @@ import argparse
 import sys
 import time
 
+from workbench.cli.report import for_owner
 from workbench.cli.run_flags import (
     add_run_arguments,
     interrupted_message,
@@ -23,6 +24,7 @@ from workbench.cli.run_flags import (
 )
 from workbench.study.api import default_out, execute_study, load_study
 from workbench.study.engine import RunsInterrupted, all_failed
+from workbench.study.results import StoreError
 from workbench.study.studyfile import MAX_SEEDS
 
 
@@ -49,6 +51,8 @@ def execute(args: argparse.Namespace) -> int:
     except RunsInterrupted as exc:
         print(interrupted_message(exc, settings.out / "data"), file=sys.stderr)
         return 1
+    except StoreError as exc:  # damaged saved data: the advice is the study's, not compare's
+        raise StoreError(for_owner(str(exc), str(settings.out))) from None
     rows = run.outcome.rows.values()
     n_failed = sum(1 for r in rows if r.get("status") == "failed")
     n_div = sum(1 for r in rows if r.get("status") == "diverged")
