@@ -106,8 +106,9 @@ def run_id(scenario_digest: str, spec_key: str, seed: int, version: str) -> str:
 
 
 def downsample_trace(trace: Any, period: float = TRACE_PERIOD) -> dict[str, Any]:
-    """What figures need from a Trace, every `period` s: time, true, reference and believed
-    position, the command, and percentiles of the per-step compute time (decision steps)."""
+    """What figures and metrics of traces need from a Trace, every `period` s: time, true,
+    reference and believed position, body velocity, the command, and percentiles of the
+    per-step compute time (decision steps)."""
     from workbench.sim.metrics import decision_compute_ns
 
     stride = max(1, int(round(period / trace.T)))
@@ -115,8 +116,8 @@ def downsample_trace(trace: Any, period: float = TRACE_PERIOD) -> dict[str, Any]
     n_est = len(trace.eta_hat)
     est_idx = idx[idx < n_est]
 
-    def rounded(a: np.ndarray) -> list:
-        return np.round(np.asarray(a, float), 4).tolist()  # 0.1 mm, 0.1 mN: plenty
+    def rounded(a: np.ndarray) -> np.ndarray:
+        return np.round(np.asarray(a, float), 4)  # 0.1 mm, 0.1 mN: plenty
 
     ns = decision_compute_ns(trace)
     pct = np.percentile(ns / 1e3, PERCENTILES).tolist() if len(ns) else []
@@ -124,6 +125,7 @@ def downsample_trace(trace: Any, period: float = TRACE_PERIOD) -> dict[str, Any]
         "t": rounded(trace.t[idx]),
         "eta": rounded(trace.eta[idx]),
         "eta_r": rounded(trace.eta_r[idx]),
+        "nu": rounded(trace.nu[idx]),
         "eta_hat": rounded(trace.eta_hat[est_idx]),
         "tau": rounded(trace.tau[est_idx]),
         "step_us_percentiles": [round(v, 3) for v in pct],
