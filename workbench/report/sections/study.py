@@ -8,8 +8,9 @@ from typing import Any
 
 import pandas as pd
 
-from workbench.report import figures, intervals, study_tables, timing
+from workbench.report import figures, intervals, study_display, study_tables, sweep_text, timing
 from workbench.report.blocks import Block, Section, Writer, bullet_list, ci, fmt, para, section
+from workbench.report.study_display import Column
 from workbench.report.study_figures import fig_sweep
 from workbench.report.tables import Results
 
@@ -59,7 +60,7 @@ def timing_blocks(res: Results, w: Writer, study: dict[str, Any]) -> list[Block]
     labels = study_tables.label_names(study)
     stats = [f"wall_{s}_us" for s in timing.STAT_NAMES] + ["cpu_mean_us", "cpu_median_us"]
     head = [
-        *labels,
+        *study_display.label_heads(study, labels),
         *(f"decision step {c.replace('_us', ' (us)').replace('_', ' ')}" for c in stats),
         "hold step mean (us)",
         "per simulated s (ms) [range over reps]",
@@ -68,7 +69,7 @@ def timing_blocks(res: Results, w: Writer, study: dict[str, Any]) -> list[Block]
         "reps",
     ]
     rows = [
-        [fmt(r[c]) for c in labels]
+        study_display.label_cells(study, labels, r)
         + [r["timing"] or fmt(r[c]) for c in stats]
         + [r["timing"] or fmt(r["hold_mean_us"])]
         + [r["timing"] or ci(r["per_sim_s_ms"], r["per_sim_s_lo_ms"], r["per_sim_s_hi_ms"])]
@@ -94,7 +95,6 @@ def render(res: Results, w: Writer, study: dict[str, Any]) -> list[Section]:
     paired = study_tables.paired_table(res, study)
     data = study_tables.study_data(res, study)
     labels = study_tables.label_names(study)
-    cols = [c for _, c in data.columns()]
     one_seed = len(meta["seeds"]) < 2
     setup: list[Block] = [para(study["description"])] if study.get("description") else []
     setup.append(bullet_list(_setup_items(meta)))
@@ -112,15 +112,23 @@ def render(res: Results, w: Writer, study: dict[str, Any]) -> list[Section]:
     ]
     ci_head = "" if one_seed else " [95% CI]"
     if not table.empty:
-        units = {c: study_tables.unit(c, data.metrics) for c in cols}
-        head = [*labels, *(f"{c} ({units[c]}){ci_head}" for c in cols), "runs"]
-        rows = [
-            [fmt(r[c]) for c in labels]
-            + [r[f"{c}_reason"] or ci(r[f"{c}_mean"], r[f"{c}_lo"], r[f"{c}_hi"]) for c in cols]
-            + [r["status"]]
-            for _, r in table.iterrows()
-        ]
-        results.append(w.table("study_summary", study["title"], head, rows, table))
+        columns = [Column(c, m.unit, m.lower_is_better) for m, c in data.columns()]
+        (head, rows), (all_head, all_rows), note = study_display.summary_tables(
+            table, study, labels, columns
+        )
+        big = len(rows) > study_display.HEADLINE_ROWS
+        results.append(w.table("study_summary", study["title"], head, rows, table, note, big))
+        if len(all_head) > len(head):
+            results.append(
+                w.table(
+                    "study_summary_axes",
+                    "Every metric column (per axis)",
+                    all_head,
+                    all_rows,
+                    table,
+                    fold=True,
+                )
+            )
     if "step_time" in meta["metrics"]:
         results += timing_blocks(res, w, study)
     comparison: list[Block] = [
@@ -135,7 +143,7 @@ def render(res: Results, w: Writer, study: dict[str, Any]) -> list[Section]:
     ]
     if not paired.empty:
         head = [
-            *labels,
+            *study_display.label_heads(study, labels),
             "metric",
             f"ratio{ci_head}",
             f"difference{ci_head}",
@@ -143,7 +151,7 @@ def render(res: Results, w: Writer, study: dict[str, Any]) -> list[Section]:
             "p",
         ]
         rows = [
-            [fmt(r[c]) for c in labels]
+            study_display.label_cells(study, labels, r)
             + [r["metric"]]
             + (
                 [r["reason"], r["reason"]]
@@ -206,14 +214,16 @@ def _figures(res: Results, w: Writer, study: dict[str, Any], table: pd.DataFrame
     metric = "rms_steady" if "rms_steady" in shown else (shown[0] if shown else "")
     if not table.empty and metric:
         for i, s in enumerate(meta["sweeps"]):
-            title = f"{metric} vs {s['field']}: mean, 95% CI"
+            title = f"{metric} vs {sweep_text.axis_label(s['field'], s['values'])}: mean" + (
+                ", 95% CI" if len(meta["seeds"]) >= 2 else ""
+            )
             columns = study_tables.metric_columns(metric, data.metrics)
             fig = fig_sweep(table, s["field"], s["values"], columns, title)
             blocks.append(w.figure(f"study_sweep_{i + 1}", fig, title))
     cells = study_tables.study_cells(res, study)
     first = [(c, g) for c, g in cells if g["point"] == 0]
     point = ", ".join(
-        f"{s['field']} = {s['values'][0]}" for s in meta["sweeps"]
+        sweep_text.point_text(s["field"], s["values"], s["values"][0]) for s in meta["sweeps"]
     )  # the first sweep point
     where = f" at {point}" if point else ""
     seed0 = f"seed {meta['seeds'][0]}"
