@@ -41,6 +41,26 @@ def test_unicode_digits_are_not_numbers_on_the_command_line(short_toml: Path) ->
     assert "n_ensemble" not in err and ": ok" in out
 
 
+@pytest.mark.parametrize(
+    ("controller", "key", "value"), [("enkf_tde", "n_ensemble", "5_0"), ("mpc", "rc", "1_0.5")]
+)
+def test_digit_separators_are_not_numbers_on_the_command_line(
+    short_toml: Path, controller: str, key: str, value: str
+) -> None:
+    """Python's int('5_0') is 50 and float('1_0.5') 10.5, both in range: still refused."""
+    argv = ["run", "--scenario", str(short_toml), "--controller", controller]
+    rc, out, err = run_cli([*argv, "--controller-opt", f"{key}={value}"])
+    assert rc == 2 and key.split(".")[-1] in one_line(err) and out == ""
+
+
+def test_a_controller_option_given_twice_is_refused_naming_both_values(short_toml: Path) -> None:
+    argv = ["run", "--scenario", str(short_toml), "--controller", "enkf_tde"]
+    opts = ["--controller-opt", "n_ensemble=40", "--controller-opt", "n_ensemble=50"]
+    rc, out, err = run_cli([*argv, *opts])
+    line = one_line(err)
+    assert rc == 2 and out == "" and "n_ensemble" in line and "40" in line and "50" in line
+
+
 # --- scenarios ------------------------------------------------------------------------------------
 
 
@@ -296,3 +316,60 @@ def test_bad_cli_arguments_give_one_line(tmp_path) -> None:
         )
         assert rc == 2, (argv, err)
         assert len(err.strip().splitlines()) == 1 and word in err, (argv, err)
+
+
+def test_an_executor_that_breaks_before_any_run_names_no_saved_directory() -> None:
+    from workbench.cli.run_flags import interrupted_message
+    from workbench.study.engine import RunsInterrupted
+
+    text = interrupted_message(RunsInterrupted("no scheduler at tcp://x:1", 0), "/nowhere/data")
+    assert "/nowhere" not in text and "nothing was saved" in text and "--resume" not in text
+    text = interrupted_message(RunsInterrupted("worker lost", 3), "/r/data")
+    assert "3 finished runs are saved in /r/data" in text and "--resume" in text
+
+
+# --- every output path is checked before any work -----------------------------------------------
+
+
+def _a_file(tmp_path: Path) -> Path:
+    path = tmp_path / "a_file"
+    path.write_text("x")
+    return path
+
+
+def test_plot_under_a_file_is_one_line(tmp_path: Path, short_toml: Path) -> None:
+    trace = tmp_path / "t.npz"
+    rc, _, err = run_cli(
+        ["run", "--scenario", str(short_toml), "--controller", "tdc", "--out", str(trace)]
+    )
+    assert rc == 0, err
+    target = _a_file(tmp_path) / "x.svg"
+    rc, out, err = run_cli(["plot", str(trace), "-o", str(target)])
+    assert rc == 2 and "-o=" in one_line(err) and "is not a directory" in err and out == ""
+
+
+@pytest.mark.parametrize(
+    "argv",
+    [
+        ["docs", "--out", "{f}/reference.md"],
+        ["new-controller", "my_law", "--out", "{f}/my_law.py"],
+        ["bench", "--quick", "--sections", "plant", "--out", "{f}/bench.json"],
+    ],
+    ids=["docs", "new-controller", "bench"],
+)
+def test_an_output_file_under_a_file_is_refused_before_any_work(tmp_path: Path, argv) -> None:
+    f = _a_file(tmp_path)
+    rc, out, err = run_cli([a.format(f=f) for a in argv])
+    assert rc == 2 and "--out=" in one_line(err) and "is not a directory" in err
+    assert out == ""  # the benchmark did not run
+
+
+def test_a_very_long_controller_name_is_one_line(tmp_path: Path) -> None:
+    rc, out, err = run_cli(["new-controller", "a" * 300, "--out", str(tmp_path / "x.py")])
+    assert rc == 2 and "allowed 1..64 characters" in one_line(err)
+    assert not (tmp_path / "x.py").exists()
+
+
+def test_a_directory_given_as_the_study_file_is_one_line(tmp_path: Path) -> None:
+    rc, _, err = run_cli(["study", str(tmp_path)])
+    assert rc == 2 and "is a directory" in one_line(err)

@@ -2,18 +2,22 @@
 
 from __future__ import annotations
 
+import ast
 import importlib
 import json
+import os
 import re
 import subprocess
 import sys
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 import workbench
 from workbench.cli.main import main
 from workbench.errors import ScenarioError
+from workbench.sim import isolation
 
 ROOT = Path(__file__).resolve().parent.parent
 DOC = ROOT / "docs" / "python-api.md"
@@ -57,6 +61,16 @@ def test_overrides_are_checked_like_the_file() -> None:
     assert helix.reference.kind == "helix" and helix.reference.radius == 2.0
 
 
+def test_numpy_numbers_are_numbers_in_overrides() -> None:
+    sc = workbench.load_scenario(
+        "paper-case1", duration=np.float32(30.0), seed=np.int64(3), kp=(np.int64(1), 2.5, 3)
+    )
+    assert sc.duration == 30.0 and type(sc.duration) is float and sc.seed == 3
+    assert type(sc.seed) is int and sc.kp == (1.0, 2.5, 3.0)
+    with pytest.raises(ScenarioError, match="duration=True: expected a number"):
+        workbench.load_scenario("paper-case1", duration=True)
+
+
 def test_run_accepts_names_and_a_failed_controller_does_not_raise() -> None:
     trace = workbench.run("noise-free", "tdc", seed=0)
     assert trace.status == "ok" and trace.metrics()["rms_steady_x"] < 0.01
@@ -94,3 +108,47 @@ def test_the_old_api_module_still_works_and_names_the_new_place(monkeypatch) -> 
         workbench.make_controller,
         workbench.run,
     )
+
+
+UNGUARDED = """
+from workbench.study.api import run_study
+
+study = {
+    "title": "t", "seeds": 1,
+    "scenario": [{"label": "a", "base": "paper-case1", "duration": 1.0, "steady_start": 0.5}],
+    "controller": [{"label": "TDC", "name": "tdc"}, {"label": "L", "name": "linear"}],
+}
+runs = run_study(study, jobs=2)
+"""
+
+
+def test_run_study_with_workers_unguarded_in_a_script_is_one_clear_error(tmp_path: Path) -> None:
+    script = tmp_path / "my_study.py"
+    script.write_text(UNGUARDED)
+    proc = subprocess.run(
+        [sys.executable, str(script)],
+        cwd=tmp_path,
+        capture_output=True,
+        text=True,
+        timeout=120,
+        env={**os.environ, "PYTHONPATH": str(ROOT)},
+    )
+    assert proc.returncode == 1
+    last = proc.stderr.strip().splitlines()[-1]
+    assert "UserError" in last and f"{script}, line 9" in last, proc.stderr
+    assert 'if __name__ == "__main__":' in last
+    assert "bootstrapping phase" not in proc.stderr  # no worker was started
+
+
+@pytest.mark.parametrize(
+    ("text", "guarded"),
+    [
+        ('if __name__ == "__main__":\n    pass\n', True),
+        ('if "__main__" == __name__:\n    pass\n', True),
+        ('if __name__ != "__main__":\n    pass\n', False),
+        ("main()\n", False),
+    ],
+)
+def test_the_main_guard_is_recognised(text: str, guarded: bool) -> None:
+    node = ast.parse(text).body[0]
+    assert isolation._is_main_guard(node) is guarded

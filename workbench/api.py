@@ -141,7 +141,7 @@ def run_seeds(
     import pandas as pd
 
     seed_list = check_seeds(seeds)
-    if isinstance(jobs, bool) or not isinstance(jobs, int) or not 1 <= jobs <= 256:
+    if isinstance(jobs, bool) or not isinstance(jobs, numbers.Integral) or not 1 <= jobs <= 256:
         raise UserError(f"jobs={jobs!r}: allowed integers 1..256")
     if not isinstance(scenario, Scenario):
         scenario = load_scenario(scenario)
@@ -208,6 +208,9 @@ def _in_workers(
             "run_seeds(jobs > 1): the controller factory cannot be sent to a worker process "
             "(a lambda or a local function); give a name, file.py:Class or a module-level class"
         ) from None
+    from workbench.sim.isolation import check_main_guard
+
+    check_main_guard("run_seeds(jobs > 1)")
     ctx = multiprocessing.get_context("spawn")
     with ProcessPoolExecutor(len(chunks), mp_context=ctx) as pool:
         futures = [

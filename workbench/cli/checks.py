@@ -18,6 +18,7 @@ from workbench.study.settings import DEFAULT_RUN_DEADLINE_S, check_writable_pare
 
 # `run` takes the same default run deadline as `compare` and `study` (workbench.study.settings)
 RUN_DEADLINE_S = DEFAULT_RUN_DEADLINE_S
+NAME_MAX = 255  # bytes in one path component on the usual file systems
 
 
 def budget_ms(flag: str, value: float | None) -> float | None:
@@ -38,5 +39,7 @@ def out_file(flag: str, text: str | None) -> Path:
     path = Path(text)
     if path.is_dir() or text.endswith(("/", os.sep)):
         raise UserError(f"{flag}={text!r}: is a directory; give a file path (e.g. run.npz)")
+    if len(os.fsencode(path.name)) > NAME_MAX:
+        raise UserError(f"{flag}={text!r}: file name longer than {NAME_MAX} bytes")
     check_writable_parent(flag, text, path)
     return path

@@ -5,17 +5,31 @@
 
   shape          every noise case (paper 1-3 and noise-free): the run ends `ok` (a (3,) array of
                  finite forces each step, no exception)
+  module-state   a run leaves the variables of the controller's modules and the global random
+                 states (numpy.random, random) as it found them: nothing is kept between runs
+                 outside the instance, and every draw comes from ctx.rng
   determinism    two fresh instances, same seed: identical commands, bit for bit
   reset          one instance run twice (seeds a, b) equals two fresh runs: reset clears history
   class-state    two instances stepped in turn (one closed loop on seed a, one replaying the
                  observations of seed b) equal two separate runs: nothing is kept on the class
+  wall-clock     the same run with the controller paused before some steps gives the same
+                 commands: they do not depend on the wall clock (nor on the machine's speed)
   oracle         its commands depend on obs.oracle_v_prev exactly when it declares needs_oracle
   nominal-model  its commands depend on ctx.nominal exactly when it declares needs_nominal_model
   step-time      compute-time percentiles of a decision step below the sampling time T (a command
                  is due within one control period, also for an MPC that decides every Ts)
 
-Nothing here prints; the CLI does. The comparisons are on the commands tau, which is what a
-controller contributes to a run.
+The parts: the checks in contract_checks.py, the deadline and the result type in
+contract_watch.py, the wrappers and the comparison of runs in contract_runs.py, the state a
+run may not leave behind in contract_state.py. Nothing here prints; the CLI does. The
+comparisons are on the commands tau, which is what a controller contributes to a run. Each
+check runs on the default DURATION, the paper's transient (paper case 1's steady-state window
+starts there), so a law that goes wrong after a few seconds fails `shape` there.
+
+One cause, one FAIL: a check whose comparison a failed check makes meaningless is not run but
+listed as not checked (`SKIP name: ...`, naming the check it waits for): every comparison
+needs `determinism`, which needs `module-state`; `step-time` needs a reference run that ends
+ok. `scope(...)` says what no check covers.
 
 A deadline (`iter_checks(..., Watch(deadline_s))`) bounds all the checks together: every
 construction, reset and step is stopped by SIGALRM once it is spent, and the last line is
@@ -27,130 +41,83 @@ say where it was (workbench.cli.check_controller runs the checks in a child proc
 
 from __future__ import annotations
 
-import copy
-import dataclasses
-import time
 from collections.abc import Callable, Iterator
-from dataclasses import dataclass, field
 from typing import Any
 
-import numpy as np
-
-from workbench.sim.interrupts import StepTimeout, time_limit
-from workbench.sim.metrics import decision_compute_ns
-from workbench.sim.runner import run
-from workbench.sim.scenario import Scenario, builtin_scenario
+from workbench.sim.contract_checks import (
+    check_class_state,
+    check_declared,
+    check_determinism,
+    check_module_state,
+    check_reset,
+    check_shape,
+    check_step_time,
+    check_wall_clock,
+)
+from workbench.sim.contract_runs import difference
+from workbench.sim.contract_watch import (
+    DURATION,
+    SEED_A,
+    SEED_B,
+    Check,
+    Hung,
+    Watch,
+    hung_reason,
+    short_scenario,
+    track_reset,
+)
+from workbench.sim.scenario import Scenario
 from workbench.sim.trace import Trace
 
-CHECKS = ("shape", "determinism", "reset", "class-state", "oracle", "nominal-model", "step-time")
-SEED_A, SEED_B = 1, 2
-DURATION = 2.0  # s per check run: enough steps for history to matter, short for a quick check
+__all__ = [
+    "CHECKS",
+    "DURATION",
+    "NEEDS",
+    "Check",
+    "Hung",
+    "Watch",
+    "check_class_state",
+    "check_controller",
+    "check_declared",
+    "check_determinism",
+    "check_module_state",
+    "check_reset",
+    "check_shape",
+    "check_step_time",
+    "check_wall_clock",
+    "difference",
+    "hung_reason",
+    "iter_checks",
+    "scope",
+    "short_scenario",
+    "track_reset",
+]
+
+CHECKS = (
+    "shape",
+    "module-state",
+    "determinism",
+    "reset",
+    "class-state",
+    "wall-clock",
+    "oracle",
+    "nominal-model",
+    "step-time",
+)
+# what a check needs to have passed for its comparison to mean anything (module doc)
+NEEDS = {
+    "determinism": "module-state",
+    **{c: "determinism" for c in ("reset", "class-state", "wall-clock", "oracle", "nominal-model")},
+}
 
 
-@dataclass(frozen=True)
-class Check:
-    name: str
-    ok: bool
-    reason: str = ""
-    detail: str = ""  # printed after PASS (e.g. the measured step times)
-
-    def line(self) -> str:
-        if self.ok:
-            return f"PASS {self.name}" + (f" ({self.detail})" if self.detail else "")
-        return f"FAIL {self.name}: {self.reason}"
-
-
-def short_scenario(case: int | None = 1, duration: float = DURATION) -> Scenario:
-    """A built-in paper case (or noise-free) cut to `duration` seconds."""
-    base = builtin_scenario("noise-free" if case is None else f"paper-case{case}")
-    return base.with_(duration=duration, steady_start=duration / 2)
-
-
-class Hung(BaseException):
-    """The controller was still in a call when the deadline was spent. A BaseException, so
-    that a check's own `except Exception` does not take it for the controller's error."""
-
-    def __init__(self, where: str) -> None:
-        super().__init__(where)
-        self.where = where
-
-
-@dataclass
-class Watch:
-    """The deadline of a whole contract check, and where the controller is (module doc)."""
-
-    deadline_s: float | None = None
-    on_phase: Callable[[str], None] | None = None
-    check: str = ""  # the check running now, for the messages
-    start: float = field(default_factory=time.perf_counter)
-
-    def left(self) -> float | None:
-        """Seconds left (None: no deadline)."""
-        return None if self.deadline_s is None else self._end() - time.perf_counter()
-
-    def _end(self) -> float:
-        return self.start + (self.deadline_s if self.deadline_s is not None else float("inf"))
-
-    def tell(self, where: str) -> None:
-        if self.on_phase is not None:
-            self.on_phase(f"{where} during {self.check}" if self.check else where)
-
-    def build(self, factory: Callable[[], Any]) -> Any:
-        """factory(), stopped (Hung) if it is still constructing at the deadline."""
-        self.tell("construction")
-        try:
-            with time_limit(self._left_now("construction")):
-                return factory()
-        except StepTimeout:
-            raise Hung("construction") from None
-
-    def run(self, scenario: Scenario, controller: Any, seed: int) -> Trace:
-        """One run, stopped (Hung: in reset, or in step k) if it is going at the deadline."""
-        state = {"reset_done": False}
-
-        def after_reset() -> None:
-            state["reset_done"] = True
-            self.tell("a step")
-
-        self.tell("reset")
-        tracked = track_reset(controller, after_reset)
-        self._left_now("reset")
-        trace = run(
-            scenario, controller, seed=seed, deadline_s=self.deadline_s, deadline_start=self.start
-        )
-        if trace.status == "failed" and time.perf_counter() >= self._end():
-            if tracked and not state["reset_done"]:
-                raise Hung("reset")
-            k = trace.fail_step or 0
-            raise Hung(
-                ("" if tracked or k else "reset or ") + f"step {k} (t = {k * scenario.T:g} s)"
-            )
-        return trace
-
-    def _left_now(self, where: str) -> float | None:
-        left = self.left()
-        if left is not None and left <= 0:
-            raise Hung(where)
-        return left
-
-
-def track_reset(controller: Any, after: Callable[[], None]) -> bool:
-    """Have `after()` called when the instance's reset returns (an instance attribute, so the
-    class and the step are untouched: no cost per step). False if the object refuses it."""
-    reset = controller.reset
-    inner = getattr(reset, "__wrapped__", reset)
-
-    def tracked(ctx: Any) -> Any:
-        out = inner(ctx)
-        after()
-        return out
-
-    tracked.__wrapped__ = inner  # type: ignore[attr-defined]
-    try:
-        controller.reset = tracked
-    except (AttributeError, TypeError):  # __slots__, a read-only attribute, ...
-        return False
-    return True
+def scope(duration: float) -> str:
+    """What no check covers, for the summary: a pass says nothing about these."""
+    return (
+        f"the checks do not cover: runs longer than {duration:g} s, scenarios other than paper "
+        f"cases 1-3 and noise-free, seeds other than {SEED_A} and {SEED_B}, a batch version "
+        "(reset_batch/step_batch), state kept in modules other than the controller's own"
+    )
 
 
 def check_controller(
@@ -171,11 +138,14 @@ def iter_checks(
     def make() -> Any:
         return watch.build(factory)
 
+    again: list[Trace] = []  # the module-state check's run: determinism compares it
     steps: list[tuple[str, Callable[[], Check]]] = [
         ("shape", lambda: check_shape(make, scenario.duration, watch)),
-        ("determinism", lambda: check_determinism(make, scenario, refs[0], watch)),
+        ("module-state", lambda: check_module_state(make, scenario, watch, again)),
+        ("determinism", lambda: check_determinism(make, scenario, refs[0], watch, again)),
         ("reset", lambda: check_reset(make, scenario, *refs, watch)),
         ("class-state", lambda: check_class_state(make, scenario, *refs, watch)),
+        ("wall-clock", lambda: check_wall_clock(make, scenario, refs[0], watch)),
         ("oracle", lambda: check_declared(make, scenario, "oracle", watch)),
         ("nominal-model", lambda: check_declared(make, scenario, "nominal", watch)),
         ("step-time", lambda: check_step_time(refs[0], scenario)),
@@ -183,28 +153,33 @@ def iter_checks(
     try:
         watch.check = "the reference runs"
         refs = (watch.run(scenario, make(), SEED_A), watch.run(scenario, make(), SEED_B))
+        done: dict[str, Check] = {}
         for name, fn in steps:
             watch.check = name
-            yield fn() if name in ("shape", "step-time") else _guard(name, fn)
+            waits = _waits_for(name, done)
+            if waits is not None:
+                check = Check(name, False, f"{waits} failed, so this comparison would mean "
+                              f"nothing; fix {waits} first", skipped=True)  # fmt: skip
+            elif name == "step-time" and refs[0].status != "ok":
+                check = Check(name, False, "no reference run that ends ok to time (see shape: "
+                              f"{refs[0].status}: {refs[0].reason})", skipped=True)  # fmt: skip
+            else:
+                check = fn() if name in ("shape", "step-time") else _guard(name, fn)
+            done[name] = check
+            yield check
     except Hung as hung:
         yield Check("deadline", False, hung_reason(hung.where, watch.check, watch.deadline_s))
 
 
-def hung_reason(where: str, during: str, deadline_s: float | None, killed: bool = False) -> str:
-    """The reason of the `deadline` line: where it hung, during which check (may be ''), and
-    how it was stopped (its own timer, or `killed` with its process by a supervisor)."""
-    limit = "" if deadline_s is None else f" {deadline_s:g} s"
-    during = f" during {during}" if during else ""
-    how = (
-        " and did not respond to the stop signal (stuck in compiled code?), so its process "
-        "was killed"
-        if killed
-        else " (stopped)"
-    )
-    return (
-        f"the controller hung in {where}{during}: it had not returned when the deadline"
-        f"{limit} was spent{how}; no further check was run"
-    )
+def _waits_for(name: str, done: dict[str, Check]) -> str | None:
+    """The check this one needs (directly, or through checks that were skipped) that failed:
+    the one cause to fix, or None."""
+    need = NEEDS.get(name)
+    while need is not None:
+        if need in done and not done[need].ok and not done[need].skipped:
+            return need
+        need = NEEDS.get(need)
+    return None
 
 
 def _guard(name: str, fn: Callable[[], Check]) -> Check:
@@ -213,217 +188,3 @@ def _guard(name: str, fn: Callable[[], Check]) -> Check:
         return fn()
     except Exception as exc:  # noqa: BLE001 - the controller's problem, reported in one line
         return Check(name, False, f"{type(exc).__name__}: {exc}")
-
-
-# --- the checks -----------------------------------------------------------------------------------
-
-
-def check_shape(
-    factory: Callable[[], Any], duration: float = DURATION, watch: Watch | None = None
-) -> Check:
-    watch = Watch() if watch is None else watch
-    for case in (1, 2, 3, None):
-        trace = watch.run(short_scenario(case, duration), factory(), SEED_A)
-        if trace.status != "ok":
-            where = "noise-free" if case is None else f"noise case {case}"
-            at = f" at t = {trace.fail_time:g} s" if trace.fail_time is not None else ""
-            return Check("shape", False, f"{where}: {trace.status}{at}: {trace.reason}")
-    return Check("shape", True, detail="noise cases 1, 2, 3 and noise-free")
-
-
-def check_determinism(
-    factory: Callable[[], Any], scenario: Scenario, ref_a: Trace, watch: Watch | None = None
-) -> Check:
-    again = (watch or Watch()).run(scenario, factory(), SEED_A)
-    diff = difference(ref_a, again)
-    if diff:
-        return Check("determinism", False, f"two fresh instances, seed {SEED_A}: {diff}")
-    return Check("determinism", True)
-
-
-def check_reset(
-    factory: Callable[[], Any],
-    scenario: Scenario,
-    ref_a: Trace,
-    ref_b: Trace,
-    watch: Watch | None = None,
-) -> Check:
-    watch = Watch() if watch is None else watch
-    ctrl = factory()
-    first = watch.run(scenario, ctrl, SEED_A)
-    second = watch.run(scenario, ctrl, SEED_B)
-    for label, got, want in (("first", first, ref_a), ("second", second, ref_b)):
-        diff = difference(want, got)
-        if diff:
-            why = "reset does not clear history" if label == "second" else "not reproducible"
-            return Check(
-                "reset", False, f"{why}: {label} run on one instance vs a fresh one: {diff}"
-            )
-    return Check("reset", True)
-
-
-def check_class_state(
-    factory: Callable[[], Any],
-    scenario: Scenario,
-    ref_a: Trace,
-    ref_b: Trace,
-    watch: Watch | None = None,
-) -> Check:
-    watch = Watch() if watch is None else watch
-    recorder = _Recorder(factory())
-    recorded = watch.run(scenario, recorder, SEED_B)
-    diff = difference(ref_b, recorded)
-    if diff:
-        return Check("class-state", False, f"a recorded run differs from a plain one: {diff}")
-    pair = _Interleaved(factory(), factory(), recorder)
-    interleaved = watch.run(scenario, pair, SEED_A)
-    diff_a = difference(ref_a, interleaved)
-    taus_b = np.array(pair.taus_b, float).reshape(-1, 3)
-    diff_b = _tau_difference(ref_b.tau, taus_b, scenario.T)
-    if diff_a or diff_b:
-        which = f"instance 1 (seed {SEED_A}): {diff_a}" if diff_a else ""
-        which = which or f"instance 2 (seed {SEED_B}): {diff_b}"
-        return Check(
-            "class-state",
-            False,
-            "two instances stepped in turn differ from separate runs, so state is shared "
-            f"(kept on the class or module?): {which}",
-        )
-    return Check("class-state", True)
-
-
-def check_declared(
-    factory: Callable[[], Any], scenario: Scenario, what: str, watch: Watch | None = None
-) -> Check:
-    """Run twice with the information given and withheld; compare with the declaration."""
-    watch = Watch() if watch is None else watch
-    name, flag, where = {
-        "oracle": ("oracle", "needs_oracle", "obs.oracle_v_prev"),
-        "nominal": ("nominal-model", "needs_nominal_model", "ctx.nominal"),
-    }[what]
-    declared = bool(getattr(factory(), flag, False))
-    given = watch.run(scenario, _Withholding(factory(), what, withhold=False), SEED_A)
-    withheld = watch.run(scenario, _Withholding(factory(), what, withhold=True), SEED_A)
-    uses = bool(difference(given, withheld))
-    if uses and not declared:
-        return Check(
-            name,
-            False,
-            f"its commands change when {where} is given, but it does not declare "
-            f"{flag} = True (results would not be labelled)",
-        )
-    if declared and not uses:
-        return Check(
-            name,
-            False,
-            f"declares {flag} = True, but its commands do not depend on {where} "
-            "(results would be labelled for nothing)",
-        )
-    return Check(name, True, detail=f"{flag} = {declared}")
-
-
-def check_step_time(ref: Trace, scenario: Scenario) -> Check:
-    ns = decision_compute_ns(ref)
-    period = scenario.T  # a decision's deadline: the command is due this control step
-    if ref.status != "ok" or len(ns) == 0:
-        return Check("step-time", False, f"no complete run to time ({ref.status}: {ref.reason})")
-    p50, p95, p99 = (float(np.percentile(ns, q)) / 1e3 for q in (50, 95, 99))
-    worst = float(ns.max()) / 1e3
-    text = (
-        f"p50 {p50:.1f} us, p95 {p95:.1f} us, p99 {p99:.1f} us, max {worst:.1f} us "
-        f"of a decision step against the sampling time T = {period * 1e6:.0f} us"
-    )
-    if p99 > period * 1e6:
-        return Check("step-time", False, f"p99 over the sampling time T: {text}")
-    return Check("step-time", True, detail=text)
-
-
-# --- comparing runs -------------------------------------------------------------------------------
-
-
-def difference(want: Trace, got: Trace) -> str:
-    """'' if the two runs gave the same status and commands bit for bit, else the first change."""
-    if want.status != got.status:
-        return f"status {want.status} vs {got.status} ({got.reason or want.reason})"
-    return _tau_difference(want.tau, got.tau, want.T)
-
-
-def _tau_difference(want: np.ndarray, got: np.ndarray, T: float) -> str:
-    if want.shape != got.shape:
-        return f"{len(want)} vs {len(got)} commands"
-    same = (want == got) | (np.isnan(want) & np.isnan(got))
-    if same.all():
-        return ""
-    k = int(np.argmax(~same.all(axis=1)))
-    return f"commands differ first at step {k} (t = {k * T:g} s): {want[k]} vs {got[k]}"
-
-
-# --- wrappers the checks drive the controller through ---------------------------------------------
-
-
-class _Wrapper:
-    """Forwards the declarations the runner reads before `reset`."""
-
-    name = "contract-check"
-
-    def __init__(self, inner: Any) -> None:
-        self.inner = inner
-        self.needs_oracle = bool(getattr(inner, "needs_oracle", False))
-        self.needs_nominal_model = bool(getattr(inner, "needs_nominal_model", False))
-
-
-class _Recorder(_Wrapper):
-    """Keeps the context (with an untouched copy of its random stream) and every observation."""
-
-    def reset(self, ctx: Any) -> None:
-        self.ctx = dataclasses.replace(ctx, rng=copy.deepcopy(ctx.rng))
-        self.observations: list[Any] = []
-        self.inner.reset(ctx)
-
-    def step(self, obs: Any) -> Any:
-        self.observations.append(obs)
-        return self.inner.step(obs)
-
-
-class _Interleaved(_Wrapper):
-    """Instance a in the closed loop; after each of its steps, instance b takes one step of the
-    recorded run (its own observations), so any state the two share changes their commands."""
-
-    def __init__(self, a: Any, b: Any, recorded: _Recorder) -> None:
-        super().__init__(a)
-        self.b, self.recorded = b, recorded
-        self.taus_b: list[np.ndarray] = []
-
-    def reset(self, ctx: Any) -> None:
-        self.inner.reset(ctx)
-        rec = self.recorded.ctx
-        self.b.reset(dataclasses.replace(rec, rng=copy.deepcopy(rec.rng)))
-
-    def step(self, obs: Any) -> Any:
-        tau = self.inner.step(obs)
-        k = obs.k
-        if k < len(self.recorded.observations):
-            self.taus_b.append(np.array(self.b.step(self.recorded.observations[k]), float))
-        return tau
-
-
-class _Withholding(_Wrapper):
-    """Asks the runner for the oracle / nominal model, then gives or withholds it."""
-
-    def __init__(self, inner: Any, what: str, withhold: bool) -> None:
-        super().__init__(inner)
-        self.what, self.withhold = what, withhold
-        if what == "oracle":
-            self.needs_oracle = True
-        else:
-            self.needs_nominal_model = True
-
-    def reset(self, ctx: Any) -> None:
-        if self.what == "nominal" and self.withhold:
-            ctx = dataclasses.replace(ctx, nominal=None)
-        self.inner.reset(ctx)
-
-    def step(self, obs: Any) -> Any:
-        if self.what == "oracle" and self.withhold:
-            obs = obs._replace(oracle_v_prev=None)
-        return self.inner.step(obs)

@@ -44,7 +44,13 @@ from dataclasses import dataclass, field
 from typing import Any, Protocol
 
 from workbench.sim import interrupts
-from workbench.sim.isolation import deadline_grace, die_with_parent, exit_text
+from workbench.sim.isolation import (
+    check_main_guard,
+    deadline_grace,
+    die_with_parent,
+    exit_text,
+    stdout_to_stderr,
+)
 
 POLL_S = 0.5  # how often the main process checks run deadlines
 
@@ -98,6 +104,7 @@ def _init_worker(parent: int, starts: Any) -> None:
     _starts = starts
     interrupts.install(ignore=True)  # here every KeyboardInterrupt is a controller's
     die_with_parent(parent)
+    stdout_to_stderr()  # a controller's prints never mix into the tool's stdout
 
 
 def _announced(fn: Callable[[Any], Any], i: int, item: Any) -> Any:
@@ -142,6 +149,7 @@ class ProcessExecutor:
         self.on_death = on_death
 
     def imap(self, fn: Callable[[Any], Any], items: Sequence[Any]) -> Iterator[tuple[int, Any]]:
+        check_main_guard("worker processes (jobs > 1, or a controller that is not built-in)")
         items = list(items)
         todo = collections.deque(range(len(items)))
         suspects: collections.deque = collections.deque()  # in flight when a worker died

@@ -56,6 +56,7 @@ from workbench.study.studyfile_model import (
     StudyError,
     StudyFile,
 )
+from workbench.study.studyfile_resets import check_resets
 from workbench.study.studyfile_scenarios import equal_limit, read_scenarios
 from workbench.study.studyfile_sweeps import read_sweeps
 
@@ -86,10 +87,14 @@ def load_study_file(path: str | Path) -> StudyFile:
     """Read and validate a study file; every value of every sweep is built once here."""
     path = Path(path)
     where = path.name
+    if path.is_dir():
+        raise StudyError(f"study file {str(path)!r}: is a directory, expected a .toml file")
     try:
         data = tomllib.loads(path.read_text())
     except FileNotFoundError:
         raise StudyError(f"study file {str(path)!r}: not found") from None
+    except OSError as exc:
+        raise StudyError(f"study file {str(path)!r}: cannot be read ({exc.strerror})") from None
     except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
         raise StudyError(f"{where}: not valid TOML ({exc})") from None
     return parse_study(data, path)
@@ -105,6 +110,8 @@ def parse_study(data: dict[str, Any], path: Path) -> StudyFile:
     if unknown:
         raise fail(f"{unknown[0]}: unknown key; allowed: {', '.join(TOP_KEYS)}")
     title = data.get("title")
+    if title is None:
+        raise fail("title: missing; every study needs a title (a non-empty string)")
     if not isinstance(title, str) or not title.strip():
         raise fail(f"title = {title!r}: expected a non-empty string")
     description = data.get("description", "")
@@ -129,7 +136,7 @@ def parse_study(data: dict[str, Any], path: Path) -> StudyFile:
         n_cells *= len(s.values)
     if n_cells > MAX_CELLS:
         raise fail(f"sweep: {n_cells} cells: allowed at most {MAX_CELLS}")
-    return StudyFile(
+    study = StudyFile(
         path=path,
         title=title.strip(),
         description=description.strip(),
@@ -143,6 +150,8 @@ def parse_study(data: dict[str, Any], path: Path) -> StudyFile:
         sources=tuple(sources),
         metric_specs=metric_specs,
     )
+    check_resets(study, entries, fail)
+    return study
 
 
 def parse_seeds(value: Any, key: str, fail: Any) -> tuple[int, ...]:

@@ -27,7 +27,10 @@ def read_controllers(value: Any, path: Path, fail: Any, limit: float | None = No
             raise fail(f"[[controller]] {i} name = {name!r}: expected a name or path.py:Class")
         file, sep, cls = name.rpartition(":")
         if sep and file.endswith(".py"):
-            source = f"{(path.parent / file).resolve()}:{cls}"
+            found = (path.parent / file).resolve()
+            if not found.is_file():
+                raise fail(f"[[controller]] {i} name = {name!r}: file not found ({found})")
+            source = f"{found}:{cls}"
             sources.append(source)
             label = entry.get("label")
             where_of.setdefault(source, f"[[controller]] {i}" + (f" ({label!r})" if label else ""))

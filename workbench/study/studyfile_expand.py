@@ -6,10 +6,11 @@ from __future__ import annotations
 
 from typing import Any
 
+from workbench.errors import ScenarioError
 from workbench.sim.registry import ControllerSpec
 from workbench.study.base import Study
 from workbench.study.experiments import Cell, Experiment, shortened
-from workbench.study.studyfile_model import StudyFile
+from workbench.study.studyfile_model import StudyError, StudyFile
 from workbench.study.studyfile_scenarios import build_scenario
 from workbench.study.sweeps import sweep_points, with_field, with_option
 
@@ -50,7 +51,10 @@ def to_study(
                     data = with_field(data, sc, name, value)
                     sc = build_scenario(data, entry.default_name, study.steady_start, where)
             if quick:
-                sc = shortened(sc)
+                try:
+                    sc = shortened(sc)
+                except ScenarioError as exc:
+                    raise StudyError(f"{where}: with --quick: {exc}") from None
             for k, ctrl in enumerate(study.controllers):
                 opts = dict(ctrl.spec.options)
                 for sweep in study.sweeps:

@@ -39,6 +39,12 @@ def read_sweeps(value, scenarios, controllers, entries, steady, fail) -> list[Sw
         sweep = Sweep(name, tuple(values))
         if sweep.controller is not None:
             label, option = sweep.controller
+            if not label:
+                first = next(iter(labels))
+                raise fail(
+                    f"{where}: expected controller.LABEL.OPTION (e.g. controller.{first}.lam, "
+                    "or controller.LABEL.estimator_options.KEY)"
+                )
             if label not in labels or not option:
                 raise fail(
                     f"{where}: unknown controller label {label!r}; labels: {', '.join(labels)}"

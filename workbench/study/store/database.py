@@ -189,6 +189,9 @@ class ResultStore:
                 raise Q.StoreError(
                     f"{self.path}: damaged (no list of experiments); rerun `compare`"
                 )
+            damage = S.manifest_damage(manifest)
+            if damage is not None:
+                raise Q.StoreError(f"{self.path}: damaged ({damage}); rerun `compare`")
             db = self._conn()
             absent = frozenset(Q.missing_core(db))  # an older read-only database
             counts = db.execute(S.violations_sql(absent=absent)).fetchone()
