@@ -448,3 +448,22 @@ def test_batched_plant_step_is_the_serial_step_bit_for_bit(substeps):
             plant.advance(tau[j], substeps)
         np.testing.assert_array_equal(p.reshape(3, b)[:, j], plant.pos)
         np.testing.assert_array_equal(v.reshape(3, b)[:, j], plant.vel_rel)
+
+
+def test_short_runs_batch_more_seeds_at_the_same_log_size():
+    from workbench.study.batch_tasks import (
+        BATCH_SEED_STEPS,
+        MAX_BATCH,
+        BatchTask,
+        batch_seeds,
+        group_tasks,
+    )
+
+    assert batch_seeds(10_000) == BATCH_SEED_STEPS // 10_000  # a 100-s run at T = 0.01 s
+    assert batch_seeds(500) == min(MAX_BATCH, BATCH_SEED_STEPS // 500)
+    assert batch_seeds(10) == MAX_BATCH and batch_seeds(10**9) == 1
+    scenario = builtin_scenario("paper-case1").with_(duration=0.5, steady_start=0.25)
+    spec = ControllerSpec("tdc")
+    tasks = _tasks(range(MAX_BATCH + 3), spec, scenario, traced_first=False)
+    units = group_tasks(tasks)
+    assert [len(u.tasks) for u in units if isinstance(u, BatchTask)] == [MAX_BATCH, 3]

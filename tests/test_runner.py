@@ -182,3 +182,22 @@ def test_garbage_collector_is_restored_after_a_run():
         assert not gc.isenabled()  # a caller's choice is kept
     finally:
         gc.enable()
+
+
+def test_streams_built_when_asked_for_draw_as_spawned_children():
+    """Each stream is built on first use; its draws are those of child i of the seed's
+    SeedSequence (the numbers every recorded run was made with), whatever the order of use."""
+    from workbench.sim.runner import STREAMS, streams
+
+    for seed in (0, 3, 2**40 + 1):
+        children = np.random.SeedSequence(seed).spawn(len(STREAMS))
+        lazy = streams(seed)
+        assert list(lazy) == list(STREAMS) and len(lazy) == len(STREAMS)
+        for name in reversed(STREAMS):  # another order than the spawn's
+            want = np.random.Generator(np.random.PCG64(children[STREAMS.index(name)]))
+            assert (lazy[name].standard_normal(7) == want.standard_normal(7)).all(), name
+        assert lazy["process"] is lazy["process"]
+    with pytest.raises(KeyError):
+        streams(0)["nope"]
+    a, b = streams(None), streams(None)
+    assert a["process"].standard_normal() != b["process"].standard_normal()

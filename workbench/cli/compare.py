@@ -277,9 +277,8 @@ def execute(args: argparse.Namespace) -> int:
     except RunsInterrupted as exc:
         print(interrupted_message(exc, settings.out / "data"), file=sys.stderr)
         return 1
-    rows = outcome.rows
-    n_failed = sum(1 for r in rows.values() if r.get("status") == "failed")
-    n_div = sum(1 for r in rows.values() if r.get("status") == "diverged")
+    statuses = outcome.rows.column("status")
+    n_failed, n_div = statuses.count("failed"), statuses.count("diverged")
     print(
         f"compare: {len(outcome.tasks)} runs ({outcome.reused} reused, {n_failed} failed, "
         f"{n_div} diverged) in {time.perf_counter() - start:.1f} s (timing pass "

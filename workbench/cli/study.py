@@ -49,9 +49,8 @@ def execute(args: argparse.Namespace) -> int:
     except RunsInterrupted as exc:
         print(interrupted_message(exc, settings.out / "data"), file=sys.stderr)
         return 1
-    rows = run.outcome.rows.values()
-    n_failed = sum(1 for r in rows if r.get("status") == "failed")
-    n_div = sum(1 for r in rows if r.get("status") == "diverged")
+    statuses = run.outcome.rows.column("status")
+    n_failed, n_div = statuses.count("failed"), statuses.count("diverged")
     print(
         f"study {run.study.name}: {len(run.outcome.tasks)} runs ({run.outcome.reused} reused, "
         f"{n_failed} failed, {n_div} diverged) in {time.perf_counter() - start:.1f} s -> "

@@ -38,6 +38,7 @@ import inspect
 import math
 import time
 import traceback
+from collections.abc import Iterator, Mapping
 from itertools import chain
 from pathlib import Path
 from typing import Any
@@ -75,13 +76,42 @@ from workbench.sim.trace import Trace
 STREAMS = ("process", "measurement", "controller", "current", "position")
 
 
-def streams(seed: int) -> dict[str, np.random.Generator]:
+class Streams(Mapping[str, np.random.Generator]):
+    """The independent random streams of one run, by purpose, each built when first asked for.
+
+    Stream i is child i of `SeedSequence(seed)` (`SeedSequence(seed).spawn(...)[i]` is
+    `SeedSequence(seed, spawn_key=(i,))`), so building it late gives the same draws; a run
+    without a current or a position fix never pays for those generators (a batch of many short
+    runs spends more on building streams than on some of its steps).
+    """
+
+    __slots__ = ("_built", "_seed")
+
+    def __init__(self, seed: int | None) -> None:
+        # no seed: fresh entropy, once, shared by every stream (as one parent sequence)
+        self._seed = np.random.SeedSequence().entropy if seed is None else seed
+        self._built: dict[str, np.random.Generator] = {}
+
+    def __getitem__(self, name: str) -> np.random.Generator:
+        rng = self._built.get(name)
+        if rng is None:
+            if name not in STREAMS:
+                raise KeyError(name)
+            i = STREAMS.index(name)
+            seq = np.random.SeedSequence(self._seed, spawn_key=(i,))
+            rng = self._built[name] = np.random.Generator(np.random.PCG64(seq))
+        return rng
+
+    def __iter__(self) -> Iterator[str]:
+        return iter(STREAMS)
+
+    def __len__(self) -> int:
+        return len(STREAMS)
+
+
+def streams(seed: int | None) -> Streams:
     """The independent random streams of one run, by purpose."""
-    children = np.random.SeedSequence(seed).spawn(len(STREAMS))
-    return {
-        name: np.random.Generator(np.random.PCG64(c))
-        for name, c in zip(STREAMS, children, strict=True)
-    }
+    return Streams(seed)
 
 
 def nominal_model(scenario: Scenario) -> NominalModel:

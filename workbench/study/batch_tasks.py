@@ -1,7 +1,7 @@
 """Batched Monte Carlo in a study: the seeds of one cell run as one batch task.
 
 `group_tasks` turns the unique runs of a study into units: a `BatchTask` holds up to
-`MAX_BATCH` tasks of one controller spec whose controller supports the batch protocol
+`batch_seeds(n_steps)` tasks of one controller spec whose controller supports the batch protocol
 (`workbench.sim.batch.can_batch`) on scenarios that can share a batch (the same scenario, or
 scenarios that differ only in the plant's scalings: `workbench.sim.batch.lane_key`, so the
 cells of an added-mass or drag sweep are one batch); every other task stays a `RunTask`.
@@ -32,7 +32,16 @@ from workbench.study.tasks import (
     task_result,
 )
 
-MAX_BATCH = 100  # seeds per batch task: ~150 MB of logs for 100-s runs, and work to spread
+# A batch's logs grow with seeds x steps: 100 seeds of a 100-s run (10,000 steps) keep ~150 MB.
+# Shorter runs take more seeds per batch at the same memory, and each step's Python work is
+# shared by more seeds; MAX_BATCH caps it so a big study still makes units to spread.
+BATCH_SEED_STEPS = 1_000_000
+MAX_BATCH = 2000
+
+
+def batch_seeds(n_steps: int) -> int:
+    """Seeds per batch task for runs of `n_steps` steps: the log budget, 1..MAX_BATCH."""
+    return max(1, min(MAX_BATCH, BATCH_SEED_STEPS // max(1, n_steps)))
 
 
 @dataclass(frozen=True)
@@ -79,11 +88,12 @@ def why_per_seed(scenario: Any, ctrl: Any) -> str:
 
 def group_tasks(
     tasks: Sequence[RunTask],
-    max_batch: int = MAX_BATCH,
+    max_batch: int | None = None,
     per_seed: dict[str, str] | None = None,
 ) -> list[RunTask | BatchTask]:
     """Units in first-mention order: batches of one (lane key, spec), the rest as they are.
-    `per_seed` (if given) receives, per controller label, why its cells run per seed."""
+    `max_batch`: seeds per batch (default: `batch_seeds` of the runs' length). `per_seed` (if
+    given) receives, per controller label, why its cells run per seed."""
     groups: dict[tuple, list[RunTask]] = {}
     units: list[Any] = []
     verdict: dict[tuple, bool] = {}
@@ -123,8 +133,9 @@ def group_tasks(
             out.append(unit)
             continue
         members = groups[unit]
-        for i in range(0, len(members), max_batch):
-            part = tuple(members[i : i + max_batch])
+        size = max_batch or batch_seeds(members[0].scenario.n_steps)
+        for i in range(0, len(members), size):
+            part = tuple(members[i : i + size])
             out.append(part[0] if len(part) == 1 else BatchTask(part))
     return out
 

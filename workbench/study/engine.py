@@ -40,6 +40,7 @@ from workbench.study.manifest_tables import controllers_table, limits_table, sce
 from workbench.study.outdir import Owner, check_claim, claim, writer_lock
 from workbench.study.provenance import provenance
 from workbench.study.results import ResultStore, code_version
+from workbench.study.row_table import RowTable
 from workbench.study.settings import CONFIRM_RUNS, RunSettings
 from workbench.study.tasks import RunTask, plan_tasks
 from workbench.study.timing import run_timing
@@ -55,12 +56,13 @@ class RunsInterrupted(ExecutorError):
 
 @dataclass
 class Outcome:
-    """What the engine ran: the tasks in their fixed order and one row per task."""
+    """What the engine ran: the tasks in their fixed order and one row per task (by run id,
+    kept by column: `workbench.study.row_table`)."""
 
     experiments: list[Experiment]
     in_force: dict[str, dict[str, Any]]
     tasks: list[RunTask]
-    rows: dict[str, dict[str, Any]] = field(default_factory=dict)
+    rows: RowTable = field(default_factory=RowTable)
     reused: int = 0
     per_seed: dict[str, str] = field(default_factory=dict)  # label -> why it did not batch
     version: str = ""
@@ -69,8 +71,9 @@ class Outcome:
     # commit and dirty flag as the runs started: the run itself rewrites tracked report files
     provenance: dict[str, Any] = field(default_factory=dict)
 
-    def ordered_rows(self) -> list[dict[str, Any]]:
-        return [self.rows[t.run_id] for t in self.tasks if t.run_id in self.rows]
+    def ordered_rows(self) -> Sequence[dict[str, Any]]:
+        """The rows in task order, each built as it is read (never all at once)."""
+        return self.rows.ordered(t.run_id for t in self.tasks)
 
 
 class Progress:
@@ -124,6 +127,7 @@ def run_cells(
             out.rows[task.run_id] = row
         else:
             todo.append(task)
+    del cached  # the reused rows are in the table now, by column
     out.reused = len(out.rows)
     if admit is not None:
         admit(todo, out.reused)
@@ -351,7 +355,7 @@ def run_engine(
             **settings.as_manifest(),
             "seeds": len(job.plan.seeds),
             "seed_list": list(job.plan.seeds),
-            "batched_runs": sum(1 for r in outcome.rows.values() if r.get("batched") is True),
+            "batched_runs": sum(1 for b in outcome.rows.column("batched") if b is True),
             "code_version": version,
             "runs": len(outcome.tasks),
             "reused": outcome.reused,
@@ -397,6 +401,7 @@ def all_failed(outcome: Outcome) -> list[str]:
     """Labels of the controllers every one of whose runs failed: a study or compare with such
     a controller answers nothing about it, so the command exits 1 (see docs/studies.md)."""
     by_label: dict[str, list[str]] = {}
-    for row in outcome.rows.values():
-        by_label.setdefault(str(row.get("label")), []).append(str(row.get("status")))
+    rows = outcome.rows
+    for label, status in zip(rows.column("label"), rows.column("status"), strict=True):
+        by_label.setdefault(str(label), []).append(str(status))
     return sorted(k for k, v in by_label.items() if v and all(s == "failed" for s in v))

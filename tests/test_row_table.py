@@ -1,0 +1,88 @@
+"""The engine's rows kept by column (workbench.study.row_table): every row reads back as it
+was stored, keys, types and float bits included."""
+
+from __future__ import annotations
+
+import math
+import struct
+
+from workbench.study.row_table import RowTable
+
+
+def _bits(x: float) -> bytes:
+    return struct.pack("<d", x)
+
+
+def _same(a: dict, b: dict) -> bool:
+    if set(a) != set(b):
+        return False
+    for k in a:
+        x, y = a[k], b[k]
+        if type(x) is not type(y):
+            return False
+        if isinstance(x, float):
+            if _bits(x) != _bits(y):
+                return False
+        elif x != y:
+            return False
+    return True
+
+
+ROWS = {
+    "r0": {"run_id": "r0", "label": "TDC", "seed": 0, "rms": 0.25, "fail_step": None,
+           "batched": True, "status": "ok"},
+    # NaN and -0.0 in a float column, a missing key, a new column
+    "r1": {"run_id": "r1", "label": "TDC", "seed": 1, "rms": math.nan, "status": "diverged",
+           "effort": -0.0},
+    # an int where the float column had floats: the column becomes a list, floats kept
+    "r2": {"run_id": "r2", "label": "MPC", "seed": 2, "rms": 3, "batched": False,
+           "fail_step": 17, "status": "failed", "reason": "step raised"},
+    "r3": {"run_id": "r3", "label": "MPC", "seed": 3, "effort": 1e-300, "info_solves": 20},
+}  # fmt: skip
+
+
+def test_rows_read_back_exactly_with_their_keys_and_types() -> None:
+    table = RowTable()
+    for rid, row in ROWS.items():
+        table[rid] = dict(row)
+    assert len(table) == 4 and list(table) == list(ROWS)
+    for rid, row in ROWS.items():
+        assert _same(table[rid], row), rid
+    assert "r9" not in table and table.get("r9") is None
+    assert [r["seed"] for r in table.values()] == [0, 1, 2, 3]
+
+
+def test_a_row_stored_again_replaces_the_old_one_without_its_old_keys() -> None:
+    table = RowTable(ROWS.items())
+    table["r0"] = {"run_id": "r0", "seed": 0, "status": "failed"}
+    assert _same(table["r0"], {"run_id": "r0", "seed": 0, "status": "failed"})
+    assert len(table) == 4
+    assert _same(table["r1"], ROWS["r1"])
+
+
+def test_a_read_row_is_a_copy() -> None:
+    table = RowTable(ROWS.items())
+    row = table["r0"]
+    row["rms"] = 99.0
+    assert table["r0"]["rms"] == 0.25
+
+
+def test_columns_and_ordered_rows() -> None:
+    table = RowTable(ROWS.items())
+    assert table.column("status") == ["ok", "diverged", "failed", None]
+    assert table.column("batched") == [True, None, False, None]
+    assert table.column("effort", "-") == ["-", -0.0, "-", 1e-300]
+    assert table.column("nope") == [None] * 4
+    rows = table.ordered(["r3", "missing", "r1"])
+    assert len(rows) == 2
+    assert _same(rows[0], ROWS["r3"]) and _same(rows[1], ROWS["r1"])
+    assert [r["run_id"] for r in rows] == ["r3", "r1"]
+    assert [r["run_id"] for r in rows[:1]] == ["r3"]
+
+
+def test_repeated_strings_are_shared() -> None:
+    table = RowTable()
+    for i in range(3):
+        table[f"r{i}"] = {"label": "".join(["T", "D", "C"])}  # a new str object each time
+    labels = table.column("label")
+    assert labels[0] is labels[1] is labels[2]
