@@ -34,6 +34,7 @@ from workbench.study.batch_tasks import (
     unit_size,
     unit_timed_out,
 )
+from workbench.study.controller_version import code_version_of
 from workbench.study.executor import Executor, ExecutorError, make_executor
 from workbench.study.experiments import Experiment, Plan, experiment_to_dict
 from workbench.study.manifest_tables import controllers_table, limits_table, scenarios_table
@@ -280,8 +281,9 @@ def options_of(ctrl: Any) -> dict[str, Any]:
 @dataclass(frozen=True)
 class Job:
     """What to run: the studies (their cells), the plan they were built from, the controller
-    registry, the controller files loaded by path (part of the cache key) and who the output
-    directory will belong to."""
+    registry, the controller files loaded by path (each one's source is part of its own runs'
+    cache key: workbench.study.controller_version) and who the output directory will belong
+    to."""
 
     studies: Sequence[Study]
     plan: Plan
@@ -321,8 +323,10 @@ def run_engine(
     directory is someone else's or in use) before any run, RunsInterrupted if the executor
     breaks (the finished runs are saved)."""
     out = settings.out
-    files = tuple(s.rsplit(":", 1)[0] for s in job.sources)
-    version = run_version(code_version(files), settings.step_budget_ms)
+    # the workbench's code in every run id, a plug-in's own source in its cells' ids only
+    names = {c.spec.name for s in job.studies for e in s.experiments for c in e.cells}
+    code = run_version(code_version(), settings.step_budget_ms)
+    version = code_version_of(code, job.entries, names)
     check_claim(out, job.owner, force=settings.force)  # before the lock file is made
     with writer_lock(out):
         note = claim(out, job.owner, force=settings.force)

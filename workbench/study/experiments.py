@@ -380,9 +380,13 @@ def paper_experiments(plan: Plan) -> list[Experiment]:
 
 
 def cell_run_ids(cell: Cell, version: str) -> list[str]:
+    """The cell's run ids; a plug-in's source enters its own cells' ids only
+    (`workbench.study.controller_version`)."""
+    from workbench.study.controller_version import spec_version
     from workbench.study.results import run_id
 
     digest, key = cell.scenario.digest(), cell.spec.key()
+    version = spec_version(version, cell.spec)
     return [run_id(digest, key, s, version) for s in cell.seeds]
 
 
