@@ -4,13 +4,16 @@ from __future__ import annotations
 
 import json
 
-from workbench.cli.bench import markdown
+import pytest
+
+from workbench.cli.bench import SECTIONS, markdown
 from workbench.cli.main import main
 
 
 def test_bench_quick_writes_json_and_markdown(tmp_path, capsys):
     out = tmp_path / "bench.json"
-    assert main(["bench", "--quick", "--repeats", "1", "--out", str(out)]) == 0
+    every = ",".join(s for s in SECTIONS if s != "scale")  # scale: its own test (slow)
+    assert main(["bench", "--quick", "--repeats", "1", "--sections", every, "--out", str(out)]) == 0
     result = json.loads(out.read_text())
     assert {"machine", "runs", "plant", "estimators", "mpc", "targets"} <= set(result)
     names = {row["controller"] for row in result["runs"]}
@@ -48,3 +51,16 @@ def test_bench_rejects_bad_repeats(capsys):
     assert "--repeats=0" in capsys.readouterr().err
     assert main(["bench", "--enkf-seeds", "0"]) == 2
     assert "--enkf-seeds=0: allowed integers 1..100000" in capsys.readouterr().err
+
+
+@pytest.mark.slow  # three whole studies in fresh processes, one on a Dask cluster
+@pytest.mark.serial  # that cluster's processes and connection timeouts
+def test_bench_scale_section_times_a_big_study_and_checks_dask_rows(tmp_path):
+    out = tmp_path / "bench.json"
+    assert main(["bench", "--quick", "--sections", "scale", "--out", str(out)]) == 0
+    scale = json.loads(out.read_text())["scale"]
+    assert scale["runs"] == scale["cells"] * scale["seeds"] > scale["small_runs"]
+    assert scale["wall_s"] > 0 and scale["peak_rss_mb"] > 0
+    assert scale["dask"]["identical"] is True
+    assert scale["dask"]["rows_compared"] == scale["runs"]
+    assert "A big study" in (tmp_path / "bench.md").read_text()

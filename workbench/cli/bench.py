@@ -7,7 +7,8 @@ controller as the compare's timing pass measures it, wall and thread CPU, and th
 ours as ratios: workbench.cli.bench_timing), startup (whole-process `run`), batch (batched
 Monte Carlo: 1000 seeds in one batch, a 20-seed cell batched vs serial: workbench.cli.bench_batch),
 store (a study's bookkeeping per run beside its simulation, a resume reusing every run and a
-re-render of the same study: workbench.cli.bench_store).
+re-render of the same study: workbench.cli.bench_store), scale (a 100,000-run study as a user
+runs it, its memory per run, and the same study on a local Dask cluster: workbench.cli.bench_scale).
 Targets (checked here and reported, never in timed tests):
   EnKF-TDE N = 100: median step <= 8 us, mean <= 10 us, and against the random-number floor
   (one step's draws alone, measured in the same run) timing-pass median <= 1.5x and mean <= 1.8x
@@ -34,6 +35,7 @@ import numpy as np
 
 from controllers.base import ControlContext
 from workbench.cli.bench_batch import batch_markdown, bench_batch, rng_floor
+from workbench.cli.bench_scale import bench_scale, scale_markdown
 from workbench.cli.bench_store import bench_store, store_markdown
 from workbench.cli.bench_targets import TARGET_STUDY_S, check_targets, target
 from workbench.sim.model import Plant, VehicleParams, rhs_4dof, rk4_step
@@ -42,7 +44,7 @@ from workbench.sim.runner import run
 from workbench.sim.scenario import builtin_scenario
 from workbench.study.results import atomic_write_text
 
-SECTIONS = ("runs", "plant", "estimators", "mpc", "timing", "startup", "batch", "store")
+SECTIONS = ("runs", "plant", "estimators", "mpc", "timing", "startup", "batch", "store", "scale")
 
 RUN_CONTROLLERS = [
     ControllerSpec("linear"),
@@ -328,6 +330,8 @@ def benchmark(
         result["batch"] = bench_batch(quick, batch_seeds, enkf_seeds, repeats)
     if "store" in sections:
         result["store"] = bench_store(quick)
+    if "scale" in sections:
+        result["scale"] = bench_scale(quick)
     result["targets"] = check_targets(result)
     result["peak_rss_mb"] = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
     result["bench_wall_s"] = time.perf_counter() - t0
@@ -397,6 +401,8 @@ def markdown(result: dict[str, Any]) -> str:
         lines += batch_markdown(result["batch"])
     if "store" in result:
         lines += store_markdown(result["store"])
+    if "scale" in result:
+        lines += scale_markdown(result["scale"])
     lines += ["", "## Targets", ""]
     lines += ["| target | measured | limit | met | floor here | measured / floor |"]
     lines += ["|---|---:|---:|---|---:|---:|"]

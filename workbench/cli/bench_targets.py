@@ -11,6 +11,7 @@ import math
 from typing import Any
 
 from workbench.cli.bench_batch import batch_targets
+from workbench.cli.bench_scale import scale_targets
 from workbench.cli.bench_store import store_targets
 
 TARGETS_US = {
@@ -94,6 +95,9 @@ def check_targets(result: dict[str, Any]) -> list[dict[str, Any]]:
     store = result.get("store")
     if store and not result.get("quick"):
         out += [target(name, value, limit) for name, value, limit in store_targets(store)]
+    scale = result.get("scale")
+    if scale and not result.get("quick"):
+        out += [target(name, value, limit) for name, value, limit in scale_targets(scale)]
     return out
 
 
