@@ -367,10 +367,10 @@ def test_batch_task_rows_equal_run_task_rows():
     )
     units = group_tasks(tasks, max_batch=4)
     kinds = [(type(u).__name__, len(u.tasks) if isinstance(u, BatchTask) else 1) for u in units]
-    # linear: 4 + 1 (cap), KF-TDE: 3 seeds + seed 7 (one group), the MPC: per seed
+    # linear: 3 + 2 (at most 4, evenly), KF-TDE: 3 seeds + seed 7 (one group), the MPC: per seed
     assert kinds == [
-        ("BatchTask", 4),
-        ("RunTask", 1),
+        ("BatchTask", 3),
+        ("BatchTask", 2),
         ("BatchTask", 4),
         ("RunTask", 1),
         ("RunTask", 1),
@@ -454,7 +454,6 @@ def test_short_runs_batch_more_seeds_at_the_same_log_size():
     from workbench.study.batch_tasks import (
         BATCH_SEED_STEPS,
         MAX_BATCH,
-        BatchTask,
         batch_seeds,
         group_tasks,
     )
@@ -465,5 +464,6 @@ def test_short_runs_batch_more_seeds_at_the_same_log_size():
     scenario = builtin_scenario("paper-case1").with_(duration=0.5, steady_start=0.25)
     spec = ControllerSpec("tdc")
     tasks = _tasks(range(MAX_BATCH + 3), spec, scenario, traced_first=False)
-    units = group_tasks(tasks)
-    assert [len(u.tasks) for u in units if isinstance(u, BatchTask)] == [MAX_BATCH, 3]
+    units = group_tasks(tasks)  # two batches, as even as they can be
+    assert [len(u.tasks) for u in units] == [MAX_BATCH // 2 + 2, MAX_BATCH // 2 + 1]
+    assert [t.seed for u in units for t in u.tasks] == list(range(MAX_BATCH + 3))

@@ -134,9 +134,22 @@ def group_tasks(
             continue
         members = groups[unit]
         size = max_batch or batch_seeds(members[0].scenario.n_steps)
-        for i in range(0, len(members), size):
-            part = tuple(members[i : i + size])
+        for part in split_evenly(members, -(-len(members) // size)):
             out.append(part[0] if len(part) == 1 else BatchTask(part))
+    return out
+
+
+def split_evenly(tasks: Sequence[RunTask], parts: int) -> list[tuple[RunTask, ...]]:
+    """`tasks` in `parts` contiguous parts whose sizes differ by at most one: the workers that
+    share a group's batches finish together (150 seeds in batches of at most 100 are 75 + 75,
+    not 100 + 50). A seed's numbers do not depend on its batch."""
+    parts = max(1, min(parts, len(tasks)))
+    size, extra = divmod(len(tasks), parts)
+    out, start = [], 0
+    for i in range(parts):
+        end = start + size + (1 if i < extra else 0)
+        out.append(tuple(tasks[start:end]))
+        start = end
     return out
 
 
