@@ -4,6 +4,8 @@ Targets (measured here, never in timed tests):
   - 1000 seeds of a 100-s TDC run on paper-case1 in one batch: <= 3 s;
   - the same for EnKF-TDE (N = 100): <= 60 s; it draws 6 x 10^9 normals, so a routine bench
     runs fewer seeds (`--enkf-seeds`) and scales the time to 1000 seeds, saying so;
+  - the same EnKF-TDE seeds split evenly across one worker process per core
+    (workbench.cli.bench_split): <= SPLIT_OVER_FLOOR x the draws' floor / the cores;
   - a 20-seed cell of TDC and of KF-TDE: batched >= 8x faster than 20 serial runs, both measured
     in this run (median of `repeats`).
 Wall time (perf_counter) is the target's measure; the process CPU time beside it shows how much
@@ -19,12 +21,14 @@ from typing import Any
 
 import numpy as np
 
+from workbench.cli.bench_split import split_many
 from workbench.sim.batch import run_batch
 from workbench.sim.registry import ControllerSpec, make_controller
 from workbench.sim.runner import run
 from workbench.sim.scenario import builtin_scenario
 
 TARGETS = {"tdc_1000_s": 3.0, "enkf_1000_s": 60.0, "cell20_speedup": 8.0}
+SPLIT_OVER_FLOOR = 1.4  # the split EnKF-TDE batch against the floor shared by the cores
 SEEDS = 1000
 
 
@@ -120,6 +124,9 @@ def bench_batch(
             _many(ControllerSpec("tdc"), scenario, seeds),
             _many(ControllerSpec("enkf_tde", label="enkf_tde (N=100)"), scenario, enkf_seeds),
         ],
+        "split": split_many(
+            ControllerSpec("enkf_tde", label="enkf_tde (N=100)"), scenario, enkf_seeds
+        ),  # fmt: skip
         "cell": [
             _cell(ControllerSpec("tdc"), scenario, 20, repeats),
             _cell(ControllerSpec("kf_tde"), scenario, 20, repeats),
@@ -138,6 +145,13 @@ def batch_targets(batch: dict[str, Any]) -> list[tuple[str, float, float, bool, 
         how = f"scaled from {row['seeds']} seeds" if row["extrapolated"] else "measured"
         name = f"{row['controller']}: {SEEDS} seeds x 100 s batched, wall s ({how})"
         out.append((name, row[f"wall_s_{SEEDS}_seeds"], TARGETS[key], True, floor))
+    split = batch.get("split")
+    if split:
+        how = f"scaled from {split['seeds']} seeds" if split["extrapolated"] else "measured"
+        name = (f"{split['controller']}: {SEEDS} seeds x 100 s split across {split['jobs']} "
+                f"processes, wall s ({how})")  # fmt: skip
+        shared = enkf_floor / split["jobs"]
+        out.append((name, split[f"wall_s_{SEEDS}_seeds"], SPLIT_OVER_FLOOR * shared, True, shared))
     for row in batch["cell"]:
         name = f"{row['controller']}: 20-seed cell, serial / batched wall"
         out.append((name, row["speedup_wall"], TARGETS["cell20_speedup"], False, None))
@@ -167,6 +181,18 @@ def batch_markdown(batch: dict[str, Any]) -> list[str]:
             f"| {row['controller']} | {row['seeds']} | {row['wall_s']:.2f} | {row['cpu_s']:.2f} | "
             f"{row['ms_per_seed']:.2f} | {scaled} |"
         )
+    split = batch.get("split")
+    if split:
+        scaled = split[f"wall_s_{SEEDS}_seeds"]
+        shared = floor[f"draws_{SEEDS}_seeds_100s_s"] / split["jobs"]
+        lines += [
+            "",
+            f"Split across {split['jobs']} worker processes ({split['units']} even parts, pool "
+            f"warmed first): {split['controller']}, {split['seeds']} seeds in "
+            f"{split['wall_s']:.2f} s wall, {scaled:.2f} s for {SEEDS} seeds"
+            + (" (scaled)" if split["extrapolated"] else "")
+            + f"; the floor shared by the cores {shared:.0f} s.",
+        ]
     lines += [
         "",
         "| 20-seed cell | serial wall s | batched wall s | speed-up (wall) | speed-up (CPU) |",
