@@ -15,7 +15,10 @@ Backends (`REGISTRY`: name -> class; `make_backend(name, solver)`):
                 numpy buffers (no per-call conversion). Plugins daqp (default), qpoases, qrqp, osqp.
                 With `error_on_fail` set, a failed solve raises, so success costs nothing to
                 detect; the solver's own time is read once, cumulatively, from `stats()` (a
-                `stats()` call costs about as much as the solve). The HiGHS conic plugin is
+                `stats()` call costs about as much as the solve). qrqp and osqp record no
+                solver timer there (casadi keeps none for them through `buffer()`), so for
+                those two the buffered call itself is timed (the whole conic evaluation, a
+                clock read either side). The HiGHS conic plugin is
                 refused: on this problem it returned wrong answers labelled optimal.
   - `osqp`    : the osqp API directly: `setup` once, per call only `update(q, l, u)`, warm start,
                 eps 1e-6 + polishing: exact when constraints are active, ~3e-4 N otherwise.
@@ -46,6 +49,9 @@ import numpy as np
 from controllers.qp_base import QPBackend, QPError, quiet_fds
 
 # --- casadi -----------------------------------------------------------------------------------
+
+# casadi plugins whose solve time casadi's stats() leaves at zero through Function.buffer()
+UNTIMED_CASADI_SOLVERS = frozenset({"qrqp", "osqp"})
 
 
 class CasadiBackend(QPBackend):
@@ -114,26 +120,41 @@ class CasadiBackend(QPBackend):
         self._x = self._outputs["x"]
         self._first = True
         self._noisy = self.solver == "osqp"
-        self.solve_buffered = self._solve  # casadi reports no per-call time: skip the wrapper
+        # casadi's stats time daqp and qpoases; qrqp and osqp get a clock around the call
+        self._clocked = self.solver in UNTIMED_CASADI_SOLVERS
+        if not self._clocked:
+            self.solve_buffered = self._solve  # no per-call time to add up: skip the wrapper
 
     def _solve(self) -> tuple[np.ndarray, bool, int | None]:
         try:
             if self._first or self._noisy:  # banners; OSQP's unconditional polish message
                 self._first = False
                 with quiet_fds():
-                    self._eval()
+                    ns = self._timed_eval()
             else:
-                self._eval()
+                ns = self._timed_eval()
         except RuntimeError:  # error_on_fail: the solver did not report success
             return self._x, False, None
-        return self._x, True, None
+        return self._x, True, ns
+
+    def _timed_eval(self) -> int | None:
+        """The buffered call; its wall time (ns) for a solver casadi does not time itself."""
+        if not self._clocked:
+            self._eval()
+            return None
+        t0 = time.perf_counter_ns()
+        self._eval()
+        return time.perf_counter_ns() - t0
 
     def warm_start(self, x: np.ndarray) -> None:
         """The primal initial guess of the next solve (casadi's x0 buffer)."""
         self._inputs["x0"][:] = x
 
     def timing(self) -> tuple[int, int]:
-        """Cumulative solver wall time from casadi's stats (read once, not per call)."""
+        """Cumulative solver wall time from casadi's stats (read once, not per call); for qrqp
+        and osqp the clocked calls' total (successful solves)."""
+        if self._clocked:
+            return super().timing()
         stats = self._fb.stats()
         t = stats.get("t_wall_solver")
         n = stats.get("n_call_solver")

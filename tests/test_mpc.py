@@ -424,3 +424,15 @@ def test_options_from_strings_and_the_registry():
     trace = run(short(builtin_scenario("paper-case1-mpc"), 4.0), ctrl, seed=0)
     check_limit(trace)
     assert trace.decision_period == 20
+
+
+@pytest.mark.parametrize("solver", ["daqp", "qpoases", "qrqp", "osqp"])
+def test_every_casadi_solver_reports_its_solve_time(solver):
+    """casadi's stats time daqp and qpOASES; for qrqp and osqp (which casadi leaves untimed
+    through Function.buffer()) the buffered call is clocked: a time for every casadi solver."""
+    sc = builtin_scenario("paper-case1").with_(duration=1.0, steady_start=0.5)
+    ctrl = MPCController(backend="casadi", solver=solver)
+    run(sc, ctrl, seed=0)
+    info = ctrl.info()
+    assert info["solves"] == 5 and info["solver_failures"] == 0
+    assert info["solver_time_ns_mean"] > 0
