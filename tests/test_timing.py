@@ -140,3 +140,17 @@ def test_a_misbehaving_controller_is_a_failed_timing_row(cls, name, fragment) ->
 def test_timing_rejects_bad_repetitions(capsys) -> None:
     assert main(["compare", "--only", "table4", "--timing-reps", "0"]) == 2
     assert "--timing-reps=0" in capsys.readouterr().err
+
+
+def test_the_step_time_table_shows_the_hold_steps_beside_the_decisions(reports) -> None:
+    """A controller deciding every PERIOD steps holds in between: the table shows the hold
+    steps' mean and their share of the time per simulated second, from the timing pass."""
+    out = reports["jobs1"]
+    row = timing_row(out, "sleep_at_decisions")
+    table = pd.read_csv(out / "tables" / "timed.csv")
+    shown = table[table["controller"] == "sleep_at_decisions"]
+    assert shown["hold_mean_us"].item() == row["hold_mean_us"] > 0
+    assert shown["hold_per_sim_s_ms"].item() == row["hold_per_sim_s_ms"] > 0
+    assert shown["hold_per_sim_s_ms"].item() < shown["per_sim_s_ms"].item()  # decisions cost more
+    md = (out / "tables" / "timed.md").read_text()
+    assert "hold step mean (us)" in md and "of which holds (ms)" in md

@@ -93,7 +93,8 @@ def display_run_time(df: pd.DataFrame, labels: list[str]) -> tuple[list[str], li
 def display_step_time(df: pd.DataFrame, labels: list[str]) -> tuple[list[str], list[list[str]]]:
     cols = [*labels, "mean per step (us)", "median (us)", "p95 (us)", "p99 (us)", "max (us)"]
     cols += ["CPU mean (us)", "CPU median (us)", "solver's own time (us)"]
-    cols += ["per simulated s (ms)", "paper (us)", "ours/paper", "solver failures"]
+    cols += ["hold step mean (us)", "per simulated s (ms)", "of which holds (ms)"]
+    cols += ["paper (us)", "ours/paper", "solver failures"]
     cols += ["accuracy runs"]
     rows = []
     for _, r in df.iterrows():
@@ -105,7 +106,9 @@ def display_step_time(df: pd.DataFrame, labels: list[str]) -> tuple[list[str], l
             + [nov or fmt(r["cpu_mean_us"]), nov or fmt(r["cpu_median_us"])]
             + [
                 nov or fmt(r["solver_us"]),
+                nov or fmt(r["hold_mean_us"]),
                 nov or fmt(r["per_sim_s_ms"]),
+                nov or fmt(r["hold_per_sim_s_ms"]),
                 fmt(r["paper_us"]),
                 ratio(r["ratio"], None),
                 fmt(r["solver_failures"]),

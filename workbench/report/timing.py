@@ -137,6 +137,11 @@ def step_time_table(res: Results, exp: dict[str, Any]) -> pd.DataFrame:
         row["per_sim_s_ms"] = (
             float(t["run_compute_s"]) / float(t["duration_s"]) * 1e3 if t else math.nan
         )
+        # the steps between decisions (a controller deciding every Ts holds in between): their
+        # mean, and their share of the time per simulated second (NaN: no holds, or an older
+        # timing document)
+        row["hold_mean_us"] = _float(t, "hold_mean_us")
+        row["hold_per_sim_s_ms"] = _float(t, "hold_per_sim_s_ms")
         row["cpu_over_wall"] = _float(t, "cpu_over_wall")
         row["reps"] = t["reps"] if t else 0
         row["timing"] = why
