@@ -86,3 +86,20 @@ def test_repeated_strings_are_shared() -> None:
         table[f"r{i}"] = {"label": "".join(["T", "D", "C"])}  # a new str object each time
     labels = table.column("label")
     assert labels[0] is labels[1] is labels[2]
+
+
+def test_rows_added_as_a_batch_equal_rows_stored_one_by_one() -> None:
+    one, many = RowTable(), RowTable()
+    first, rest = list(ROWS.items())[:1], list(ROWS.items())[1:]
+    for rid, row in ROWS.items():
+        one[rid] = dict(row)
+    many.extend([dict(r) for _, r in first])
+    many.extend([dict(r) for _, r in rest])  # new columns, a float column turned list
+    assert list(many) == list(one)
+    for rid in ROWS:
+        assert _same(many[rid], one[rid]) and _same(many[rid], ROWS[rid]), rid
+    assert many.column("effort") == one.column("effort")
+    # a batch with a run id already there replaces that row
+    many.extend([{"run_id": "r1", "status": "ok"}, {"run_id": "r4", "seed": 4}])
+    assert _same(many["r1"], {"run_id": "r1", "status": "ok"}) and many["r4"]["seed"] == 4
+    assert len(many) == 5

@@ -41,7 +41,7 @@ from workbench.study.manifest_tables import controllers_table, limits_table, sce
 from workbench.study.outdir import Owner, check_claim, claim, writer_lock
 from workbench.study.provenance import provenance
 from workbench.study.results import ResultStore, code_version
-from workbench.study.row_table import RowTable
+from workbench.study.row_table import OrderedRows, RowTable
 from workbench.study.settings import CONFIRM_RUNS, RunSettings
 from workbench.study.tasks import RunTask, plan_tasks
 from workbench.study.timing import run_timing
@@ -72,7 +72,7 @@ class Outcome:
     # commit and dirty flag as the runs started: the run itself rewrites tracked report files
     provenance: dict[str, Any] = field(default_factory=dict)
 
-    def ordered_rows(self) -> Sequence[dict[str, Any]]:
+    def ordered_rows(self) -> OrderedRows:
         """The rows in task order, each built as it is read (never all at once)."""
         return self.rows.ordered(t.run_id for t in self.tasks)
 
@@ -122,13 +122,15 @@ def run_cells(
     todo = []
     cached = store.load_rows(t.run_id for t in tasks) if resume else {}
     traced = store.traced(t.run_id for t in tasks if t.traced) if resume else set()
+    reused = []
     for task in tasks:
         row = cached.get(task.run_id)
         if reusable(row, deadline_s) and (not task.traced or task.run_id in traced):
-            out.rows[task.run_id] = row
+            reused.append(row)
         else:
             todo.append(task)
-    del cached  # the reused rows are in the table now, by column
+    out.rows.extend(reused)
+    del cached, reused  # the reused rows are in the table now, by column
     out.reused = len(out.rows)
     if admit is not None:
         admit(todo, out.reused)
@@ -139,11 +141,10 @@ def run_cells(
     try:
         for _, results in executor.imap(run_unit, units):
             for result in results:
-                result["row"]["code_version"] = version
+                result["row"]["code_version"] = str(version)
                 result["row"]["run_deadline_s"] = deadline_s
             store.save_results(results)  # one transaction per unit
-            for result in results:
-                out.rows[result["row"]["run_id"]] = result["row"]
+            out.rows.extend([result["row"] for result in results])
             if bar is not None:
                 bar.update(len(results))
     except ExecutorError as exc:
@@ -209,7 +210,8 @@ def write_results(
         "provenance": outcome.provenance or provenance(),
         **extra,
     }
-    store.write_report(outcome.ordered_rows(), manifest)
+    rows = outcome.ordered_rows()
+    store.write_report(rows, manifest, run_ids=rows.run_ids)
 
 
 # --- controller specs, checked once before any run ------------------------------------------------

@@ -214,18 +214,27 @@ class ResultStore:
         return self._conn().execute("SELECT count(*) FROM runs").fetchone()[0]
 
     # --- the report's inputs ---------------------------------------------------------------------
-    def write_report(self, rows: Sequence[dict[str, Any]], manifest: dict[str, Any]) -> None:
-        """The report's runs and its manifest in one transaction, then the exports."""
+    def write_report(
+        self,
+        rows: Sequence[dict[str, Any]],
+        manifest: dict[str, Any],
+        run_ids: Sequence[str] | None = None,
+    ) -> None:
+        """The report's runs and its manifest in one transaction, then the exports.
+        `run_ids` (the rows' run ids, in order) spares reading every row for its id: a caller
+        whose rows are built when read (workbench.study.row_table) passes them."""
         db = self._conn()
         with Q.transaction(db):
-            self._report_rows(db, rows)
+            self._report_rows(db, rows, run_ids)
             Q.put_document(db, "manifest", _manifest_parts(manifest))
         self._export(db)
 
-    def _report_rows(self, db: sqlite3.Connection, rows: Sequence[dict[str, Any]]) -> None:
-        ids = [r["run_id"] for r in rows]
-        stored = {r[0] for r in db.execute("SELECT run_id FROM runs")} if rows else set()
-        missing = [r for r in rows if r["run_id"] not in stored]
+    def _report_rows(
+        self, db: sqlite3.Connection, rows: Sequence[dict[str, Any]], run_ids: Sequence[str] | None
+    ) -> None:
+        ids = [r["run_id"] for r in rows] if run_ids is None else list(run_ids)
+        stored = {r[0] for r in db.execute("SELECT run_id FROM runs")} if ids else set()
+        missing = [rows[i] for i, rid in enumerate(ids) if rid not in stored]
         if missing:
             Q.save(db, missing, [])
         Q.set_report(db, ids)
