@@ -129,9 +129,15 @@ def batchable(scenario: Scenario) -> bool:
 def lane_key(scenario: Scenario) -> str:
     """Scenarios with the same key can share one batch: they differ at most in their name and in
     LANE_FIELDS. No controller is told those (its context holds the nominal vehicle), so every
-    seed's controller context, noise, reference and limits are the same."""
-    plain = scenario.with_(name="lane", **{f: 1.0 for f in LANE_FIELDS})
-    return plain.digest()
+    seed's controller context, noise, reference and limits are the same. Computed once per
+    scenario object (it is frozen; the key travels with it to a worker process): a study asks
+    it when it groups the runs and a batch again when it checks them."""
+    cached = scenario.__dict__.get("_lane_key")
+    if cached is None:
+        plain = scenario.with_(name="lane", **{f: 1.0 for f in LANE_FIELDS})
+        cached = plain.digest()
+        object.__setattr__(scenario, "_lane_key", cached)
+    return cached
 
 
 def plant_rows(vehicles: Sequence[VehicleParams]) -> tuple[list[float], ...]:

@@ -12,7 +12,7 @@ import numpy as np
 ARRAYS = ("t", "eta", "eta_r", "eta_hat", "tau", "step_us_percentiles")
 PER_AXIS = frozenset({"eta", "eta_r", "eta_hat", "tau"})  # shape (n, 3)
 COLUMNS = ("run_id", "samples", "estimates", *ARRAYS, "status", "fail_time")
-_LEVEL = 6
+_LEVEL = 1  # the fastest: on these short arrays about the size of level 6, at half the time
 
 
 def _pack(values: Any) -> bytes:
