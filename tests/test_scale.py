@@ -68,3 +68,40 @@ def test_a_study_on_dask_gives_the_rows_of_local_processes(tmp_path: Path) -> No
     assert len(a) == 2 * 2 * 5 * 20 and set(a["status"]) == {"ok"}
     assert "rms_steady_x" in a.columns and "effort" in a.columns
     pd.testing.assert_frame_equal(a, b, check_exact=True)
+
+
+def test_the_csv_export_written_in_pieces_is_the_whole_tables_csv(tmp_path: Path) -> None:
+    """runs.csv is written a few thousand rows at a time (its memory does not grow with the
+    runs); the pieces together are the CSV of the whole table, byte for byte, whatever the
+    piece size: failed rows (empty metrics, integers with holes), an extra column only some
+    runs have, flags."""
+    import sqlite3
+
+    from workbench.sim.registry import ControllerSpec
+    from workbench.sim.scenario import builtin_scenario
+    from workbench.study.results import run_id
+    from workbench.study.store.export import csv_chunks, frame
+    from workbench.study.tasks import RunTask, run_task
+
+    sc = builtin_scenario("paper-case1").with_(duration=1.0, steady_start=0.5)
+    specs = [ControllerSpec("tdc"), ControllerSpec("mpc"), ControllerSpec("tdc", {"nope": 1})]
+    tasks = [
+        RunTask(run_id(sc.digest(), s.key(), seed, "v"), sc, s, seed, seed == 0, ())
+        for s in specs
+        for seed in range(2)
+    ]
+    results = [run_task(t) for t in tasks]
+    for r in results:
+        r["row"]["code_version"] = "v"
+    assert {r["row"]["status"] for r in results} == {"ok", "failed"}
+    store = ResultStore(tmp_path / "out")
+    store.save_results(results)
+    store.write_report([r["row"] for r in results], {"experiments": []})
+    written = (tmp_path / "out" / "data" / "runs.csv").read_bytes()
+    db = sqlite3.connect(tmp_path / "out" / "data" / "results.sqlite")
+    whole = frame(db).to_csv(index=False).encode()
+    assert "info_solves" in frame(db).columns  # the MPC's extra column, empty for TDC
+    assert written == whole
+    for chunk in (1, 2, 4, 100):
+        assert b"".join(csv_chunks(db, chunk=chunk)) == whole, chunk
+    db.close()

@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import importlib.util
 import sqlite3
+from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
 
@@ -18,34 +19,61 @@ import numpy as np
 
 from workbench.study.store import schema as S
 from workbench.study.store import sql as Q
-from workbench.study.store.files import atomic_write_bytes, atomic_write_text
+from workbench.study.store.files import atomic_write_bytes, atomic_write_chunks, atomic_write_text
+
+CHUNK_ROWS = 5000  # rows per piece of the CSV export: its memory does not grow with the runs
 
 
 def frame(db: sqlite3.Connection, source: str = "report") -> Any:
     """The runs of `source` (the `report` view, in its order, or the whole `runs` cache)."""
+    return next(frames(db, source, chunk=None))
+
+
+def frames(db: sqlite3.Connection, source: str = "report", chunk: int | None = CHUNK_ROWS) -> Any:
+    """`frame(db, source)` in pieces of `chunk` rows (None: one piece), each with the whole
+    selection's columns and kinds (which extra columns some run has, which integer columns
+    lack a value somewhere: asked of the database first), so the pieces concatenate to the
+    frame. Yields at least one (possibly empty) frame."""
     import pandas as pd  # here: `run` and `list` start without pandas
 
     kinds = Q.extras(db)
     names = (*S.CORE_NAMES, *kinds)
     order = " ORDER BY scenario_digest, spec_key, seed" if source == "runs" else ""
-    cols = ", ".join(S.quote(n) for n in names)
-    data = db.execute(f"SELECT {cols} FROM {source}{order}").fetchall()
-    columns: dict[str, Any] = {}
-    for i, name in enumerate(names):
-        values = [r[i] for r in data]
-        if name in S.FLAGS:
-            columns[name] = [None if v is None else bool(v) for v in values]
-        elif name in kinds:
-            if all(v is None for v in values):
-                continue
-            columns[name] = [S.decode_extra(kinds[name], v) for v in values]
-        elif name in S.REALS or (name in S.INTEGERS and None in values):
-            columns[name] = np.array(values, dtype=float)
-        elif name in S.INTEGERS:
-            columns[name] = np.array(values, dtype=np.int64)
-        else:
-            columns[name] = values
-    return pd.DataFrame(columns)
+    probe = [n for n in names if n in kinds or n in S.INTEGERS]
+    counts = (
+        db.execute(
+            f"SELECT count(*), {', '.join(f'count({S.quote(n)})' for n in probe)} FROM {source}"
+        ).fetchone()
+        if probe
+        else (db.execute(f"SELECT count(*) FROM {source}").fetchone()[0],)
+    )
+    total, filled = counts[0], dict(zip(probe, counts[1:], strict=True))
+    kept = [n for n in names if n not in kinds or filled[n] > 0]  # an empty extra: left out
+    holes = {n for n in S.INTEGERS if n in filled and filled[n] < total}
+    cols = ", ".join(S.quote(n) for n in kept)
+    cursor = db.execute(f"SELECT {cols} FROM {source}{order}")
+    first = True
+    while True:
+        data = cursor.fetchall() if chunk is None else cursor.fetchmany(chunk)
+        if not data and not first:
+            return
+        first = False
+        columns: dict[str, Any] = {}
+        for i, name in enumerate(kept):
+            values = [r[i] for r in data]
+            if name in S.FLAGS:
+                columns[name] = [None if v is None else bool(v) for v in values]
+            elif name in kinds:
+                columns[name] = [S.decode_extra(kinds[name], v) for v in values]
+            elif name in S.REALS or name in holes:
+                columns[name] = np.array(values, dtype=float)
+            elif name in S.INTEGERS:
+                columns[name] = np.array(values, dtype=np.int64)
+            else:
+                columns[name] = values
+        yield pd.DataFrame(columns)
+        if chunk is None:
+            return
 
 
 def has_parquet() -> bool:
@@ -62,15 +90,25 @@ def export(db: sqlite3.Connection, data: Path) -> None:
     row = db.execute("SELECT value FROM meta WHERE key = 'export'").fetchone()
     if row is not None and row[0] == _stamp(rev, csv, parquet if with_parquet else None):
         return
-    runs = frame(db)
-    atomic_write_text(csv, runs.to_csv(index=False))
-    if with_parquet:
+    if with_parquet:  # Parquet is written from the whole frame
+        runs = frame(db)
+        atomic_write_text(csv, runs.to_csv(index=False))
         atomic_write_bytes(parquet, parquet_bytes(runs))
     else:
+        atomic_write_chunks(csv, csv_chunks(db))
         parquet.unlink(missing_ok=True)
     stamp = _stamp(rev, csv, parquet if with_parquet else None)
     with Q.transaction(db):
         db.execute("INSERT OR REPLACE INTO meta VALUES ('export', ?)", (stamp,))
+
+
+def csv_chunks(db: sqlite3.Connection, chunk: int = CHUNK_ROWS) -> Iterator[bytes]:
+    """The report's runs as CSV, piece by piece: together the bytes of
+    `frame(db).to_csv(index=False)`, without holding every run as Python objects at once."""
+    for i, piece in enumerate(frames(db, chunk=chunk)):
+        if i and piece.empty:
+            return
+        yield piece.to_csv(index=False, header=i == 0).encode("utf-8")
 
 
 def _stamp(rev: str, *files: Path | None) -> str:
