@@ -2,7 +2,8 @@
 
 Position error e(k) = eta_r(kT) - eta(kT) (true position), sampled at the control instants
 k = 0..n (the start-up error at t = 0 included). RMS per axis over the whole run and over the
-steady-state window t >= steady_start. Compute time uses only the controller's decision steps
+steady-state window t >= steady_start; the integrals, settling times, overshoot, energy and
+chattering of `workbench.sim.metric_defs`. Compute time uses only the controller's decision steps
 (every step, or every `decision_period` steps for an MPC that re-plans every Ts).
 """
 
@@ -13,6 +14,8 @@ from collections.abc import Sequence
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
+
+from workbench.sim.metric_defs import group_metrics, trace_metrics
 
 if TYPE_CHECKING:  # only a type: `Trace.metrics()` imports this module
     from workbench.sim.trace import Trace
@@ -118,6 +121,7 @@ def run_metrics(trace: Trace, saturation_limit: float | None = None) -> dict[str
     row["batched"] = trace.batched
     for key, value in trace.info.items():
         row[f"info_{key}"] = value
+    row.update(trace_metrics(trace))  # after the core columns of the results database
     return row
 
 
@@ -182,6 +186,8 @@ def _group_metrics(group: Sequence[Trace]) -> list[dict[str, Any]]:
     else:
         saturation = np.zeros(len(group))
     max_abs_tau = np.max(abs_tau, axis=(0, 1))
+    nu = np.stack([tr.nu[: len(tr.tau)] for tr in group], axis=2)
+    extra = group_metrics(first.t, first.eta_r, eta, nu, tau)
     per_seed = {}  # column -> one value per seed, as Python floats, in run_metrics' order
     for i, axis in enumerate(AXES):
         per_seed[f"rms_whole_{axis}"] = whole[i].tolist()
@@ -219,6 +225,7 @@ def _group_metrics(group: Sequence[Trace]) -> list[dict[str, Any]]:
         row["batched"] = tr.batched
         for key, value in tr.info.items():
             row[f"info_{key}"] = value
+        row.update({name: values[j] for name, values in extra.items()})
         out.append(row)
     return out
 

@@ -20,17 +20,21 @@ def read_controllers(value: Any, path: Path, fail: Any, limit: float | None = No
     tau_max, a controller whose options have a `tau_limit` (its own thrust limit) gets it."""
     raw = table_entries(value, "controller", fail)
     sources: list[str] = []
+    where_of: dict[str, str] = {}  # source -> "[[controller]] i ('label')"
     for i, entry in enumerate(raw, 1):
         name = entry.get("name")
         if not isinstance(name, str) or not name:
             raise fail(f"[[controller]] {i} name = {name!r}: expected a name or path.py:Class")
         file, sep, cls = name.rpartition(":")
         if sep and file.endswith(".py"):
-            sources.append(f"{(path.parent / file).resolve()}:{cls}")
+            source = f"{(path.parent / file).resolve()}:{cls}"
+            sources.append(source)
+            label = entry.get("label")
+            where_of.setdefault(source, f"[[controller]] {i}" + (f" ({label!r})" if label else ""))
     try:
         entries = controller_entries(sources)
     except ControllerError as exc:
-        raise fail(f"[[controller]]: {exc}") from None
+        raise fail(f"{_failing_source(sources, where_of)} name: {exc}") from None
     out: list[ControllerEntry] = []
     seen: set[str] = set()
     for i, entry in enumerate(raw, 1):
@@ -86,6 +90,17 @@ def _with_limit(options: dict, entry: Any, limit: float, where: str, fail: Any) 
             f"tau_max = {limit:g} (one limit for everyone); remove one of them"
         )
     return {**options, "tau_limit": limit}
+
+
+def _failing_source(sources: list[str], where_of: dict[str, str]) -> str:
+    """Which [[controller]] entry's file does not load (index and label), found by loading
+    each file alone; '[[controller]]' if each loads alone (two files clash)."""
+    for source in sources:
+        try:
+            controller_entries([source])
+        except ControllerError:
+            return where_of[source]
+    return "[[controller]]"
 
 
 def _registry_name(text: str, path: Path, entries: dict[str, Any]) -> str:

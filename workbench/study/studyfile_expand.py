@@ -21,7 +21,8 @@ def points(study: StudyFile) -> list[dict[str, Any]]:
 def to_study(
     study: StudyFile, *, quick: bool = False, seeds: tuple[int, ...] | None = None
 ) -> Study:
-    """The study's cells: sweep point x scenario x controller, every cell traced (seed 0).
+    """The study's cells: sweep point x scenario x controller, every run of every cell traced
+    (figures draw seed 0; a metric computed from traces reads every seed).
 
     Labels are for display only; the report pairs cells by their grid position (meta.grid) and
     finds runs by scenario digest + controller spec key."""
@@ -49,7 +50,7 @@ def to_study(
                 spec = ControllerSpec(ctrl.spec.name, opts, ctrl.label)
                 labels = {"scenario": entry.label, **point, "controller": ctrl.label}
                 grid.append({"cell": len(cells), "point": p, "scenario": j, "controller": k})
-                cells.append(Cell(labels, sc, spec, tuple(seeds), traced=True))
+                cells.append(Cell(labels, sc, spec, tuple(seeds), traced=True, trace_all=True))
     exp = Experiment(
         name=f"study_{study.name}",
         title=study.title,
@@ -65,6 +66,7 @@ def to_study(
         "baseline": study.baseline,
         "baseline_index": [c.label for c in study.controllers].index(study.baseline),
         "metrics": list(study.metrics),
+        "metric_specs": dict(study.metric_specs),
         "steady_start": study.steady_start,
         "seeds": list(seeds),
         "scenarios": [e.label for e in study.scenarios],
