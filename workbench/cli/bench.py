@@ -8,7 +8,9 @@ ours as ratios: workbench.cli.bench_timing), startup (whole-process `run`), batc
 Monte Carlo: 1000 seeds in one batch, a 20-seed cell batched vs serial: workbench.cli.bench_batch),
 store (a study's bookkeeping per run beside its simulation, a resume reusing every run and a
 re-render of the same study: workbench.cli.bench_store), search (tuning TDC's and EnKF-TDE's
-gains by search, and the search's own overhead: workbench.cli.bench_search).
+gains by search, and the search's own overhead: workbench.cli.bench_search), scale (a 100,000-run
+study as a user runs it, its memory per run, and the same study on a local Dask cluster:
+workbench.cli.bench_scale).
 Targets (checked here and reported, never in timed tests):
   EnKF-TDE N = 100: median step <= 8 us, mean <= 10 us, and against the random-number floor
   (one step's draws alone, measured in the same run) timing-pass median <= 1.5x and mean <= 1.8x
@@ -36,6 +38,7 @@ import numpy as np
 from controllers.base import ControlContext
 from workbench.cli.bench_batch import batch_markdown, bench_batch, rng_floor
 from workbench.cli.bench_search import bench_search, search_markdown
+from workbench.cli.bench_scale import bench_scale, scale_markdown
 from workbench.cli.bench_store import bench_store, store_markdown
 from workbench.cli.bench_targets import TARGET_STUDY_S, check_targets, target
 from workbench.cli.checks import out_file
@@ -46,7 +49,7 @@ from workbench.sim.scenario import builtin_scenario
 from workbench.study.results import atomic_write_text
 
 SECTIONS = (
-    "runs", "plant", "estimators", "mpc", "timing", "startup", "batch", "store", "search",
+    "runs", "plant", "estimators", "mpc", "timing", "startup", "batch", "store", "search", "scale",
 )  # fmt: skip
 
 RUN_CONTROLLERS = [
@@ -339,6 +342,8 @@ def benchmark(
         result["store"] = bench_store(quick)
     if "search" in sections:
         result["search"] = bench_search(quick)
+    if "scale" in sections:
+        result["scale"] = bench_scale(quick)
     result["targets"] = check_targets(result)
     result["peak_rss_mb"] = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
     result["bench_wall_s"] = time.perf_counter() - t0
@@ -410,6 +415,8 @@ def markdown(result: dict[str, Any]) -> str:
         lines += store_markdown(result["store"])
     if "search" in result:
         lines += search_markdown(result["search"])
+    if "scale" in result:
+        lines += scale_markdown(result["scale"])
     lines += ["", "## Targets", ""]
     lines += ["| target | measured | limit | met | floor here | measured / floor |"]
     lines += ["|---|---:|---:|---|---:|---:|"]

@@ -12,6 +12,7 @@ from typing import Any
 
 from workbench.cli.bench_batch import batch_targets
 from workbench.cli.bench_search import search_targets
+from workbench.cli.bench_scale import scale_targets
 from workbench.cli.bench_store import store_targets
 
 TARGETS_US = {
@@ -102,6 +103,9 @@ def check_targets(result: dict[str, Any]) -> list[dict[str, Any]]:
     search = result.get("search")
     if search and not result.get("quick"):
         out += [target(name, value, limit) for name, value, limit in search_targets(search)]
+    scale = result.get("scale")
+    if scale and not result.get("quick"):
+        out += [target(name, value, limit) for name, value, limit in scale_targets(scale)]
     return out
 
 

@@ -34,12 +34,14 @@ from workbench.study.batch_tasks import (
     unit_size,
     unit_timed_out,
 )
+from workbench.study.controller_version import code_version_of
 from workbench.study.executor import Executor, ExecutorError, make_executor
 from workbench.study.experiments import Experiment, Plan, experiment_to_dict
 from workbench.study.manifest_tables import controllers_table, limits_table, scenarios_table
 from workbench.study.outdir import Owner, check_claim, claim, writer_lock
 from workbench.study.provenance import provenance
 from workbench.study.results import ResultStore, code_version
+from workbench.study.row_table import OrderedRows, RowTable
 from workbench.study.settings import CONFIRM_RUNS, RunSettings
 from workbench.study.tasks import RunTask, plan_tasks
 from workbench.study.timing import run_timing
@@ -55,12 +57,13 @@ class RunsInterrupted(ExecutorError):
 
 @dataclass
 class Outcome:
-    """What the engine ran: the tasks in their fixed order and one row per task."""
+    """What the engine ran: the tasks in their fixed order and one row per task (by run id,
+    kept by column: `workbench.study.row_table`)."""
 
     experiments: list[Experiment]
     in_force: dict[str, dict[str, Any]]
     tasks: list[RunTask]
-    rows: dict[str, dict[str, Any]] = field(default_factory=dict)
+    rows: RowTable = field(default_factory=RowTable)
     reused: int = 0
     per_seed: dict[str, str] = field(default_factory=dict)  # label -> why it did not batch
     version: str = ""
@@ -69,8 +72,9 @@ class Outcome:
     # commit and dirty flag as the runs started: the run itself rewrites tracked report files
     provenance: dict[str, Any] = field(default_factory=dict)
 
-    def ordered_rows(self) -> list[dict[str, Any]]:
-        return [self.rows[t.run_id] for t in self.tasks if t.run_id in self.rows]
+    def ordered_rows(self) -> OrderedRows:
+        """The rows in task order, each built as it is read (never all at once)."""
+        return self.rows.ordered(t.run_id for t in self.tasks)
 
 
 class Progress:
@@ -118,12 +122,15 @@ def run_cells(
     todo = []
     cached = store.load_rows(t.run_id for t in tasks) if resume else {}
     traced = store.traced(t.run_id for t in tasks if t.traced) if resume else set()
+    reused = []
     for task in tasks:
         row = cached.get(task.run_id)
         if reusable(row, deadline_s) and (not task.traced or task.run_id in traced):
-            out.rows[task.run_id] = row
+            reused.append(row)
         else:
             todo.append(task)
+    out.rows.extend(reused)
+    del cached, reused  # the reused rows are in the table now, by column
     out.reused = len(out.rows)
     if admit is not None:
         admit(todo, out.reused)
@@ -134,11 +141,10 @@ def run_cells(
     try:
         for _, results in executor.imap(run_unit, units):
             for result in results:
-                result["row"]["code_version"] = version
+                result["row"]["code_version"] = str(version)
                 result["row"]["run_deadline_s"] = deadline_s
             store.save_results(results)  # one transaction per unit
-            for result in results:
-                out.rows[result["row"]["run_id"]] = result["row"]
+            out.rows.extend([result["row"] for result in results])
             if bar is not None:
                 bar.update(len(results))
     except ExecutorError as exc:
@@ -204,7 +210,8 @@ def write_results(
         "provenance": outcome.provenance or provenance(),
         **extra,
     }
-    store.write_report(outcome.ordered_rows(), manifest)
+    rows = outcome.ordered_rows()
+    store.write_report(rows, manifest, run_ids=rows.run_ids)
 
 
 # --- controller specs, checked once before any run ------------------------------------------------
@@ -276,8 +283,9 @@ def options_of(ctrl: Any) -> dict[str, Any]:
 @dataclass(frozen=True)
 class Job:
     """What to run: the studies (their cells), the plan they were built from, the controller
-    registry, the controller files loaded by path (part of the cache key) and who the output
-    directory will belong to."""
+    registry, the controller files loaded by path (each one's source is part of its own runs'
+    cache key: workbench.study.controller_version) and who the output directory will belong
+    to."""
 
     studies: Sequence[Study]
     plan: Plan
@@ -317,8 +325,10 @@ def run_engine(
     directory is someone else's or in use) before any run, RunsInterrupted if the executor
     breaks (the finished runs are saved)."""
     out = settings.out
-    files = tuple(s.rsplit(":", 1)[0] for s in job.sources)
-    version = run_version(code_version(files), settings.step_budget_ms)
+    # the workbench's code in every run id, a plug-in's own source in its cells' ids only
+    names = {c.spec.name for s in job.studies for e in s.experiments for c in e.cells}
+    code = run_version(code_version(), settings.step_budget_ms)
+    version = code_version_of(code, job.entries, names)
     check_claim(out, job.owner, force=settings.force)  # before the lock file is made
     with writer_lock(out):
         note = claim(out, job.owner, force=settings.force)
@@ -351,7 +361,7 @@ def run_engine(
             **settings.as_manifest(),
             "seeds": len(job.plan.seeds),
             "seed_list": list(job.plan.seeds),
-            "batched_runs": sum(1 for r in outcome.rows.values() if r.get("batched") is True),
+            "batched_runs": sum(1 for b in outcome.rows.column("batched") if b is True),
             "code_version": version,
             "runs": len(outcome.tasks),
             "reused": outcome.reused,
@@ -397,6 +407,7 @@ def all_failed(outcome: Outcome) -> list[str]:
     """Labels of the controllers every one of whose runs failed: a study or compare with such
     a controller answers nothing about it, so the command exits 1 (see docs/studies.md)."""
     by_label: dict[str, list[str]] = {}
-    for row in outcome.rows.values():
-        by_label.setdefault(str(row.get("label")), []).append(str(row.get("status")))
+    rows = outcome.rows
+    for label, status in zip(rows.column("label"), rows.column("status"), strict=True):
+        by_label.setdefault(str(label), []).append(str(status))
     return sorted(k for k, v in by_label.items() if v and all(s == "failed" for s in v))
