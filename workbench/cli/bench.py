@@ -37,8 +37,8 @@ import numpy as np
 
 from controllers.base import ControlContext
 from workbench.cli.bench_batch import batch_markdown, bench_batch, rng_floor
-from workbench.cli.bench_search import bench_search, search_markdown
 from workbench.cli.bench_scale import bench_scale, scale_markdown
+from workbench.cli.bench_search import bench_search, search_markdown
 from workbench.cli.bench_store import bench_store, store_markdown
 from workbench.cli.bench_targets import TARGET_STUDY_S, check_targets, target
 from workbench.cli.checks import out_file

@@ -11,8 +11,8 @@ import math
 from typing import Any
 
 from workbench.cli.bench_batch import batch_targets
-from workbench.cli.bench_search import search_targets
 from workbench.cli.bench_scale import scale_targets
+from workbench.cli.bench_search import search_targets
 from workbench.cli.bench_store import store_targets
 
 TARGETS_US = {
