@@ -10,6 +10,7 @@ Reads the numeric summary table (`study_tables.summary_table`) only; nothing is 
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any
 
@@ -83,31 +84,55 @@ def label_heads(study: dict[str, Any], labels: list[str]) -> list[str]:
 
 
 def label_cells(study: dict[str, Any], labels: list[str], row: pd.Series) -> list[str]:
+    return labeler(study, labels)(row)
+
+
+def labeler(study: dict[str, Any], labels: list[str]) -> Callable[[pd.Series], list[str]]:
+    """`label_cells` for many rows: each sweep's values looked up by their text and number
+    once, so a table of many cells costs one lookup per label, not a scan of the sweep."""
     sweeps = {s["field"]: s["values"] for s in study["meta"]["sweeps"]}
-    out = []
-    for k in labels:
-        if k in sweeps:
-            value = _value_of(row[k], sweeps[k])
-            out.append(sweep_text.tick_text(k, sweeps[k], value))
-        else:
-            out.append(fmt(row[k]))
-    return out
+    found = {k: _SweepValues(sweeps[k]) for k in labels if k in sweeps}
+
+    def cells(row: pd.Series) -> list[str]:
+        out = []
+        for k in labels:
+            if k in found:
+                out.append(sweep_text.tick_text(k, sweeps[k], found[k].value_of(row[k])))
+            else:
+                out.append(fmt(row[k]))
+        return out
+
+    return cells
 
 
-def _value_of(shown: Any, values: list[Any]) -> Any:
-    """The sweep value a table cell holds ("0.0, 0.25, 0.0" back to [0.0, 0.25, 0.0])."""
-    for v in values:
-        text = ", ".join(map(str, v)) if isinstance(v, list) else v
-        if str(text) == str(shown) or (isinstance(v, (int, float)) and _same(v, shown)):
-            return v
-    return shown
+class _SweepValues:
+    """The sweep value a table cell holds ("0.0, 0.25, 0.0" back to [0.0, 0.25, 0.0]): the
+    first value whose text is the cell's, or that equals it as a number."""
+
+    def __init__(self, values: list[Any]) -> None:
+        self.values = values
+        self.by_text: dict[str, int] = {}
+        self.by_number: dict[float, int] = {}
+        for i, v in enumerate(values):
+            text = ", ".join(map(str, v)) if isinstance(v, list) else v
+            self.by_text.setdefault(str(text), i)
+            if isinstance(v, (int, float)):
+                self.by_number.setdefault(float(v), i)
+
+    def value_of(self, shown: Any) -> Any:
+        hits = [self.by_text.get(str(shown))]
+        number = _number(shown)
+        if number is not None and number == number:  # NaN equals no value
+            hits.append(self.by_number.get(number))
+        first = min((i for i in hits if i is not None), default=None)
+        return shown if first is None else self.values[first]
 
 
-def _same(a: Any, b: Any) -> bool:
+def _number(value: Any) -> float | None:
     try:
-        return float(a) == float(b)
+        return float(value)
     except (TypeError, ValueError):
-        return False
+        return None
 
 
 def summary_tables(
@@ -122,8 +147,9 @@ def summary_tables(
 
     def build(cols: list[Column]) -> tuple[list[str], list[list[str]]]:
         head = [*heads, *(c.head(interval) for c in cols), "runs"]
+        label = labeler(study, labels)
         rows = [
-            label_cells(study, labels, r)
+            label(r)
             + [cell_text(r, c, (int(i), c.name) in marks) for c in cols]
             + [str(r["status"])]
             for i, r in table.iterrows()

@@ -33,9 +33,15 @@ def _where(study: dict[str, Any], g: dict[str, int]) -> str:
 
 
 def _cell_runs(res: Results, study: dict[str, Any]) -> list[tuple[dict, dict, pd.DataFrame]]:
+    """(cell, grid entry, the cell's runs in seed order) per cell: one merge for all cells,
+    split by cell once (not one lookup of the runs table per cell)."""
     from workbench.report.study_tables import study_cells
 
-    return [(c, g, res.cell_runs(c)) for c, g in study_cells(res, study)]
+    pairs = study_cells(res, study)
+    runs = res.runs_of_cells([c for c, _ in pairs])
+    by_cell = dict(tuple(runs.groupby("cell", sort=False))) if len(runs) else {}
+    empty = runs.iloc[:0]
+    return [(c, g, by_cell.get(i, empty)) for i, (c, g) in enumerate(pairs)]
 
 
 def saturation(res: Results, study: dict[str, Any]) -> list[str]:
@@ -184,18 +190,21 @@ def zero_force(res: Results, study: dict[str, Any]) -> list[str]:
     exp = res.experiment(meta.get("reference_experiment", ""))
     if not refs or exp is None:
         return []
+    pairs = study_cells(res, study)
+    ref_cells = sorted({c for c in refs.values() if c < len(exp["cells"])})
+    by_seed = _ok_by_seed(res, [c for c, _ in pairs] + [exp["cells"][c] for c in ref_cells])
+    theirs_of = {c: by_seed[len(pairs) + i] for i, c in enumerate(ref_cells)}
     hits: dict[int, list[str]] = {}
-    for cell, g in study_cells(res, study):
+    for i, (_cell, g) in enumerate(pairs):
         ref_cell = refs.get((g["point"], g["scenario"]))
         if ref_cell is None:
             continue
-        mine, theirs = _ok_by_seed(res, cell), _ok_by_seed(res, exp["cells"][ref_cell])
-        seeds = [s for s in mine.index if s in theirs.index] if len(theirs) else []
+        mine, theirs = by_seed[i], theirs_of.get(ref_cell, {})
+        seeds = [s for s in mine if s in theirs]
         if not seeds:
             continue
         p = paired_log_ratio(
-            MR.derived_values(ZERO_FORCE_METRIC, mine.loc[seeds]),
-            MR.derived_values(ZERO_FORCE_METRIC, theirs.loc[seeds]),
+            np.array([mine[s] for s in seeds]), np.array([theirs[s] for s in seeds])
         )
         if math.isfinite(p.estimate) and p.estimate >= NO_BETTER:
             hits.setdefault(g["controller"], []).append(
@@ -214,11 +223,19 @@ def zero_force(res: Results, study: dict[str, Any]) -> list[str]:
     ]
 
 
-def _ok_by_seed(res: Results, cell: dict[str, Any]) -> pd.DataFrame:
-    runs = res.cell_runs(cell)
+def _ok_by_seed(res: Results, cells: list[dict[str, Any]]) -> list[dict[int, float]]:
+    """Per cell, its ok runs' ZERO_FORCE_METRIC by seed (the first run of a seed, in seed
+    order): one merge and one derived column for all the cells."""
+    runs = res.runs_of_cells(cells)
+    out: list[dict[int, float]] = [{} for _ in cells]
     if not len(runs):
-        return runs
-    return runs[runs["status"] == "ok"].drop_duplicates("seed").set_index("seed", drop=False)
+        return out
+    ok = runs[runs["status"] == "ok"].drop_duplicates(["cell", "seed"])
+    values = np.asarray(MR.derived_values(ZERO_FORCE_METRIC, ok), float)
+    cells_seeds = zip(ok["cell"].tolist(), ok["seed"].tolist(), strict=True)
+    for (cell, seed), value in zip(cells_seeds, values.tolist(), strict=True):
+        out[cell][seed] = value
+    return out
 
 
 def _row(p: Any) -> pd.Series:

@@ -100,7 +100,7 @@ REALS = frozenset(c.name for c in CORE if c.sql == "REAL")
 SEED_LIMIT = 2**63
 
 KINDS = ("value", "flag", "json")  # of an extra column
-# the body velocity of a stored trace (float64, zlib-compressed, the trace's samples): a table
+# the body velocity of a stored trace (float64 in a zlib container, the trace's samples): a table
 # of its own, so a database written before it existed gains it when a writer opens it, and a
 # reader of such a database finds traces without a velocity
 VELOCITY_TABLE = (
@@ -115,7 +115,7 @@ TABLES = (
     # the extra columns of runs, in the order they were added, with their kind
     "CREATE TABLE columns (name TEXT PRIMARY KEY, kind TEXT NOT NULL "
     f"CHECK (kind IN ({', '.join(repr(k) for k in KINDS)})), position INTEGER NOT NULL) STRICT",
-    # the small trace of a run that figures use: float64 arrays, zlib-compressed
+    # the small trace of a run that figures use: float64 arrays in a zlib container
     "CREATE TABLE traces (run_id TEXT PRIMARY KEY REFERENCES runs (run_id) ON DELETE CASCADE, "
     "samples INTEGER NOT NULL CHECK (samples >= 0), "
     "estimates INTEGER NOT NULL CHECK (estimates >= 0), "

@@ -1,7 +1,10 @@
 """A stored trace (what figures and metrics of traces need of a run, every 0.1 s) as one
 database row (its body velocity in a row of `trace_velocity` beside): each array as
-zlib-compressed little-endian float64 bytes, so the values are exactly those the trace held
-(rounded to 4 decimals when it was made), at about half the size of their JSON text."""
+little-endian float64 bytes in a zlib container, so the values are exactly those the trace
+held (rounded to 4 decimals when it was made). The container is written stored (level 0, no
+deflate): float64 samples barely compress, and deflating every array of every run cost more
+than the rest of a run's bookkeeping. A database written with a deflating level reads the
+same (`zlib.decompress` takes either)."""
 
 from __future__ import annotations
 
@@ -13,7 +16,7 @@ import numpy as np
 ARRAYS = ("t", "eta", "eta_r", "eta_hat", "tau", "step_us_percentiles")
 PER_AXIS = frozenset({"eta", "eta_r", "eta_hat", "tau"})  # shape (n, 3)
 COLUMNS = ("run_id", "samples", "estimates", *ARRAYS, "status", "fail_time")
-_LEVEL = 1  # the fastest: on these short arrays about the size of level 6, at half the time
+_LEVEL = 0  # stored: the same bytes to read, without the cost of deflating them
 
 
 def _pack(values: Any) -> bytes:
