@@ -106,36 +106,51 @@ def pairs_frame(res: Results, study: dict[str, Any]) -> pd.DataFrame:
     runs = study_data(res, study).runs
     if not len(runs):
         return pd.DataFrame()
-    ok = runs[runs["status"] == "ok"]
-    by_cell = {int(k): g.drop_duplicates("seed").set_index("seed") for k, g in ok.groupby("cell")}
     base_k = meta["baseline_index"]
     base = {(g["point"], g["scenario"]): i for i, g in enumerate(grid) if g["controller"] == base_k}
-    parts = []
-    for i, g in enumerate(grid):
-        j = base.get((g["point"], g["scenario"]))
-        if g["controller"] == base_k or j is None or i not in by_cell or j not in by_cell:
+    pairs = [
+        (i, g, base[(g["point"], g["scenario"])])
+        for i, g in enumerate(grid)
+        if g["controller"] != base_k and (g["point"], g["scenario"]) in base
+    ]
+    if not pairs:
+        return pd.DataFrame()
+    # each cell's ok runs, the first of each seed, in seed order: positions into one frame
+    ok = runs[runs["status"] == "ok"].drop_duplicates(["cell", "seed"])
+    cell_of, seed_of = ok["cell"].to_numpy(int), ok["seed"].to_numpy()
+    rows_of: dict[int, dict[Any, int]] = {}
+    for pos, (k, seed) in enumerate(zip(cell_of.tolist(), seed_of.tolist(), strict=True)):
+        rows_of.setdefault(k, {})[seed] = pos
+    metrics = verdict_metrics(res, study)
+    values = {m.name: metric_values(ok, m) for m in metrics}
+    ids = ok["run_id"].to_numpy(object)
+    cols: dict[str, list[Any]] = {c: [] for c in PAIR_COLUMNS}
+    for i, g, j in pairs:
+        mine, theirs = rows_of.get(i), rows_of.get(j)
+        if mine is None or theirs is None:
             continue
-        mine, theirs = by_cell[i], by_cell[j]
-        seeds = [s for s in mine.index if s in theirs.index]
-        if not seeds:
+        at = np.array([p for s, p in mine.items() if s in theirs], dtype=int)
+        if not len(at):
             continue
-        for m in verdict_metrics(res, study):
-            parts.append(
-                pd.DataFrame(
-                    {
-                        "metric": m.name,
-                        "point": g["point"],
-                        "scenario": g["scenario"],
-                        "controller": g["controller"],
-                        "seed": seeds,
-                        "value": metric_values(mine.loc[seeds], m),
-                        "baseline_value": metric_values(theirs.loc[seeds], m),
-                        "run_id": mine.loc[seeds, "run_id"].to_numpy(object),
-                        "baseline_run_id": theirs.loc[seeds, "run_id"].to_numpy(object),
-                    }
-                )
-            )
-    return pd.concat(parts, ignore_index=True) if parts else pd.DataFrame()
+        at_base = np.array([theirs[s] for s in seed_of[at].tolist()], dtype=int)
+        for m in metrics:
+            n = len(at)
+            cols["metric"].append(np.full(n, m.name, dtype=object))
+            cols["point"].append(np.full(n, g["point"], dtype=np.int64))
+            cols["scenario"].append(np.full(n, g["scenario"], dtype=np.int64))
+            cols["controller"].append(np.full(n, g["controller"], dtype=np.int64))
+            cols["seed"].append(seed_of[at])
+            cols["value"].append(values[m.name][at])
+            cols["baseline_value"].append(values[m.name][at_base])
+            cols["run_id"].append(ids[at])
+            cols["baseline_run_id"].append(ids[at_base])
+    if not cols["metric"]:
+        return pd.DataFrame()
+    return pd.DataFrame({c: np.concatenate(v) for c, v in cols.items()})
+
+
+PAIR_COLUMNS = ("metric", "point", "scenario", "controller", "seed", "value", "baseline_value",
+                "run_id", "baseline_run_id")  # fmt: skip
 
 
 def effect(a: Any, b: Any, positive: bool) -> tuple[float, float]:
