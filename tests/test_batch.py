@@ -390,7 +390,12 @@ def test_batch_task_rows_equal_run_task_rows():
         assert (result["trace"] is None) == (want["trace"] is None)
         if want["trace"] is not None:
             for key in ("t", "eta", "eta_r", "eta_hat", "tau", "status", "fail_time"):
-                assert result["trace"][key] == want["trace"][key], key
+                got_v, want_v = np.asarray(result["trace"][key]), np.asarray(want["trace"][key])
+                assert got_v.shape == want_v.shape, key
+                assert all(
+                    x == y or (x != x and y != y)  # NaN where both are NaN
+                    for x, y in zip(got_v.ravel().tolist(), want_v.ravel().tolist(), strict=True)
+                ), key
     assert statuses == {"ok", "diverged"}
 
 

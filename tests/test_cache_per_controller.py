@@ -38,16 +38,18 @@ def test_editing_one_plugin_reruns_only_its_rows(tmp_path: Path) -> None:
     path, out = _study(tmp_path), tmp_path / "out"
     first = _run(path, out, resume=False)
     runs = {t.run_id: t.spec.name for t in first.tasks}
-    assert sorted(runs.values()) == ["sliding_mode", "sliding_mode", "tdc", "tdc"]
+    # with the hidden zero-force reference every study runs (its first seeds, once per scenario)
+    want = ["sliding_mode", "sliding_mode", "tdc", "tdc", "zero_force", "zero_force"]
+    assert sorted(runs.values()) == want
     again = _run(path, out, resume=True)
-    assert again.reused == 4 and {t.run_id for t in again.tasks} == set(runs)
+    assert again.reused == 6 and {t.run_id for t in again.tasks} == set(runs)
 
     plugin = tmp_path / "sliding_mode.py"
     plugin.write_text(plugin.read_text() + "\n# an edit that changes no number\n")
     edited = _run(path, out, resume=True)
-    assert edited.reused == 2  # the TDC runs
+    assert edited.reused == 4  # the TDC and zero-force runs
     kept = {t.run_id for t in edited.tasks} & set(runs)
-    assert {runs[r] for r in kept} == {"tdc"} and len(kept) == 2
+    assert {runs[r] for r in kept} == {"tdc", "zero_force"} and len(kept) == 4
     rows = [edited.rows[t.run_id] for t in edited.tasks]
     assert {r["status"] for r in rows} == {"ok"}
     # the rows of the edited plug-in are new runs with the same numbers (the edit was a comment)

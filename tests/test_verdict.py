@@ -137,7 +137,8 @@ def short(tmp_path_factory) -> Path:
 def three_d(runs: pd.DataFrame, metric: str) -> np.ndarray:
     if metric == "max_err":
         return runs[[f"max_err_{a}" for a in AXES]].abs().max(axis=1).to_numpy(float)
-    cols = [f"{metric}_{a}" for a in AXES]
+    per_axis = metric.removesuffix("_3d")  # rms_whole_3d: the 3-D norm of rms_whole_<axis>
+    cols = [f"{per_axis}_{a}" for a in AXES]
     return np.sqrt((runs[cols].astype(float) ** 2).sum(axis=1)).to_numpy()
 
 
@@ -282,7 +283,7 @@ def test_the_verdict_and_the_forest_plot_open_the_report(paper):
     assert first[:4] == ["verdict", "forest-plot", "img:figures/forest.svg", "verdict-details"]
     assert (paper / "figures" / "forest.svg").is_file()
     headline = text_of(paper, "verdict")  # one line per metric, ranked, each with its verdict
-    assert "rms_whole 3-D (m), ratio to TDC (lower is better): TDC copy 1 [1, 1]" in headline
+    assert "rms_whole_3d (m), ratio to TDC (lower is better): TDC copy 1 [1, 1]" in headline
     assert "Linear (PD)" in headline and "(clearly higher)" in headline
 
 
@@ -332,7 +333,7 @@ def test_a_controller_no_better_than_zero_force_warns(tmp_path):
 
 def test_too_wide_and_noise_floor_warn_on_a_short_run(short):
     warnings = text_of(short, "warnings")
-    assert "Errors at the noise floor on rms_whole 3-D" in warnings
+    assert "Errors at the noise floor on rms_whole_3d" in warnings
     assert "lower the measurement noise" in warnings.lower()
 
 

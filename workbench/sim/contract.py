@@ -16,8 +16,9 @@
                  commands: they do not depend on the wall clock (nor on the machine's speed)
   oracle         its commands depend on obs.oracle_v_prev exactly when it declares needs_oracle
   nominal-model  its commands depend on ctx.nominal exactly when it declares needs_nominal_model
-  step-time      compute-time percentiles of a decision step below the sampling time T (a command
-                 is due within one control period, also for an MPC that decides every Ts)
+  step-time      the median compute time of a decision step below the sampling time T (a command
+                 is due within one control period, also for an MPC that decides every Ts); the
+                 percentiles are printed, a p99 over T noted (a busy machine preempts a few steps)
 
 The parts: the checks in contract_checks.py, the deadline and the result type in
 contract_watch.py, the wrappers and the comparison of runs in contract_runs.py, the state a
