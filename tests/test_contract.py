@@ -9,7 +9,7 @@ import pytest
 from tests.helpers import CONTRACT, FAULTY
 from tests.helpers.controller_files import EXAMPLE
 from workbench.cli.main import main
-from workbench.sim.contract import CHECKS, DURATION, check_controller, short_scenario
+from workbench.sim.contract import CHECKS, DURATION, NEEDS, check_controller, short_scenario
 from workbench.sim.registry import BUILTINS, ControllerSpec, controller_entries, make_controller
 from workbench.sim.scenario import builtin_scenario
 
@@ -97,6 +97,8 @@ def checks_of_on(text: str, scenario) -> list:
         (f"{BAD}:ModuleCounter", "module-state", "_steps_taken in contract_controllers.py"),
         (f"{BAD}:GlobalRandom", "module-state", "global random state (numpy.random)"),
         (f"{BAD}:WallClockGap", "wall-clock", "depend on the wall clock"),
+        (f"{BAD}:UnseededGlobalRandom", "module-state", "draw from ctx.rng"),
+        (f"{BAD}:OwnGenerator", "determinism", "draw every random number from ctx.rng"),
         (f"{FAULTY_FILE}:ComplexStep", "shape", "complex numbers"),
         (f"{FAULTY_FILE}:EstimateRaises", "shape", "estimate() raised LookupError"),
         (f"{FAULTY_FILE}:NaNAtStep", "shape", "non-finite command"),
@@ -113,6 +115,26 @@ def test_a_contract_breaker_gets_one_fail_naming_its_cause(spec, failing, words)
     assert all(line.startswith(("PASS ", "SKIP ")) for line in lines if line not in fails)
     skipped = [line for line in lines if line.startswith("SKIP ")]
     assert all("not checked: " in line for line in skipped), skipped
+
+
+@pytest.mark.parametrize(
+    ("cls", "words"),
+    [
+        ("TwoForces", "step returned shape (2,), expected (3,)"),
+        ("RaggedList", "list, not an array"),
+    ],
+)
+def test_a_wrong_shape_is_named_on_every_check_and_no_comparison_passes(cls, words) -> None:
+    """A command of the wrong shape from the first step: `shape` fails on the first line, and
+    no comparison passes on runs that gave no command to compare; no numpy message."""
+    lines = _lines(f"{BAD}:{cls}", 1.0)
+    assert lines[0].startswith("FAIL shape: noise case 1: failed at t = 0 s: "), lines
+    assert words in lines[0], lines
+    assert [line for line in lines if line.startswith("FAIL ")] == [lines[0]]
+    compared = [line for line in lines if line.split()[1].rstrip(":") in NEEDS]
+    assert len(compared) == len(NEEDS), lines
+    assert all(line.startswith("SKIP ") and words in line for line in compared), compared
+    assert not any("inhomogeneous" in line or "array element" in line for line in lines)
 
 
 def test_the_default_runs_are_as_long_as_the_papers_transient(capsys) -> None:

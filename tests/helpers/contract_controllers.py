@@ -139,3 +139,45 @@ class LateNaN(_PD):
     def step(self, obs) -> np.ndarray:
         tau = self.law(obs, obs.z)
         return np.full(3, np.nan) if obs.t >= 5.0 else tau
+
+
+class UnseededGlobalRandom(_PD):
+    """Dithers its command with numpy's global random state, never seeded: not reproducible."""
+
+    name = "unseeded_global_random"
+
+    def step(self, obs) -> np.ndarray:
+        return self.law(obs, obs.z) + 1e-3 * np.random.standard_normal(3)
+
+
+class OwnGenerator(_PD):
+    """Dithers its command from a generator of its own, seeded by the operating system: no
+    global state changes, but two fresh instances on one seed differ."""
+
+    name = "own_generator"
+
+    def reset(self, ctx) -> None:
+        super().reset(ctx)
+        self.noise = np.random.default_rng()
+
+    def step(self, obs) -> np.ndarray:
+        return self.law(obs, obs.z) + 1e-3 * self.noise.standard_normal(3)
+
+
+class TwoForces(_PD):
+    """Returns 2 forces from its first step on: no run gets a command."""
+
+    name = "two_forces"
+
+    def step(self, obs) -> np.ndarray:
+        return self.law(obs, obs.z)[:2]
+
+
+class RaggedList(_PD):
+    """Returns a ragged list (numpy would say "inhomogeneous shape" if it were made an array)."""
+
+    name = "ragged_list"
+
+    def step(self, obs) -> list:
+        tau = self.law(obs, obs.z)
+        return [tau[0], [tau[1], tau[2]]]

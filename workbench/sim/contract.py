@@ -28,8 +28,10 @@ starts there), so a law that goes wrong after a few seconds fails `shape` there.
 
 One cause, one FAIL: a check whose comparison a failed check makes meaningless is not run but
 listed as not checked (`SKIP name: ...`, naming the check it waits for): every comparison
-needs `determinism`, which needs `module-state`; `step-time` needs a reference run that ends
-ok. `scope(...)` says what no check covers.
+needs `determinism`, which needs `module-state`; a comparison needs a reference run with at
+least one command (a law that returns a wrong shape or type from its first step fails `shape`
+alone, and every comparison says so); `step-time` needs a reference run that ends ok.
+`scope(...)` says what no check covers.
 
 A deadline (`iter_checks(..., Watch(deadline_s))`) bounds all the checks together: every
 construction, reset and step is stopped by SIGALRM once it is spent, and the last line is
@@ -160,6 +162,10 @@ def iter_checks(
             if waits is not None:
                 check = Check(name, False, f"{waits} failed, so this comparison would mean "
                               f"nothing; fix {waits} first", skipped=True)  # fmt: skip
+            elif name in NEEDS and refs[0].n_done == 0:
+                check = Check(name, False, "no command to compare: the reference run "
+                              f"{refs[0].status} at its first step (see shape: "
+                              f"{refs[0].reason})", skipped=True)  # fmt: skip
             elif name == "step-time" and refs[0].status != "ok":
                 check = Check(name, False, "no reference run that ends ok to time (see shape: "
                               f"{refs[0].status}: {refs[0].reason})", skipped=True)  # fmt: skip

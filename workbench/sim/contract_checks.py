@@ -31,6 +31,12 @@ from workbench.sim.metrics import decision_compute_ns
 from workbench.sim.scenario import Scenario
 from workbench.sim.trace import Trace
 
+# what a run that is not reproducible should change (determinism)
+RNG_HINT = (
+    "a run must follow from its seed: draw every random number from ctx.rng, the "
+    "controller's own seeded stream, never from a generator of its own"
+)
+
 
 def check_shape(
     factory: Callable[[], Any], duration: float = DURATION, watch: Watch | None = None
@@ -121,7 +127,9 @@ def check_determinism(
     again = runs[0] if runs else (watch or Watch()).run(scenario, factory(), SEED_A)
     diff = difference(ref_a, again)
     if diff:
-        return Check("determinism", False, f"two fresh instances, seed {SEED_A}: {diff}")
+        return Check(
+            "determinism", False, f"two fresh instances, seed {SEED_A}: {diff}; {RNG_HINT}"
+        )
     return Check("determinism", True)
 
 
