@@ -1,8 +1,9 @@
 """The public MPC toolkit: the parts the built-in MPC is made of, for a researcher's own MPC.
 
-Import MPC building blocks from here only (the modules behind these names are internal and may
-move). The formulation, the input vector and a worked example: docs/mpc.md and
-examples/terminal_cost_mpc.py.
+Its names are part of the public plug-in API: a plug-in imports them from `controllers.api`,
+which re-exports this module's `__all__` (they stay importable from here too; the modules behind
+them are internal and may move). The formulation, the input vector and a worked example:
+docs/mpc.md and examples/terminal_cost_mpc.py.
 
   model        AxisModel (per-axis M v_dot = tau - K v - g), zoh_integrals, discretise (exact
                zero-order hold over Ts), input_unit (the force one unit of input move stands for),

@@ -1,5 +1,6 @@
-"""A plug-in MPC built only from the public toolkit: the paper's condensed MPC plus a terminal
-weight from the discrete Riccati equation, fed the raw measured velocity.
+"""A plug-in MPC built only from the public toolkit (imported from controllers.api): the paper's
+condensed MPC plus a terminal weight from the discrete Riccati equation, fed the raw measured
+velocity.
 
 Worked example of docs/mpc.md. Check and run it with
     python -m workbench check-controller examples/terminal_cost_mpc.py:TerminalCostMPC
@@ -18,21 +19,20 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from controllers.base import (
+# a plug-in imports only from the public API (controllers.api), the MPC toolkit included
+from controllers.api import (
+    AxisModel,
     ControlContext,
     ControllerError,
     DeadReckoning,
     Observation,
-    make_options,
-    require,
-)
-from controllers.mpc_toolkit import (
-    AxisModel,
     PredictiveController,
     QPError,
     condense,
     dare_terminal_weight,
     discretise,
+    make_options,
+    require,
     resolve_solver,
 )
 

@@ -5,6 +5,7 @@ check-controller, runs in a study, and its recorded QPs equal an independent box
 from __future__ import annotations
 
 import ast
+import re
 from dataclasses import replace
 from pathlib import Path
 
@@ -144,13 +145,28 @@ def test_the_riccati_terminal_weight_solves_the_riccati_equation():
 # --- the example plug-in --------------------------------------------------------------------------
 
 
-def test_the_example_imports_only_the_public_toolkit_and_the_interface():
+def test_the_example_imports_only_the_public_api():
     tree = ast.parse(EXAMPLE.read_text())
     modules = {n.module for n in ast.walk(tree) if isinstance(n, ast.ImportFrom) and n.module} | {
         a.name for n in ast.walk(tree) if isinstance(n, ast.Import) for a in n.names
     }
     ours = {m for m in modules if m.split(".")[0] in ("controllers", "workbench")}
-    assert ours == {"controllers.base", "controllers.mpc_toolkit"}
+    assert ours == {"controllers.api"}
+
+
+def test_the_docs_toolkit_table_is_the_public_toolkit():
+    """docs/mpc.md's table names every toolkit name, and each is importable from the one public
+    module of a plug-in."""
+    import controllers.api as api
+    import controllers.mpc_toolkit as toolkit
+
+    part = (ROOT / "docs" / "mpc.md").read_text().split("## The toolkit", 1)[1]
+    rows = [line for line in part.split("\n\n**", 1)[0].splitlines() if line.startswith("|")]
+    listed = {n for row in rows[2:] for n in re.findall(r"`([A-Za-z_]\w*)", row.split("|")[1])}
+    named = {n for row in rows[2:] for n in re.findall(r"`([A-Za-z_]\w*)", row)}
+    assert listed and listed <= set(api.__all__), listed - set(api.__all__)
+    assert set(toolkit.__all__) <= named, set(toolkit.__all__) - named
+    assert all(getattr(api, n) is getattr(toolkit, n) for n in toolkit.__all__)
 
 
 def test_the_example_passes_check_controller(capsys):
