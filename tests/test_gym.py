@@ -140,6 +140,7 @@ def test_the_example_policy_is_the_same_in_the_env_and_as_a_controller() -> None
     np.testing.assert_array_equal(env.trajectory(), trace.eta)
 
 
+@pytest.mark.serial  # check-controller's step-time check bounds wall-clock percentiles by T
 def test_the_example_policy_passes_check_controller_and_runs_in_a_study(tmp_path) -> None:
     rc, out, err = run_cli(["check-controller", f"{EXAMPLE}:HandPolicy", "--duration", "0.5"])
     assert rc == 0, out + err

@@ -18,6 +18,7 @@ def test_the_allowed_values_are_read_from_the_options() -> None:
     assert set(PREDICTION_MODELS) == {"nominal", "mrb"}
 
 
+@pytest.mark.serial  # check-controller's step-time check bounds wall-clock percentiles by T
 @pytest.mark.parametrize("model", PREDICTION_MODELS)
 def test_check_controller_passes_for_every_prediction_model(model: str, capsys) -> None:
     rc = main(["check-controller", "mpc", "--controller-opt", f"prediction_model={model}"])

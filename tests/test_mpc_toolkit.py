@@ -169,6 +169,7 @@ def test_the_docs_toolkit_table_is_the_public_toolkit():
     assert all(getattr(api, n) is getattr(toolkit, n) for n in toolkit.__all__)
 
 
+@pytest.mark.serial  # check-controller's step-time check bounds wall-clock percentiles by T
 def test_the_example_passes_check_controller(capsys):
     rc = main(["check-controller", SPEC])
     lines = capsys.readouterr().out.strip().splitlines()

@@ -106,6 +106,7 @@ def test_plugin_runs_on_the_command_line(path: Path, cls: str) -> None:
     assert json.loads(out)["status"] == "ok"
 
 
+@pytest.mark.serial  # check-controller's step-time check bounds wall-clock percentiles by T
 @pytest.mark.parametrize(("path", "cls"), PUBLIC_PLUGINS, ids=lambda v: str(v).split("/")[-1])
 def test_plugin_passes_check_controller(path: Path, cls: str) -> None:
     rc, out, err = run_cli(["check-controller", f"{path}:{cls}", "--duration", "0.5"])
@@ -163,6 +164,7 @@ def test_moved_name_works_from_its_old_place_and_warns() -> None:
         _ = old.no_such_name
 
 
+@pytest.mark.serial  # check-controller's step-time check bounds wall-clock percentiles by T
 def test_check_controller_warns_about_a_deprecated_import(tmp_path: Path) -> None:
     plugin = tmp_path / "old_import.py"  # a path of its own: loaded afresh, never cached
     plugin.write_text((PLUGINS / "old_import.py").read_text())
