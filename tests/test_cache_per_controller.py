@@ -37,15 +37,19 @@ def _run(path: Path, out: Path, resume: bool):
 def test_editing_one_plugin_reruns_only_its_rows(tmp_path: Path) -> None:
     path, out = _study(tmp_path), tmp_path / "out"
     first = _run(path, out, resume=False)
-    runs = {t.run_id: t.spec.name for t in first.tasks}
-    assert sorted(runs.values()) == ["sliding_mode", "sliding_mode", "tdc", "tdc"]
+    # every study also runs the built-in zero_force as its hidden reference: reused like tdc
+    hidden = {t.run_id for t in first.tasks if t.spec.name == "zero_force"}
+    runs = {t.run_id: t.spec.name for t in first.tasks if t.run_id not in hidden}
+    assert sorted(runs.values()) == ["sliding_mode", "sliding_mode", "tdc", "tdc"] and hidden
     again = _run(path, out, resume=True)
-    assert again.reused == 4 and {t.run_id for t in again.tasks} == set(runs)
+    assert again.reused == 4 + len(hidden)
+    assert {t.run_id for t in again.tasks} == set(runs) | hidden
 
     plugin = tmp_path / "sliding_mode.py"
     plugin.write_text(plugin.read_text() + "\n# an edit that changes no number\n")
     edited = _run(path, out, resume=True)
-    assert edited.reused == 2  # the TDC runs
+    assert edited.reused == 2 + len(hidden)  # the TDC runs and the hidden reference's
+    assert hidden <= {t.run_id for t in edited.tasks}
     kept = {t.run_id for t in edited.tasks} & set(runs)
     assert {runs[r] for r in kept} == {"tdc"} and len(kept) == 2
     rows = [edited.rows[t.run_id] for t in edited.tasks]
@@ -80,3 +84,35 @@ def test_built_in_runs_keep_the_workbench_version() -> None:
 
     again = pickle.loads(pickle.dumps(version))
     assert again == "abc" and again.controllers == {"sliding_mode": "1234"}
+
+
+def test_editing_one_plugin_reruns_only_its_trials_in_a_search(tmp_path: Path) -> None:
+    """A search's trials are runs too: their keys are per controller, like a study's."""
+    import workbench
+    from tests.helpers.search_cases import HELPERS, tune_study
+
+    space = {"a": {"low": 0.0, "high": 1.0}, "b": {"low": 0.0, "high": 1.0}}
+    for name in ("first", "second"):  # two plug-ins of one law, each named for its file
+        text = HELPERS.read_text().replace('name = "shifted_pd"', f'name = "shifted_{name}"')
+        (tmp_path / f"{name}.py").write_text(text)
+    study = tune_study(2, heldout_seeds=[10], space={"first": space, "second": space})
+    study["seeds"] = 1
+    study["scenario"][0] = {**study["scenario"][0], "duration": 2.0, "steady_start": 1.0}
+    study["controller"] = [
+        {"label": name, "name": f"{tmp_path / name}.py:ShiftedPD"} for name in ("first", "second")
+    ]
+    out = tmp_path / "out"
+    first = workbench.run_search(study, out=out)
+    before = workbench.load_results(out)
+    (tmp_path / "second.py").write_text((tmp_path / "second.py").read_text() + "\n# edited\n")
+    again = workbench.run_search(study, out=out, resume=True)
+    after = workbench.load_results(out)
+    ids = {label: set(before.loc[before["label"] == label, "run_id"]) for label in ("first",)}
+    kept = set(after["run_id"]) & set(before["run_id"])
+    assert ids["first"] <= kept  # the unchanged plug-in's runs are reused
+    second_before = set(before.loc[before["label"] == "second", "run_id"])
+    assert second_before and not second_before & set(
+        after.loc[after["label"] == "second", "run_id"]
+    )
+    assert again.study.meta["reused"] == len(ids["first"]) > 0
+    assert first.study.meta["reused"] == 0

@@ -6,6 +6,7 @@ from __future__ import annotations
 import time
 
 import numpy as np
+import pytest
 
 from workbench.sim.contract import check_step_time, short_scenario
 from workbench.sim.runner import run
@@ -24,11 +25,12 @@ class SlowDecisions:
         self.tau = np.zeros(3)
 
     def step(self, obs) -> np.ndarray:
-        if obs.k % self.decision_period == 0:
+        if self.sleep_s and obs.k % self.decision_period == 0:  # sleep(0) would yield the core
             time.sleep(self.sleep_s)
         return self.tau
 
 
+@pytest.mark.serial  # the fast twin's decision steps are held to T on the wall clock
 def test_a_decision_step_longer_than_T_fails_though_shorter_than_the_decision_period():
     sc = short_scenario(1, 0.5)  # T = 0.01 s, decision period 0.1 s
     slow = check_step_time(run(sc, SlowDecisions(0.02), seed=0), sc)
