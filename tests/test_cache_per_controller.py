@@ -107,12 +107,12 @@ def test_editing_one_plugin_reruns_only_its_trials_in_a_search(tmp_path: Path) -
     (tmp_path / "second.py").write_text((tmp_path / "second.py").read_text() + "\n# edited\n")
     again = workbench.run_search(study, out=out, resume=True)
     after = workbench.load_results(out)
-    ids = {label: set(before.loc[before["label"] == label, "run_id"]) for label in ("first",)}
+    ids = {label: set(before.loc[before["controller"] == label, "run_id"]) for label in ("first",)}
     kept = set(after["run_id"]) & set(before["run_id"])
     assert ids["first"] <= kept  # the unchanged plug-in's runs are reused
-    second_before = set(before.loc[before["label"] == "second", "run_id"])
+    second_before = set(before.loc[before["controller"] == "second", "run_id"])
     assert second_before and not second_before & set(
-        after.loc[after["label"] == "second", "run_id"]
+        after.loc[after["controller"] == "second", "run_id"]
     )
     assert again.study.meta["reused"] == len(ids["first"]) > 0
     assert first.study.meta["reused"] == 0

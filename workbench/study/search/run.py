@@ -23,6 +23,7 @@ from typing import Any
 from workbench.sim.registry import controller_entries
 from workbench.study.assumptions import study_assumptions
 from workbench.study.base import Study
+from workbench.study.controller_version import code_version_of
 from workbench.study.engine import Outcome, make_run_executor, run_version, write_results
 from workbench.study.experiments import Experiment
 from workbench.study.outdir import Owner, check_claim, claim, writer_lock
@@ -89,8 +90,11 @@ def execute_search(
     out = settings.out
     owner = search_owner(file, from_dict)
     study_file = file.study
-    files = tuple(s.rsplit(":", 1)[0] for s in study_file.sources)
-    version = run_version(code_version(files), settings.step_budget_ms)
+    entries = controller_entries(list(study_file.sources))
+    # as in the engine: the workbench's code in every trial's run ids, a plug-in's own source in
+    # its own trials' only, so editing one plug-in reruns just its trials on --resume
+    code = run_version(code_version(), settings.step_budget_ms)
+    version = code_version_of(code, entries, (c.spec.name for c in study_file.controllers))
     start = time.perf_counter()
     check_claim(out, owner, force=settings.force)
     with writer_lock(out):
@@ -101,7 +105,6 @@ def execute_search(
         store.remove_stale_temporaries()
         store.upgrade()
         store.remove_timing()  # an earlier study's timing document is not this search's
-        entries = controller_entries(list(study_file.sources))
         executor = make_executor(settings)
         runner = TrialRunner(
             store, executor, version, entries, study_file.sources,
