@@ -105,7 +105,7 @@ def display_step_time(df: pd.DataFrame, labels: list[str]) -> tuple[list[str], l
             + [nov or fmt(r[f"wall_{s}_us"]) for s in ("p95", "p99", "max")]
             + [nov or fmt(r["cpu_mean_us"]), nov or fmt(r["cpu_median_us"])]
             + [
-                nov or fmt(r["solver_us"]),
+                nov or timing.solver_time_text(r["solver_us"], r["solves"]),
                 nov or fmt(r["hold_mean_us"]),
                 nov or fmt(r["per_sim_s_ms"]),
                 nov or fmt(r["hold_per_sim_s_ms"]),

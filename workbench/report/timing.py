@@ -15,6 +15,7 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
+from workbench.report.blocks import fmt
 from workbench.report.tables import (
     Results,
     _info_sum,
@@ -25,6 +26,16 @@ from workbench.report.tables import (
 )
 
 STAT_NAMES = ("median", "mean", "p95", "p99", "max")
+# a controller that solved QPs whose backend times none of them (the numpy reference backend)
+SOLVER_NOT_REPORTED = "not reported (its QP backend gives no solve time)"
+
+
+def solver_time_text(solver_us: float, solves: float) -> str:
+    """The solver's own mean time per solve (us); "not reported", with the reason, for a
+    controller that solved QPs without a time; "-" for one that solves none."""
+    if math.isfinite(solver_us):
+        return fmt(solver_us)
+    return SOLVER_NOT_REPORTED if math.isfinite(solves) and solves > 0 else "-"
 
 
 def timing_rows(res: Results) -> dict[str, dict[str, Any]]:
@@ -146,6 +157,7 @@ def step_time_table(res: Results, exp: dict[str, Any]) -> pd.DataFrame:
                 key = f"{clock}_{s}_us"
                 row[key] = float(t[key]) if t else math.nan
         row["solver_us"] = _float(t, "solver_time_us")
+        row["solves"] = _info_sum(runs, "info_solves")
         row["per_sim_s_ms"] = (
             float(t["run_compute_s"]) / float(t["duration_s"]) * 1e3 if t else math.nan
         )

@@ -38,6 +38,9 @@ def timing_table(res: Results, study: dict[str, Any]) -> pd.DataFrame:
         reps = (t or {}).get("rep_per_sim_s_ms") or [float("nan")]
         row["per_sim_s_ms"] = _get(t, "per_sim_s_ms")
         row["per_sim_s_lo_ms"], row["per_sim_s_hi_ms"] = min(reps), max(reps)
+        row["solver_us"] = _get(t, "solver_time_us")
+        runs = res.cell_runs(cell)
+        row["solves"] = float(runs["info_solves"].fillna(0).sum()) if "info_solves" in runs else 0.0
         row["hold_mean_us"] = _get(t, "hold_mean_us")
         row["hold_per_sim_s_ms"] = _get(t, "hold_per_sim_s_ms")
         row["decision_period"] = (t or {}).get("decision_period", float("nan"))
@@ -63,6 +66,7 @@ def timing_blocks(res: Results, w: Writer, study: dict[str, Any]) -> list[Block]
     head = [
         *study_display.label_heads(study, labels),
         *(f"decision step {c.replace('_us', ' (us)').replace('_', ' ')}" for c in stats),
+        "solver's own time (us)",
         "hold step mean (us)",
         "per simulated s (ms) [range over reps]",
         "of which holds (ms)",
@@ -72,6 +76,7 @@ def timing_blocks(res: Results, w: Writer, study: dict[str, Any]) -> list[Block]
     rows = [
         study_display.label_cells(study, labels, r)
         + [r["timing"] or fmt(r[c]) for c in stats]
+        + [r["timing"] or timing.solver_time_text(r["solver_us"], r["solves"])]
         + [r["timing"] or fmt(r["hold_mean_us"])]
         + [r["timing"] or ci(r["per_sim_s_ms"], r["per_sim_s_lo_ms"], r["per_sim_s_hi_ms"])]
         + [r["timing"] or fmt(r["hold_per_sim_s_ms"]), fmt(r["per_sim_s_ratio"])]
