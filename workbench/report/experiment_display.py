@@ -11,7 +11,7 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
-from workbench.report import figures, tables, timing
+from workbench.report import figures, tables, timing, timing_seeds
 from workbench.report.blocks import Block, Writer, ci, fmt, para, ratio
 from workbench.report.experiment_figures import declared_figures
 from workbench.report.experiment_tables import TIMED_KINDS, build_table
@@ -91,9 +91,11 @@ def display_run_time(df: pd.DataFrame, labels: list[str]) -> tuple[list[str], li
 
 
 def display_step_time(df: pd.DataFrame, labels: list[str]) -> tuple[list[str], list[list[str]]]:
-    cols = [*labels, "mean per step (us)", "median (us)", "p95 (us)", "p99 (us)", "max (us)"]
+    cols = [*labels, "mean per decision step (us) [95% CI over timed seeds]"]
+    cols += ["per simulated s, holds included (ms) [95% CI over timed seeds]"]
+    cols += ["median (us)", "p95 (us)", "p99 (us)", "max (us)"]
     cols += ["CPU mean (us)", "CPU median (us)", "solver's own time (us)"]
-    cols += ["hold step mean (us)", "per simulated s (ms)", "of which holds (ms)"]
+    cols += ["hold step mean (us)", "of which holds (ms)", "timed seeds"]
     cols += ["paper (us)", "ours/paper", "solver failures"]
     cols += ["accuracy runs"]
     rows = []
@@ -101,14 +103,15 @@ def display_step_time(df: pd.DataFrame, labels: list[str]) -> tuple[list[str], l
         nov = r["no_value"] or r["timing"]
         rows.append(
             [fmt(r[c]) for c in labels]
-            + [nov or fmt(r[f"wall_{s}_us"]) for s in ("mean", "median")]
-            + [nov or fmt(r[f"wall_{s}_us"]) for s in ("p95", "p99", "max")]
+            + [nov or timing_seeds.interval_text(r, "decision", fmt(r["wall_mean_us"]))]
+            + [nov or timing_seeds.interval_text(r, "per_sim_s", fmt(r["per_sim_s_ms"]))]
+            + [nov or fmt(r[f"wall_{s}_us"]) for s in ("median", "p95", "p99", "max")]
             + [nov or fmt(r["cpu_mean_us"]), nov or fmt(r["cpu_median_us"])]
             + [
                 nov or timing.solver_time_text(r["solver_us"], r["solves"]),
                 nov or fmt(r["hold_mean_us"]),
-                nov or fmt(r["per_sim_s_ms"]),
                 nov or fmt(r["hold_per_sim_s_ms"]),
+                fmt(r["decision_seeds"]) if r["decision_seeds"] else "1",
                 fmt(r["paper_us"]),
                 ratio(r["ratio"], None),
                 fmt(r["solver_failures"]),

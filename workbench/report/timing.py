@@ -2,8 +2,9 @@
 
 The accuracy runs' own per-step times (`step_us_*`, `run_compute_s` in runs.csv) were taken with
 other runs sharing the cores; they are never shown as compute times. Every number here comes
-from data/timing.json (workbench.study.timing): one cell's first seed, re-run serially in one
-process after the accuracy runs, warm-up + repetitions. Run counts and statuses beside them are
+from the timing document (workbench.study.timing): a cell's first seeds, re-run serially in one
+process after the accuracy runs, a warm-up and one timed run per seed (intervals over the seeds:
+workbench.report.timing_seeds). Run counts and statuses beside them are
 the accuracy runs' (how many seeds finished), which is not a timing.
 """
 
@@ -15,6 +16,8 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
+from workbench.report import intervals
+from workbench.report import timing_seeds as ts
 from workbench.report.blocks import fmt
 from workbench.report.tables import (
     Results,
@@ -92,13 +95,29 @@ def method_text(res: Results) -> str:
     before, after = m.get("activity_before", {}), m.get("activity_after", {})
     over = m.get("clock_overhead_ns", {})
     reused = " (reused from an earlier compare of the same code on this machine)"
+    warm = f"a warm-up over the first {_n(100 * (m.get('warmup_fraction') or 1))}% of the run"
+    if any(ts.has_seeds(r) for r in doc["rows"]):
+        runs = (
+            f"each timed cell re-run in the closed loop, {warm} on its first seed, then "
+            f"{m.get('reps')} timed runs, one per seed (its first {m.get('reps')} seeds whose "
+            "accuracy runs finished ok, cycled when it has fewer), the GC paused"
+        )
+        seeds = (
+            "; means per decision step and per simulated second with the 95% interval over "
+            f"the timed seeds ({intervals.METHOD}), ratios paired by seed"
+        )
+    else:  # an older document: one seed, repeated
+        runs = (
+            f"each timed cell's first seed re-run in the closed loop, {warm}, then "
+            f"{m.get('reps')} timed runs, the GC paused"
+        )
+        seeds = f" ({ts.NO_ENTRIES}: one seed repeated)"
     return (
-        f"Compute times come only from the serial timing pass: {m.get('process')}; each timed "
-        f"cell's first seed re-run in the closed loop, a warm-up over the first "
-        f"{_n(100 * (m.get('warmup_fraction') or 1))}% of the run, then "
-        f"{m.get('reps')} timed runs, the GC paused; per decision step wall time "
+        f"Compute times come only from the serial timing pass: {m.get('process')}; {runs}; "
+        "per decision step wall time "
         "(perf_counter_ns) and the thread's CPU time (thread_time_ns); statistics over the "
-        "decision steps of all timed runs, run totals as the median over runs. Clock overhead "
+        f"decision steps of all timed runs, run totals as the median over runs{seeds}. "
+        "Clock overhead "
         f"per step (not subtracted): {_n(over.get('wall_ns'))} ns wall, "
         f"{_n(over.get('cpu_ns'))} ns CPU. CPU: {m.get('machine', {}).get('cpu')} "
         f"({m.get('machine', {}).get('cores')} cores). Machine shared: {shared} (other work "
@@ -156,6 +175,8 @@ def step_time_table(res: Results, exp: dict[str, Any]) -> pd.DataFrame:
             for s in STAT_NAMES:
                 key = f"{clock}_{s}_us"
                 row[key] = float(t[key]) if t else math.nan
+        row.update(ts.interval_columns(t, "decision", ts.DECISION))
+        row.update(ts.interval_columns(t, "per_sim_s", ts.PER_SECOND))
         row["solver_us"] = _float(t, "solver_time_us")
         row["solves"] = _info_sum(runs, "info_solves")
         row["per_sim_s_ms"] = (

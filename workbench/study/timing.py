@@ -7,16 +7,19 @@ pass replays each timed cell in the main process:
 
 - timed cells: every cell of the experiments whose kind is in TIMED_KINDS (Tables 4 and 8, and
   so the cells of the claim "less time than MPC"), once per (scenario, controller spec);
-- the cell's first seed is re-run through the ordinary closed loop (the simulation is
-  deterministic: the controller sees exactly the observations of the recorded run, which is
-  checked by comparing the replay's RMS with the recorded row's, bit for bit);
-- one warm-up run over the first WARMUP_FRACTION of the duration (discarded: imports, solver
-  set-up, caches, all paid within the first steps), then `reps` timed full runs, each
-  with a freshly built controller like every accuracy run, the cyclic GC paused (the runner's);
+- the cell's first `reps` seeds are re-run through the ordinary closed loop, one timed run
+  each (`workbench.study.timing_seeds`: which seeds, and one entry per seed that the report
+  puts an interval on and pairs with the baseline's); the simulation is deterministic: the
+  controller sees exactly the observations of the recorded run, which is checked by comparing
+  each replay's RMS with its recorded row's, bit for bit;
+- one warm-up run over the first WARMUP_FRACTION of the duration on the first timed seed
+  (discarded: imports, solver set-up, caches, all paid within the first steps), then the
+  `reps` timed full runs, each with a freshly built controller like every accuracy run, the
+  cyclic GC paused (the runner's);
 - around each `controller.step`: thread CPU time (`thread_time_ns`) outside, wall time
   (`perf_counter_ns`) inside, so the wall figure carries only one clock call of overhead;
-- summaries over the decision steps of all reps: median, mean, p95, p99, max (wall and CPU),
-  and per-run totals (Table 4) per rep.
+- summaries over the decision steps of all timed runs: median, mean, p95, p99, max (wall and
+  CPU), per-run totals (Table 4) per run, and the per-seed entries.
 
 Whether the machine looked shared is measured, not assumed: over SAMPLE_S before and after the
 pass, while this process sleeps, the busy fraction of all cores (/proc/stat) is other work;
@@ -47,6 +50,7 @@ from workbench.sim.scenario import Scenario
 from workbench.study.experiments import Experiment, cell_run_ids
 from workbench.study.provenance import cpu_model
 from workbench.study.results import ResultStore
+from workbench.study.timing_seeds import SEEDS_TEXT, replays_match, seed_entries, timed_seeds
 
 TIMED_KINDS = ("run_time", "step_time")
 DEFAULT_REPS = 3
@@ -66,6 +70,8 @@ class TimedCell:
     spec: ControllerSpec
     seed: int
     run_id: str  # the recorded accuracy run this replays
+    seeds: tuple[int, ...] = ()  # every seed of the cell and its run id (default: seed alone)
+    run_ids: tuple[str, ...] = ()
 
     @property
     def key(self) -> str:
@@ -86,7 +92,8 @@ def timed_cells(experiments: list[Experiment], version: str) -> list[TimedCell]:
         for cell in exp.cells:
             if cell.unavailable or not cell.seeds:
                 continue
-            tc = TimedCell(cell.scenario, cell.spec, cell.seeds[0], cell_run_ids(cell, version)[0])
+            ids = tuple(cell_run_ids(cell, version))
+            tc = TimedCell(cell.scenario, cell.spec, cell.seeds[0], ids[0], tuple(cell.seeds), ids)
             out.setdefault(tc.key, tc)
     return list(out.values())
 
@@ -156,12 +163,14 @@ def warmup_scenario(sc: Scenario) -> Scenario:
     return sc.with_(duration=duration, steady_start=min(sc.steady_start, duration / 2))
 
 
-def _one_run(cell: TimedCell, entries: dict[str, Any], budget_s: float | None, warmup: bool):
+def _one_run(
+    cell: TimedCell, entries: dict[str, Any], budget_s: float | None, warmup: bool, seed: int
+):
     """(trace, stopwatch) of one closed-loop run; raises only for a constructor failure."""
     watch = Stopwatch(make_controller(cell.spec, entries))
     scenario = warmup_scenario(cell.scenario) if warmup else cell.scenario
     gc.collect()  # start each run with no garbage pending
-    trace = run(scenario, watch, seed=cell.seed, step_budget_s=budget_s)
+    trace = run(scenario, watch, seed=seed, step_budget_s=budget_s)
     return trace, watch
 
 
@@ -170,32 +179,39 @@ def time_cell(
     entries: dict[str, Any],
     reps: int,
     budget_s: float | None = None,
-    recorded: dict[str, Any] | None = None,
+    recorded: dict[str, dict[str, Any]] | None = None,
 ) -> dict[str, Any]:
-    """Warm-up + `reps` timed runs of one cell -> one timing row (never raises)."""
+    """Warm-up + `reps` timed runs of one cell, one per seed -> one timing row (never raises).
+    `recorded`: the accuracy runs' rows by run id."""
+    timed = timed_seeds(cell.seeds or (cell.seed,), cell.run_ids or (cell.run_id,), reps, recorded)
+    seed, run_id = timed[0] if timed else (cell.seed, cell.run_id)
+    first = (recorded or {}).get(run_id)
     row: dict[str, Any] = {
         "key": cell.key,
         "scenario": cell.scenario.name,
         "scenario_digest": cell.scenario.digest(),
         "spec_key": cell.spec.key(),
         "label": cell.spec.display,
-        "seed": cell.seed,
-        "run_id": cell.run_id,
+        "seed": seed,
+        "run_id": run_id,
+        "seeds": [s for s, _ in timed],
         "reps": reps,
         "warmup_runs": WARMUP_RUNS,
         "status": "ok",
         "reason": "",
     }
-    if recorded is not None and recorded.get("status") == "failed":
+    if first is not None and first.get("status") == "failed":
         # nothing to time, and replaying a run that hung or ended its worker process would
         # hang or end this one (the compare's own process)
         row["status"] = "failed"
-        row["reason"] = f"not timed: its run failed ({recorded.get('reason') or 'no reason'})"
+        row["reason"] = f"not timed: its run failed ({first.get('reason') or 'no reason'})"
         return row
     runs = []
     try:
         for i in range(WARMUP_RUNS + reps):
-            trace, watch = _one_run(cell, entries, budget_s, warmup=i < WARMUP_RUNS)
+            warm = i < WARMUP_RUNS
+            s = seed if warm else timed[i - WARMUP_RUNS][0]
+            trace, watch = _one_run(cell, entries, budget_s, warm, s)
             if trace.status != "ok":
                 row["status"], row["reason"] = trace.status, trace.reason or trace.status
                 return row
@@ -205,7 +221,10 @@ def time_cell(
         row["status"], row["reason"] = "failed", f"{type(exc).__name__}: {exc}"
         return row
     row.update(_summary(runs))
-    row["replay_same_run"] = _same_run(runs[0][0], recorded)
+    row["per_seed"] = seed_entries(runs, row["seeds"], row["decision_period"], row["duration_s"])
+    records = recorded or {}
+    checks = [_same_run(t, records.get(r)) for (t, _), (_, r) in zip(runs, timed, strict=True)]
+    row["replay_same_run"] = replays_match(checks)
     return row
 
 
@@ -341,7 +360,7 @@ def timing_pass(
     quiet: dict[str, Any] = {}  # nothing to time: no sampling either
     before = machine_activity() if cells else quiet
     overhead = clock_overhead_ns() if cells else {}
-    rows = [time_cell(c, entries, reps, budget_s, recorded.get(c.run_id)) for c in cells]
+    rows = [time_cell(c, entries, reps, budget_s, recorded) for c in cells]
     after = machine_activity() if cells else quiet
     shared = [looked_shared(a) for a in (before, after)]
     return {
@@ -355,7 +374,7 @@ def timing_pass(
             "reps": reps,
             "warmup_runs": WARMUP_RUNS,
             "warmup_fraction": WARMUP_FRACTION,
-            "seed": "the first seed of each cell",
+            "seed": SEEDS_TEXT,
             "gc": "paused during each run (the runner's), collected before each",
             "clocks": "wall: time.perf_counter_ns inside; CPU: time.thread_time_ns outside",
             "clock_overhead_ns": overhead,

@@ -9,6 +9,7 @@ from typing import Any
 import pandas as pd
 
 from workbench.report import figures, intervals, study_display, study_tables, sweep_text, timing
+from workbench.report import timing_seeds as ts
 from workbench.report.blocks import Block, Section, Writer, bullet_list, ci, fmt, para, section
 from workbench.report.study_display import Column
 from workbench.report.study_figures import fig_sweep
@@ -17,16 +18,17 @@ from workbench.report.verdict_blocks import verdict_blocks
 
 
 def timing_table(res: Results, study: dict[str, Any]) -> pd.DataFrame:
-    """Per cell, from the serial timing pass (the cell's first seed re-run in one process after
-    the accuracy runs): per decision step wall and thread CPU time (us), and per simulated
-    second (ms, holds included, range over the repetitions) with its ratio to the baseline's
-    on the same scenario and sweep point (a controller that decides every Ts also pays the
-    hold steps between its decisions)."""
-    rows, per_s = [], {}
+    """Per cell, from the serial timing pass (the cell's first seeds re-run in one process after
+    the accuracy runs, one timed run each): per decision step wall and thread CPU time (us), and
+    side by side the mean per decision step (us) and per simulated second (ms, holds included)
+    with 95% intervals over the timed seeds and their paired ratios to the baseline's on the
+    same scenario, sweep point and seeds (a controller that decides every Ts also pays the hold
+    steps between its decisions). An older timing document without per-seed entries gives
+    the median per simulated second with its range over repetitions and the unpaired ratio."""
+    rows, timed = [], {}
     cells = study_tables.study_cells(res, study)
     for cell, g in cells:
-        t, _ = timing.cell_timing(res, cell)
-        per_s[(g["point"], g["scenario"], g["controller"])] = _get(t, "per_sim_s_ms")
+        timed[(g["point"], g["scenario"], g["controller"])] = timing.cell_timing(res, cell)[0]
     base = study["meta"]["baseline_index"]
     for cell, g in cells:
         t, why = timing.cell_timing(res, cell)
@@ -35,21 +37,45 @@ def timing_table(res: Results, study: dict[str, Any]) -> pd.DataFrame:
             for stat in timing.STAT_NAMES:
                 key = f"{clock}_{stat}_us"
                 row[key] = float(t[key]) if t else float("nan")
-        reps = (t or {}).get("rep_per_sim_s_ms") or [float("nan")]
         row["per_sim_s_ms"] = _get(t, "per_sim_s_ms")
-        row["per_sim_s_lo_ms"], row["per_sim_s_hi_ms"] = min(reps), max(reps)
+        row["per_sim_s_lo_ms"], row["per_sim_s_hi_ms"] = _rep_range(t)
         row["solver_us"] = _get(t, "solver_time_us")
         runs = res.cell_runs(cell)
         row["solves"] = float(runs["info_solves"].fillna(0).sum()) if "info_solves" in runs else 0.0
         row["hold_mean_us"] = _get(t, "hold_mean_us")
         row["hold_per_sim_s_ms"] = _get(t, "hold_per_sim_s_ms")
         row["decision_period"] = (t or {}).get("decision_period", float("nan"))
-        ref = per_s.get((g["point"], g["scenario"], base), float("nan"))
-        row["per_sim_s_ratio"] = row["per_sim_s_ms"] / ref if ref and ref == ref else float("nan")
+        row.update(seed_columns(t, timed.get((g["point"], g["scenario"], base))))
         row["reps"] = t["reps"] if t else 0
         row["timing"] = why
         rows.append(row)
     return pd.DataFrame(rows)
+
+
+def seed_columns(t: dict[str, Any] | None, base: dict[str, Any] | None) -> dict[str, Any]:
+    """Means with 95% intervals over the timed seeds and paired ratios to the baseline's, per
+    decision step and per simulated second, with the unpaired ratios an older document gives."""
+    out: dict[str, Any] = {}
+    for prefix, key, whole in (("decision", ts.DECISION, "wall_mean_us"),
+                               ("per_sim_s", ts.PER_SECOND, "per_sim_s_ms")):  # fmt: skip
+        out.update(ts.interval_columns(t, prefix, key))
+        out.update(ts.ratio_columns(ts.paired_ratio(t, base, key), f"{prefix}_paired"))
+        ref = _get(base, whole)
+        out[f"{prefix}_unpaired"] = _get(t, whole) / ref if ref and ref == ref else float("nan")
+    return out
+
+
+def _old_per_second(r: Any) -> str:
+    """What an older timing document shows per simulated second: the median over repetitions
+    of one seed and their range."""
+    return ci(r["per_sim_s_ms"], r["per_sim_s_lo_ms"], r["per_sim_s_hi_ms"]) + " [range over reps]"
+
+
+def _rep_range(t: dict[str, Any] | None) -> tuple[float, float]:
+    reps = [
+        float("nan") if r is None else float(r) for r in (t or {}).get("rep_per_sim_s_ms") or []
+    ]
+    return (min(reps), max(reps)) if reps else (float("nan"), float("nan"))
 
 
 def _get(t: dict[str, Any] | None, key: str) -> float:
@@ -62,31 +88,41 @@ def timing_blocks(res: Results, w: Writer, study: dict[str, Any]) -> list[Block]
     if table.empty:
         return []
     labels = study_tables.label_names(study)
-    stats = [f"wall_{s}_us" for s in timing.STAT_NAMES] + ["cpu_mean_us", "cpu_median_us"]
+    base = study["meta"]["baseline"]
+    # the mean per decision step has its own column, with its interval
+    stats = [f"wall_{s}_us" for s in timing.STAT_NAMES if s != "mean"]
+    stats += ["cpu_mean_us", "cpu_median_us"]
     head = [
         *study_display.label_heads(study, labels),
+        "per decision step, mean (us) [95% CI over timed seeds]",
+        "per simulated s, holds included (ms) [95% CI over timed seeds]",
+        f"per decision step / {base} [95% CI, paired]",
+        f"per simulated s / {base} [95% CI, paired]",
         *(f"decision step {c.replace('_us', ' (us)').replace('_', ' ')}" for c in stats),
         "solver's own time (us)",
         "hold step mean (us)",
-        "per simulated s (ms) [range over reps]",
         "of which holds (ms)",
-        f"per simulated s / {study['meta']['baseline']}",
-        "reps",
+        "timed seeds",
     ]
     rows = [
         study_display.label_cells(study, labels, r)
+        + [r["timing"] or ts.interval_text(r, "decision", fmt(r["wall_mean_us"]))]
+        + [r["timing"] or ts.interval_text(r, "per_sim_s", _old_per_second(r))]
+        + [r["timing"] or ts.ratio_text(r, "decision_paired", r["decision_unpaired"])]
+        + [r["timing"] or ts.ratio_text(r, "per_sim_s_paired", r["per_sim_s_unpaired"])]
         + [r["timing"] or fmt(r[c]) for c in stats]
         + [r["timing"] or timing.solver_time_text(r["solver_us"], r["solves"])]
-        + [r["timing"] or fmt(r["hold_mean_us"])]
-        + [r["timing"] or ci(r["per_sim_s_ms"], r["per_sim_s_lo_ms"], r["per_sim_s_hi_ms"])]
-        + [r["timing"] or fmt(r["hold_per_sim_s_ms"]), fmt(r["per_sim_s_ratio"])]
-        + [fmt(r["reps"])]
+        + [r["timing"] or fmt(r["hold_mean_us"]), r["timing"] or fmt(r["hold_per_sim_s_ms"])]
+        + [fmt(r["decision_seeds"]) if r["decision_seeds"] else f"{fmt(r['reps'])} reps, 1 seed"]
         for _, r in table.iterrows()
     ]
     note = (
         "A decision step is one call of step() that decides (every step for a law that decides "
         "every T; every Ts / T steps for an MPC). Per simulated second sums every step, holds "
-        "included, so controllers that decide at different rates compare like with like."
+        "included, so controllers that decide at different rates compare like with like. Each "
+        "timed run is a distinct seed of the cell; the means have the 95% interval over those "
+        f"seeds ({intervals.METHOD}), and the ratios to {base} pair the runs by seed "
+        f"({intervals.RATIO_METHOD})."
     )
     return [
         para(timing.method_text(res)),
