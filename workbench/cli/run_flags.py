@@ -54,7 +54,10 @@ def add_run_arguments(parser: argparse.ArgumentParser, *, out_help: str) -> None
         "--no-timing", action="store_true", help="skip the serial timing pass (no compute times)"
     )
     parser.add_argument(
-        "--timing-reps", type=int, default=3, help="timed runs per timed cell (default 3)"
+        "--timing-reps",
+        type=int,
+        default=3,
+        help="timed runs per timed cell, one per seed (default 3)",
     )
     parser.add_argument(
         "--no-batch",

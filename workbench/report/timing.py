@@ -241,7 +241,7 @@ def _reductions(e: dict[str, Any] | None, m: dict[str, Any] | None) -> dict[str,
     em, mm = e["rep_wall_mean_us"], m["rep_wall_mean_us"]
     return {
         "step_mean": less(e["wall_mean_us"], m["wall_mean_us"]),
-        "step_lo": less(max(em), min(mm)),  # the least favourable pair of repetitions
+        "step_lo": less(max(em), min(mm)),  # the least favourable pair of timed runs
         "step_hi": less(min(em), max(mm)),
         "median": less(e["wall_median_us"], m["wall_median_us"]),
         "cpu_mean": less(e["cpu_mean_us"], m["cpu_mean_us"]),

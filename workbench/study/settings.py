@@ -37,9 +37,10 @@ class RunSettings:
     processes (None: one per core). `run_deadline_s`: a run still going after this is stopped
     and recorded as failed (a batch of n seeds gets n times it). `step_budget_ms`: a controller
     step slower than this fails its run (None: no limit). `batch`: run the seeds of a cell whose
-    controller has a batch version together (the same numbers). `timing_reps`: repetitions of
-    the serial timing pass (None: no pass). `force`: replace an output directory that holds a
-    different report. `yes`: start even with more than CONFIRM_RUNS runs to simulate."""
+    controller has a batch version together (the same numbers). `timing_reps`: timed runs per
+    cell in the serial timing pass, one per seed (None: no pass). `force`: replace an output
+    directory that holds a different report. `yes`: start even with more than CONFIRM_RUNS runs
+    to simulate."""
 
     out: Path
     seeds: int | None = None
