@@ -1,9 +1,10 @@
 """The benchmark's timing-pass section, peer ratios and start-up time (see workbench.cli.bench).
 
 Every built-in controller is timed exactly as the compare's timing pass times a cell
-(workbench.study.timing: closed loop, warm-up, repetitions, GC paused, wall and thread CPU per
-decision step), and the peers the benchmark already times are set beside ours as ratios, all
-measured in this one process and run, so the ratios are fair even when absolute times are not.
+(workbench.study.timing: closed loop, warm-up, one timed run per seed, GC paused, wall and
+thread CPU per decision step), and the peers the benchmark already times are set beside ours as
+ratios, all measured in this one process and run, so the ratios are fair even when absolute
+times are not.
 """
 
 from __future__ import annotations
@@ -56,7 +57,8 @@ def bench_timing(reps: int, quick: bool) -> list[dict[str, Any]]:
         sc = builtin_scenario(name)
         if quick:
             sc = sc.with_(duration=sc.duration / 10, steady_start=sc.duration / 20)
-        row = time_cell(TimedCell(sc, spec, 0, ""), entries, reps)
+        seeds = tuple(range(reps))  # one timed run per seed, as the compare's pass
+        row = time_cell(TimedCell(sc, spec, 0, "", seeds, ("",) * reps), entries, reps)
         out: dict[str, Any] = {"controller": label, "scenario": sc.name, "reps": reps}
         out["status"] = row["status"]
         if row["status"] != "ok":
