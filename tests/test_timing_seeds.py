@@ -7,6 +7,7 @@ is unavailable."""
 from __future__ import annotations
 
 import math
+import shutil
 from pathlib import Path
 
 import numpy as np
@@ -150,8 +151,6 @@ def _strip_seed_entries(out: Path) -> None:
 def test_a_studys_old_timing_document_renders_saying_the_interval_is_unavailable(
     study_out: Path, tmp_path: Path
 ) -> None:
-    import shutil
-
     out = tmp_path / "old"
     shutil.copytree(study_out, out)
     _strip_seed_entries(out)
