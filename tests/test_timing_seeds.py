@@ -192,3 +192,20 @@ def test_the_compares_step_time_table_has_the_interval_over_seeds_and_reads_an_o
     assert NO_ENTRIES in md
     shown = pd.read_csv(out / "tables" / "timed.csv").iloc[0]
     assert shown["wall_mean_us"] > 0 and math.isnan(shown["decision_seed_mean"])
+
+
+def test_an_output_directory_written_before_the_per_seed_entries_still_renders(
+    tmp_path: Path,
+) -> None:
+    """The old layout's directory (a timing document with neither per-seed entries nor the
+    per-second fields): its compute-time table renders, saying the interval is unavailable."""
+    out = tmp_path / "old"
+    shutil.copytree(Path(__file__).parent / "data" / "old_format", out)
+    assert main(["report", "--out", str(out)]) == 0
+    (row,) = ResultStore(out).read_timing()["rows"]
+    assert "per_seed" not in row
+    md = (out / "tables" / "study_timing.md").read_text()
+    assert NO_ENTRIES in md and "unpaired" in md
+    table = pd.read_csv(out / "tables" / "study_timing.csv")
+    assert table["wall_mean_us"].item() == pytest.approx(row["wall_mean_us"])
+    assert (table["decision_seeds"] == 0).all() and table["decision_seed_mean"].isna().all()

@@ -68,7 +68,8 @@ def seed_columns(t: dict[str, Any] | None, base: dict[str, Any] | None) -> dict[
 def _old_per_second(r: Any) -> str:
     """What an older timing document shows per simulated second: the median over repetitions
     of one seed and their range."""
-    return ci(r["per_sim_s_ms"], r["per_sim_s_lo_ms"], r["per_sim_s_hi_ms"]) + " [range over reps]"
+    shown = ci(r["per_sim_s_ms"], r["per_sim_s_lo_ms"], r["per_sim_s_hi_ms"])
+    return shown if shown == "-" else f"{shown} [range over reps]"
 
 
 def _rep_range(t: dict[str, Any] | None) -> tuple[float, float]:
