@@ -111,7 +111,7 @@ def display_step_time(df: pd.DataFrame, labels: list[str]) -> tuple[list[str], l
                 nov or timing.solver_time_text(r["solver_us"], r["solves"]),
                 nov or fmt(r["hold_mean_us"]),
                 nov or fmt(r["hold_per_sim_s_ms"]),
-                fmt(r["decision_seeds"]) if r["decision_seeds"] else "1",
+                nov or (fmt(r["decision_seeds"]) if r["decision_seeds"] else "1"),
                 fmt(r["paper_us"]),
                 ratio(r["ratio"], None),
                 fmt(r["solver_failures"]),

@@ -65,6 +65,11 @@ def seed_columns(t: dict[str, Any] | None, base: dict[str, Any] | None) -> dict[
     return out
 
 
+def _timed_seeds(r: Any) -> str:
+    """How many seeds were timed (an older document: one, repeated)."""
+    return fmt(r["decision_seeds"]) if r["decision_seeds"] else f"{fmt(r['reps'])} reps, 1 seed"
+
+
 def _old_per_second(r: Any) -> str:
     """What an older timing document shows per simulated second: the median over repetitions
     of one seed and their range."""
@@ -114,7 +119,7 @@ def timing_blocks(res: Results, w: Writer, study: dict[str, Any]) -> list[Block]
         + [r["timing"] or fmt(r[c]) for c in stats]
         + [r["timing"] or timing.solver_time_text(r["solver_us"], r["solves"])]
         + [r["timing"] or fmt(r["hold_mean_us"]), r["timing"] or fmt(r["hold_per_sim_s_ms"])]
-        + [fmt(r["decision_seeds"]) if r["decision_seeds"] else f"{fmt(r['reps'])} reps, 1 seed"]
+        + [r["timing"] or _timed_seeds(r)]
         for _, r in table.iterrows()
     ]
     note = (
