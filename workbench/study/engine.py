@@ -43,6 +43,7 @@ from workbench.study.provenance import provenance
 from workbench.study.results import ResultStore, code_version
 from workbench.study.row_table import OrderedRows, RowTable
 from workbench.study.settings import CONFIRM_RUNS, RunSettings
+from workbench.study.store.space import on_full_disk
 from workbench.study.tasks import RunTask, plan_tasks
 from workbench.study.timing import run_timing
 
@@ -143,7 +144,8 @@ def run_cells(
             for result in results:
                 result["row"]["code_version"] = str(version)
                 result["row"]["run_deadline_s"] = deadline_s
-            store.save_results(results)  # one transaction per unit
+            with on_full_disk(store.path, lambda text: RunsInterrupted(text, len(out.rows))):
+                store.save_results(results)  # one transaction per unit
             out.rows.extend([result["row"] for result in results])
             if bar is not None:
                 bar.update(len(results))
@@ -153,7 +155,8 @@ def run_cells(
         if bar is not None:
             bar.close()
     out.wall_s = time.perf_counter() - start
-    run_timing_pass(out, store, sources, step_budget_s, timing_reps, resume)
+    with on_full_disk(store.path, lambda text: RunsInterrupted(text, len(out.rows))):
+        run_timing_pass(out, store, sources, step_budget_s, timing_reps, resume)
     return studies, out
 
 
@@ -331,12 +334,13 @@ def run_engine(
     version = code_version_of(code, job.entries, names)
     check_claim(out, job.owner, force=settings.force)  # before the lock file is made
     with writer_lock(out):
-        note = claim(out, job.owner, force=settings.force)
+        with on_full_disk(out, lambda text: RunsInterrupted(text, 0)):
+            note = claim(out, job.owner, force=settings.force)
+            store = ResultStore(out)
+            store.remove_stale_temporaries()
+            converted = store.upgrade()  # an output directory of the old layout, once
         if note and notify is not None:
             notify(note)
-        store = ResultStore(out)
-        store.remove_stale_temporaries()
-        converted = store.upgrade()  # an output directory of the old layout, once
         if converted and notify is not None:
             notify(converted)
         executor = make_run_executor(settings)
@@ -356,22 +360,23 @@ def run_engine(
             batch=settings.batch,
             admit=functools.partial(admit_size, settings=settings, notify=notify),
         )
-        parts = dict(extra(outcome)) if extra is not None else {}
-        parts["settings"] = {
-            **settings.as_manifest(),
-            "seeds": len(job.plan.seeds),
-            "seed_list": list(job.plan.seeds),
-            "batched_runs": sum(1 for b in outcome.rows.column("batched") if b is True),
-            "code_version": version,
-            "runs": len(outcome.tasks),
-            "reused": outcome.reused,
-            "wall_s": outcome.wall_s,
-            **parts.get("settings", {}),
-        }
-        write_results(store, studies, outcome, job.entries, parts)
-        if render is not None:
-            render(out)
-        store.prune(version)
+        with on_full_disk(out, lambda text: RunsInterrupted(text, len(outcome.rows))):
+            parts = dict(extra(outcome)) if extra is not None else {}
+            parts["settings"] = {
+                **settings.as_manifest(),
+                "seeds": len(job.plan.seeds),
+                "seed_list": list(job.plan.seeds),
+                "batched_runs": sum(1 for b in outcome.rows.column("batched") if b is True),
+                "code_version": version,
+                "runs": len(outcome.tasks),
+                "reused": outcome.reused,
+                "wall_s": outcome.wall_s,
+                **parts.get("settings", {}),
+            }
+            write_results(store, studies, outcome, job.entries, parts)
+            if render is not None:
+                render(out)
+            store.prune(version)
     return studies, outcome
 
 

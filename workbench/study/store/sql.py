@@ -23,6 +23,7 @@ from workbench.errors import UserError
 from workbench.study.store import schema as S
 from workbench.study.store import traces as TR
 from workbench.study.store.files import TMP_SUFFIX
+from workbench.study.store.space import out_of_space, space_text
 
 BUSY_TIMEOUT_MS = 120_000
 
@@ -57,21 +58,33 @@ def connect(path: Path, *, readonly: bool = False) -> sqlite3.Connection:
         if not readonly:
             add_missing_core(db)
     except sqlite3.DatabaseError as exc:
+        if out_of_space(exc):  # a full disk is not damage: the file may be fine
+            raise StoreError(space_text(path, exc)) from None
         raise StoreError(f"{path}: damaged or not a results database ({short(exc)})") from None
+    except OSError as exc:
+        if out_of_space(exc):
+            raise StoreError(space_text(path, exc)) from None
+        raise
     return db
 
 
 def _create_whole(path: Path) -> None:
     """A new database with its schema, built beside and linked into place: whoever opens
-    `path` finds the schema there, and of two processes creating it at once one wins."""
+    `path` finds the schema there, and of two processes creating it at once one wins.
+    The schema is committed with a rollback journal, so a full disk fails that COMMIT (in WAL
+    mode it would fail only the checkpoint at close, silently, leaving a truncated file), and
+    the file is checked before it is linked into place."""
     path.parent.mkdir(parents=True, exist_ok=True)
     tmp = path.with_name(f".{path.name}.{os.getpid()}.{secrets.token_hex(4)}{TMP_SUFFIX}")
     try:
         db = sqlite3.connect(tmp, isolation_level=None)
         try:
-            db.execute("PRAGMA journal_mode = WAL")  # kept in the file: every opener uses it
             with transaction(db):
                 create(db)
+            mode = db.execute("PRAGMA journal_mode = WAL").fetchone()[0]  # kept in the file
+            check = db.execute("PRAGMA quick_check").fetchone()[0]
+            if mode != "wal" or check != "ok":
+                raise sqlite3.DatabaseError(f"a new database did not check ({mode}, {check})")
         finally:
             db.close()
         with contextlib.suppress(FileExistsError):
