@@ -16,7 +16,7 @@ import pytest
 
 import workbench
 from workbench.cli.main import main
-from workbench.errors import ScenarioError
+from workbench.errors import ScenarioError, UserError
 from workbench.sim import isolation
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -81,6 +81,24 @@ def test_run_accepts_names_and_a_failed_controller_does_not_raise() -> None:
         workbench.load_scenario("noise-free", duration=2.0, steady_start=1.0), bad
     )
     assert failed.status == "failed" and "injected fault" in failed.reason
+
+
+@pytest.mark.parametrize("budget", ["1", 0, -1, float("nan"), float("inf"), 1e12, True])
+def test_a_step_budget_that_is_no_time_is_one_line_never_a_failed_run(budget) -> None:
+    """Such a budget used to reach the step timer: every run failed, blaming the controller."""
+    short = workbench.load_scenario("noise-free", duration=1.0, steady_start=0.5)
+    with pytest.raises(UserError, match=r"step_budget_s=.*: allowed a number of s in \(0, 600\]"):
+        workbench.run(short, "tdc", step_budget_s=budget)
+    assert workbench.run(short, "tdc", step_budget_s=np.float32(5.0)).status == "ok"
+
+
+@pytest.mark.parametrize("controller", [5, None, object()])
+def test_something_that_is_no_controller_is_one_line(controller) -> None:
+    with pytest.raises(UserError, match="expected a registered name"):
+        workbench.make_controller(controller)
+    short = workbench.load_scenario("noise-free", duration=1.0, steady_start=0.5)
+    with pytest.raises(UserError, match="expected a controller"):
+        workbench.run(short, controller)
 
 
 def test_import_is_light_and_names_are_public() -> None:

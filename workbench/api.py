@@ -8,6 +8,7 @@ Option values have the field's type here (no text conversion: that is only for t
 from __future__ import annotations
 
 import numbers
+import os
 from collections.abc import Callable, Iterable
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
@@ -92,6 +93,12 @@ def make_controller(name_or_path: str, **options: Any) -> Any:
     from workbench.sim.registry import ControllerSpec, controller_entries, entry_name
     from workbench.sim.registry import make_controller as _make
 
+    if not isinstance(name_or_path, str | os.PathLike):
+        raise UserError(
+            f"controller={name_or_path!r}: expected a registered name (see `python -m "
+            "workbench list`) or path/to/file.py:ClassName"
+        )
+    name_or_path = os.fspath(name_or_path)
     entries = controller_entries([name_or_path])
     return _make(ControllerSpec(entry_name(name_or_path, entries), dict(options)), entries)
 
@@ -107,15 +114,25 @@ def run(
 
     `scenario` is a Scenario or what `load_scenario` takes; `controller` an instance or what
     `make_controller` takes (then built with its defaults). `seed` defaults to the scenario's.
+    `step_budget_s`: a step slower than this fails the run (a number in (0, 600] s).
     A controller that raises does not raise here: the trace says `status == "failed"`."""
     from workbench.sim.runner import run as _run
 
     if seed is not None:
         seed = check_seed(seed)
+    if step_budget_s is not None:  # a finite time > 0, at most the default run deadline
+        from workbench.study.settings import DEFAULT_RUN_DEADLINE_S, check_positive
+
+        step_budget_s = check_positive("step_budget_s", step_budget_s, DEFAULT_RUN_DEADLINE_S, "s")
     if not isinstance(scenario, Scenario):
         scenario = load_scenario(scenario)
-    if isinstance(controller, str):
+    if isinstance(controller, str | os.PathLike):
         controller = make_controller(controller)
+    elif not callable(getattr(controller, "step", None)):
+        raise UserError(
+            f"controller={controller!r}: expected a controller (with reset and step), a "
+            "registered name or path/to/file.py:ClassName"
+        )
     return _run(scenario, controller, seed=seed, step_budget_s=step_budget_s)
 
 
