@@ -127,3 +127,59 @@ def test_resume_over_text_where_a_number_belongs_is_one_line_advising_the_study(
     assert rc == 2 and "rms_whole_x = 'abc'" in line and "runs.csv" in line
     assert f"study {out / 'study.toml'}" in line and "compare" not in line
     assert runs.read_text() == before
+
+
+def _trace_ids(out: Path) -> list[str]:
+    db = sqlite3.connect(out / "data" / "results.sqlite")
+    ids = [r[0] for r in db.execute("SELECT run_id FROM traces ORDER BY run_id")]
+    db.close()
+    return ids
+
+
+def _change_traces(out: Path, sql: str) -> None:
+    db = sqlite3.connect(out / "data" / "results.sqlite")
+    db.execute("PRAGMA foreign_keys = ON")
+    with db:
+        db.execute(sql)
+    db.close()
+
+
+def test_a_truncated_trace_is_one_line_naming_its_run_and_advising_the_study(
+    study_report, tmp_path: Path
+) -> None:
+    path, original = study_report
+    out = _copy(original, tmp_path)
+    _change_traces(out, "UPDATE traces SET t = substr(t, 1, 10)")
+    rc, _, err = run_cli(["report", "--out", str(out)])
+    line = one_line(err)
+    assert rc == 2 and "damaged trace of run" in line and "truncated" in line
+    assert f"study {path}" in line and "compare" not in line
+
+
+def test_a_missing_trace_a_figure_draws_is_named_and_resume_runs_it_again(
+    study_report, tmp_path: Path
+) -> None:
+    path, original = study_report
+    out = _copy(original, tmp_path)
+    _change_traces(out, "DELETE FROM traces")
+    rc, _, err = run_cli(["report", "--out", str(out)])
+    line = one_line(err)
+    assert rc == 2 and "traces the figures draw are missing" in line
+    assert f"study {path}" in line and "--resume" in line
+    rc, _, err = run_cli(["study", str(path), "--no-timing", "--jobs", "1", "--out", str(out),
+                          "--resume"])  # fmt: skip
+    assert rc == 0, err
+    assert _trace_ids(out) == _trace_ids(original)
+    rc, _, err = run_cli(["report", "--out", str(out)])
+    assert rc == 0, err
+
+
+def test_a_run_that_failed_before_its_first_step_needs_no_trace(tmp_path: Path) -> None:
+    faulty = HERE / "helpers" / "faulty_controllers.py"
+    path = tmp_path / "broken.toml"
+    path.write_text(STUDY.replace('name = "tdc"', f'name = "{faulty}:BrokenInit"'))
+    out = tmp_path / "out"
+    rc, _, err = run_cli(["study", str(path), "--no-timing", "--jobs", "1", "--out", str(out)])
+    assert rc == 1, err
+    rc, _, err = run_cli(["report", "--out", str(out)])
+    assert rc == 0, err

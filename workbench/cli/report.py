@@ -15,7 +15,7 @@ from pathlib import Path
 
 from workbench.errors import UserError
 from workbench.study.outdir import read_owner
-from workbench.study.results import ResultStore
+from workbench.study.results import ResultStore, StoreError
 
 
 def configure(parser: argparse.ArgumentParser) -> None:
@@ -82,5 +82,7 @@ def execute(args: argparse.Namespace) -> int:
             f"({_short(exc)}); rerun `compare` (--resume reuses the finished runs)"
         )
         raise UserError(for_owner(text, args.out)) from exc
+    except StoreError as exc:  # e.g. a damaged trace: rebuilt by the directory's own command
+        raise StoreError(for_owner(str(exc), args.out)) from None
     print(f"report: {path}")
     return 0

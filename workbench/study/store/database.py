@@ -34,6 +34,7 @@ from workbench.study.store import export as X
 from workbench.study.store import legacy as L
 from workbench.study.store import schema as S
 from workbench.study.store import sql as Q
+from workbench.study.store import traces as TR
 from workbench.study.store.files import TMP_SUFFIX, is_stale_temporary
 
 DB_NAME = "results.sqlite"
@@ -165,7 +166,12 @@ class ResultStore:
         return Q.traced(self._conn(), list(run_ids))
 
     def load_trace(self, rid: str) -> dict[str, np.ndarray] | None:
-        return Q.load_trace(self._conn(), rid)
+        try:
+            return Q.load_trace(self._conn(), rid)
+        except TR.TraceDamaged as exc:
+            raise Q.StoreError(
+                f"{self.path}: damaged trace of run {rid} ({exc}); rerun `compare`"
+            ) from None
 
     def prune(self, version: str) -> int:
         """Drop cached rows of other code versions (never reusable) with their traces. Rows of
@@ -212,7 +218,29 @@ class ResultStore:
                 f"{self.path}: damaged ({shown} report runs, the manifest counts {expected}); "
                 "rerun `compare --resume` to rebuild it from the saved runs"
             )
+        self._check_traces(manifest)
         return manifest
+
+    def _check_traces(self, manifest: dict[str, Any]) -> None:
+        """Every trace a figure draws (a cell's `trace_run_id`) of a run that did not fail is
+        stored: a missing one would leave its line out of the figure without a word."""
+        wanted = [
+            cell["trace_run_id"]
+            for e in manifest["experiments"]
+            if isinstance(e, dict)
+            for cell in e.get("cells") or ()
+            if isinstance(cell, dict) and isinstance(cell.get("trace_run_id"), str)
+        ]
+        have = Q.traced(self._conn(), wanted) if wanted else set()
+        lost = [rid for rid in wanted if rid not in have]
+        rows = Q.load_rows(self._conn(), lost) if lost else {}
+        # a run that failed before its first step (construction, a dead worker) has no trace
+        missing = [rid for rid in lost if rows.get(rid, {}).get("status") != "failed"]
+        if missing:
+            raise Q.StoreError(
+                f"{self.path}: {len(missing)} of the {len(wanted)} traces the figures draw are "
+                f"missing (run {missing[0]}, ...); rerun `compare --resume`, which runs them again"
+            )
 
     def count(self) -> int:
         return self._conn().execute("SELECT count(*) FROM runs").fetchone()[0]

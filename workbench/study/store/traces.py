@@ -21,8 +21,17 @@ def _pack(values: Any) -> bytes:
     return zlib.compress(a.tobytes(), _LEVEL)
 
 
+class TraceDamaged(ValueError):
+    """A stored trace that does not decode, or whose arrays disagree with its sample counts."""
+
+
 def _unpack(blob: bytes, per_axis: bool) -> np.ndarray:
-    a = np.frombuffer(zlib.decompress(blob), dtype="<f8").astype(float)
+    try:
+        a = np.frombuffer(zlib.decompress(blob), dtype="<f8").astype(float)
+    except (zlib.error, ValueError, TypeError) as exc:  # truncated, or not our bytes
+        raise TraceDamaged(f"{type(exc).__name__}: {exc}") from None
+    if per_axis and a.size % 3:
+        raise TraceDamaged(f"{a.size} values, not 3 per sample")
     return a.reshape(-1, 3) if per_axis and a.size else a
 
 
@@ -53,7 +62,14 @@ def velocity_from_blob(blob: bytes) -> np.ndarray:
 def trace_from_row(row: tuple) -> dict[str, Any]:
     """The trace dict of a database row: arrays as float arrays, as the JSON traces read."""
     values = dict(zip(COLUMNS, row, strict=True))
-    out: dict[str, Any] = {name: _unpack(values[name], name in PER_AXIS) for name in ARRAYS}
+    out: dict[str, Any] = {}
+    for name in ARRAYS:
+        try:
+            out[name] = _unpack(values[name], name in PER_AXIS)
+        except TraceDamaged as exc:
+            raise TraceDamaged(f"{name}: {exc}") from None
+    if len(out["t"]) != values["samples"]:
+        raise TraceDamaged(f"t has {len(out['t'])} samples, the row says {values['samples']}")
     out["status"] = values["status"]
     out["fail_time"] = values["fail_time"]
     return out
