@@ -131,6 +131,12 @@ def test_the_run_deadline_covers_construction_reset_and_steps(cls: str, reason: 
     assert time.monotonic() - start < 30
 
 
+def test_a_run_that_made_no_step_shows_no_metrics_of_its_initial_state() -> None:
+    rc, out, _ = _run("HangInReset", "--run-deadline-s", "1")
+    assert rc == 1 and "no control step was made" in out, out
+    assert "RMS" not in out  # the initial error alone is no RMS of a run
+
+
 def test_run_deadline_has_a_stated_default_and_must_be_positive(capsys) -> None:
     with pytest.raises(SystemExit):
         main(["run", "--help"])

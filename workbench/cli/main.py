@@ -363,6 +363,9 @@ def print_run(trace: Any, m: dict[str, Any], scenario: Scenario) -> None:
     )
     if trace.used_oracle:
         print("NOTE: this controller used the simulator's true velocity (oracle channel).")
+    if not trace.n_done:  # the errors of the initial state alone measure nothing
+        print(f"  no control step was made (run wall {trace.wall_s:.2f} s): nothing to measure")
+        return
     print(f"  {'':<22}" + "".join(f"{a:>10}" for a in AXES))
     print(f"  {'RMS whole run (m)':<22}" + "".join(f"{m[f'rms_whole_{a}']:>10.4f}" for a in AXES))
     ss = f"RMS t>={scenario.steady_start:g}s (m)"
