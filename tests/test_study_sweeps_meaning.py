@@ -57,6 +57,36 @@ def test_noise_case_sets_the_cases_noise_not_only_its_label(tmp_path) -> None:
         scenario_from_dict({"base": "paper-case1", "noise_case": 2, "noise": {"case": 3}})
 
 
+@pytest.mark.parametrize(
+    ("field", "values"),
+    [
+        ("noise_case", "[1, 2]"),
+        ("noise.mode", '["velocity", "force"]'),
+        ("noise.r", "[[0.5, 0.5, 0.5], [1, 1, 1]]"),
+    ],
+)
+def test_a_noise_sweep_over_a_scenario_given_by_noise_case_starts_from_that_case(
+    tmp_path, field: str, values: str
+) -> None:
+    """The scenario's `noise_case = 3` and a sweep of the noise were refused as 'noise_case and
+    a [noise] table' (the user gave no table); the sweep now changes that case's noise."""
+    path = tmp_path / "s.toml"
+    path.write_text(
+        STUDY.replace("steady_start = 0.5", "steady_start = 0.5\nnoise_case = 3")
+        + f'[[sweep]]\nfield = "{field}"\nvalues = {values}\n'
+    )
+    cells = to_study(load_study_file(path)).experiments[0].cells
+    case3 = builtin_scenario("paper-case3").noise
+    noises = [c.scenario.noise for c in cells]
+    if field == "noise_case":
+        assert noises == [builtin_scenario(f"paper-case{n}").noise for n in (1, 2)]
+    elif field == "noise.mode":
+        assert noises == [case3, case3]
+        assert [c.scenario.process_noise for c in cells] == ["velocity", "force"]
+    else:
+        assert [n.q for n in noises] == [case3.q, case3.q] and noises[0].r != noises[1].r
+
+
 def test_runs_name_the_study_scenario_by_its_label(tmp_path) -> None:
     import pandas as pd
 

@@ -83,16 +83,18 @@ def with_field(data: dict[str, Any], built: Scenario, name: str, value: Any) -> 
     if not dot:
         d[name] = value
         return d
+    if table == "noise" and "noise_case" in d:  # the scenario's `noise_case = N` as its table
+        d["noise"] = {"case": d.pop("noise_case"), **d.get("noise", {})}
     if table == "reference":
         ref = built.reference
         sub = {k: _plain(v) for k, v in dataclasses.asdict(ref).items()}
         sub["kind"] = ref.kind
     elif table == "noise" and key in ("q", "r"):
         sub = {"q": list(built.noise.q), "r": list(built.noise.r), "mode": built.process_noise}
-    elif table == "noise":
+    elif table == "noise":  # noise.case replaces q and r; noise.mode keeps the case or q, r
         sub = dict(d.get("noise", {}))
-        sub.pop("q" if key == "case" else "case", None)
         if key == "case":
+            sub.pop("q", None)
             sub.pop("r", None)
     else:
         sub = dict(d.get(table, {}))
