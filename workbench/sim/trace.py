@@ -11,6 +11,8 @@ from typing import Any
 
 import numpy as np
 
+from workbench.sim.filemode import new_file_mode
+
 _ARRAYS = ("t", "eta", "nu", "eta_r", "v_r", "tau", "z", "compute_ns", "eta_hat", "v_hat")
 
 
@@ -72,6 +74,7 @@ class Trace:
         arrays = {name: getattr(self, name) for name in _ARRAYS}
         meta = json.dumps(self.meta(), default=_json_default)
         fd, tmp = tempfile.mkstemp(dir=path.parent, suffix=".tmp.npz")
+        os.fchmod(fd, new_file_mode())  # mkstemp makes 0600: a trace follows the umask
         os.close(fd)
         try:
             np.savez(tmp, meta=np.array(meta), **arrays)
@@ -127,6 +130,7 @@ class Trace:
         path = Path(path)
         path.parent.mkdir(parents=True, exist_ok=True)
         fd, tmp = tempfile.mkstemp(dir=path.parent, suffix=".tmp.csv")
+        os.fchmod(fd, new_file_mode())
         os.close(fd)
         try:
             self.to_dataframe().to_csv(tmp, index=False)

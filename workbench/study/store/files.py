@@ -12,6 +12,8 @@ import time
 from collections.abc import Iterable
 from pathlib import Path
 
+from workbench.sim.filemode import new_file_mode
+
 TMP_SUFFIX = ".tmp"
 _TMP_PID = re.compile(r"^\..+\.(\d+)\.[^.]+\.tmp$")
 UNTAGGED_TMP_AGE_S = 3600.0  # a temporary file without a pid is stale after an hour
@@ -59,7 +61,7 @@ def atomic_write_chunks(path: Path, chunks: Iterable[bytes]) -> None:
         dir=path.parent, prefix=f".{path.name}.{os.getpid()}.", suffix=TMP_SUFFIX
     )
     try:
-        os.fchmod(fd, 0o644)  # mkstemp makes 0600; a report is meant to be read by others
+        os.fchmod(fd, new_file_mode())  # mkstemp makes 0600; a report follows the umask
         with os.fdopen(fd, "wb") as fh:
             for data in chunks:
                 fh.write(data)
