@@ -119,6 +119,11 @@ def test_a_bad_setting_is_one_line_naming_it_the_same_everywhere(
         run_settings(out=tmp_path, seeds_max=5, cli=True, **{key: value})
 
 
+def test_a_list_of_seeds_as_the_seed_count_says_where_a_list_goes(tmp_path) -> None:
+    with pytest.raises(UserError, match=r"seeds=\[3, 7\]: allowed a count 1..5 .*`seeds` key"):
+        run_settings(out=tmp_path, seeds_max=5, seeds=[3, 7])
+
+
 def test_numpy_integers_are_accepted_as_settings(tmp_path) -> None:
     import numpy as np
 

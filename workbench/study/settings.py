@@ -177,6 +177,11 @@ def run_settings(
     for key, value in flags.items():
         if not isinstance(value, bool):
             raise UserError(f"{name(key)}={value!r}: allowed true or false")
+    if isinstance(seeds, list | tuple | range):  # a count here; a list is the file's `seeds`
+        raise UserError(
+            f"{name('seeds')}={seeds!r}: allowed a count 1..{seeds_max} (seeds 0..n-1); give a "
+            "list of seeds as the study's `seeds` key"
+        )
     if seeds is not None:
         seeds = check_int(name("seeds"), seeds, 1, seeds_max)
     if jobs is not None:
