@@ -93,6 +93,20 @@ def test_unusable_out_is_rejected_before_any_simulation(tmp_path: Path, short_to
         assert rc == 2 and "--out" in one_line(err) and stdout == "", (out, err)
 
 
+def test_a_study_out_that_cannot_be_written_is_refused_before_any_run(tmp_path: Path) -> None:
+    study = tmp_path / "s.toml"
+    study.write_text(
+        'title = "t"\nseeds = 1\n[[scenario]]\nlabel = "a"\nbase = "paper-case1"\n'
+        'duration = 1.0\nsteady_start = 0.5\n[[controller]]\nlabel = "C"\nname = "tdc"\n'
+    )
+    a_file = tmp_path / "file"
+    a_file.write_text("x")
+    for out in (str(a_file), str(a_file / "sub"), "/proc/no-such-report"):
+        rc, stdout, err = run_cli(["study", str(study), "--out", out, "--jobs", "1"])
+        assert rc == 2 and "--out" in one_line(err) and stdout == "", (out, err)
+    assert not (tmp_path / "s.report").exists()
+
+
 @pytest.mark.parametrize("only", [",,", "", " ", "fig4,,nope"])
 def test_only_empty_or_unknown_writes_nothing(tmp_path: Path, only: str) -> None:
     out = tmp_path / "r"
