@@ -44,3 +44,13 @@ def test_plot_bad_input_is_one_line(tmp_path: Path, capsys) -> None:
     ):
         assert main(argv) == 2
         assert len(capsys.readouterr().err.strip().splitlines()) == 1
+
+
+def test_an_empty_npz_is_one_line_saying_it_is_no_trace(tmp_path: Path, capsys) -> None:
+    import numpy as np
+
+    np.savez(tmp_path / "empty.npz")
+    assert main(["plot", str(tmp_path / "empty.npz"), "-o", str(tmp_path / "a.svg")]) == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and "not a trace saved by `run --out`" in err, err
+    assert not (tmp_path / "a.svg").exists()
