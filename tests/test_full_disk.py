@@ -115,3 +115,23 @@ def test_a_database_that_cannot_be_made_on_a_full_disk_is_not_called_damaged(
 )
 def test_only_a_full_device_counts_as_out_of_space(exc: BaseException, full: bool) -> None:
     assert out_of_space(exc) is full
+
+
+def test_any_command_writing_to_a_full_disk_is_one_line_naming_its_out(
+    tmp_path: Path, monkeypatch
+) -> None:
+    """`docs --out`, `plot -o`, `bench --out`: a write that fails for lack of space names the
+    file as given, exit 1, no traceback."""
+    import workbench.study.store.files as files_mod
+
+    def full(*args, **kwargs):
+        raise OSError(errno.ENOSPC, "No space left on device")
+
+    monkeypatch.setattr(files_mod, "atomic_write_chunks", full)
+    out = tmp_path / "reference.md"
+    rc, _, err = run_cli(["docs", "--out", str(out)])
+    line = _last_line(err)
+    assert rc == 1 and len(err.strip().splitlines()) == 1, err
+    assert line == f"error: --out={str(out)!r}: no space left on the device (No space left on " \
+        "device); free some space"  # fmt: skip
+    assert not out.exists()

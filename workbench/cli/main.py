@@ -14,6 +14,7 @@ import argparse
 import importlib
 import json
 import math
+import sqlite3
 import sys
 import traceback
 from collections.abc import Sequence
@@ -400,6 +401,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     stdout = sys.stdout
     sys.stdout = output.GuardedStdout(stdout)
     notes = output.print_notes()
+    args = None
     try:
         parser = build_parser()
         args = parser.parse_args(argv)
@@ -426,6 +428,17 @@ def main(argv: Sequence[str] | None = None) -> int:
     except output.StdoutError as exc:  # `> /dev/full`, a closed descriptor: say so, in one line
         output.quiet_stdout()
         print(f"error: cannot write to standard output: {exc.strerror}", file=sys.stderr)
+        return 1
+    except (OSError, sqlite3.Error) as exc:
+        from workbench.study.store.space import out_of_space, space_text
+
+        if not out_of_space(exc):
+            raise
+        if debug:
+            traceback.print_exc()
+        out = getattr(args, "out", None)  # the file the command was writing, as given
+        where = getattr(exc, "filename", None) or (f"--out={out!r}" if out else "an output")
+        print(f"error: {space_text(where, exc)}", file=sys.stderr)  # e.g. plot -o, docs --out
         return 1
     finally:
         sys.stdout = stdout
