@@ -75,7 +75,10 @@ def _snapshot(out: Path) -> dict[str, bytes]:
     snap = {str(p.relative_to(out)): p.read_bytes() for p in files}
     with ResultStore(out, readonly=True) as store:  # the report's part of the database
         snap["manifest"] = json.dumps(store.read_manifest(), sort_keys=True).encode()
-        snap["report runs"] = store.read_runs_table().to_csv(index=False).encode()
+        # what the runs computed: a later compare that simulates a run of the same id again
+        # (without --resume) saves its row anew, with that simulation's timings and batching
+        runs = deterministic(store.read_runs_table())
+        snap["report runs"] = runs.to_csv(index=False).encode()
     return snap
 
 
