@@ -2,8 +2,9 @@
 
 The accuracy runs' own per-step times (`step_us_*`, `run_compute_s` in runs.csv) were taken with
 other runs sharing the cores; they are never shown as compute times. Every number here comes
-from data/timing.json (workbench.study.timing): one cell's first seed, re-run serially in one
-process after the accuracy runs, warm-up + repetitions. Run counts and statuses beside them are
+from the timing document (workbench.study.timing): a cell's first seeds, re-run serially in one
+process after the accuracy runs, a warm-up and one timed run per seed (intervals over the seeds:
+workbench.report.timing_seeds). Run counts and statuses beside them are
 the accuracy runs' (how many seeds finished), which is not a timing.
 """
 
@@ -15,6 +16,9 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
+from workbench.report import intervals
+from workbench.report import timing_seeds as ts
+from workbench.report.blocks import fmt
 from workbench.report.tables import (
     Results,
     _info_sum,
@@ -25,6 +29,16 @@ from workbench.report.tables import (
 )
 
 STAT_NAMES = ("median", "mean", "p95", "p99", "max")
+# a controller that solved QPs whose backend times none of them (the numpy reference backend)
+SOLVER_NOT_REPORTED = "not reported (its QP backend gives no solve time)"
+
+
+def solver_time_text(solver_us: float, solves: float) -> str:
+    """The solver's own mean time per solve (us); "not reported", with the reason, for a
+    controller that solved QPs without a time; "-" for one that solves none."""
+    if math.isfinite(solver_us):
+        return fmt(solver_us)
+    return SOLVER_NOT_REPORTED if math.isfinite(solves) and solves > 0 else "-"
 
 
 def timing_rows(res: Results) -> dict[str, dict[str, Any]]:
@@ -81,13 +95,29 @@ def method_text(res: Results) -> str:
     before, after = m.get("activity_before", {}), m.get("activity_after", {})
     over = m.get("clock_overhead_ns", {})
     reused = " (reused from an earlier compare of the same code on this machine)"
+    warm = f"a warm-up over the first {_n(100 * (m.get('warmup_fraction') or 1))}% of the run"
+    if any(ts.has_seeds(r) for r in doc["rows"]):
+        runs = (
+            f"each timed cell re-run in the closed loop, {warm} on its first seed, then "
+            f"{m.get('reps')} timed runs, one per seed (its first {m.get('reps')} seeds whose "
+            "accuracy runs finished ok, cycled when it has fewer), the GC paused"
+        )
+        seeds = (
+            "; means per decision step and per simulated second with the 95% interval over "
+            f"the timed seeds ({intervals.METHOD}), ratios paired by seed"
+        )
+    else:  # an older document: one seed, repeated
+        runs = (
+            f"each timed cell's first seed re-run in the closed loop, {warm}, then "
+            f"{m.get('reps')} timed runs, the GC paused"
+        )
+        seeds = f" ({ts.NO_ENTRIES}: one seed repeated)"
     return (
-        f"Compute times come only from the serial timing pass: {m.get('process')}; each timed "
-        f"cell's first seed re-run in the closed loop, a warm-up over the first "
-        f"{_n(100 * (m.get('warmup_fraction') or 1))}% of the run, then "
-        f"{m.get('reps')} timed runs, the GC paused; per decision step wall time "
+        f"Compute times come only from the serial timing pass: {m.get('process')}; {runs}; "
+        "per decision step wall time "
         "(perf_counter_ns) and the thread's CPU time (thread_time_ns); statistics over the "
-        "decision steps of all timed runs, run totals as the median over runs. Clock overhead "
+        f"decision steps of all timed runs, run totals as the median over runs{seeds}. "
+        "Clock overhead "
         f"per step (not subtracted): {_n(over.get('wall_ns'))} ns wall, "
         f"{_n(over.get('cpu_ns'))} ns CPU. CPU: {m.get('machine', {}).get('cpu')} "
         f"({m.get('machine', {}).get('cores')} cores). Machine shared: {shared} (other work "
@@ -145,7 +175,10 @@ def step_time_table(res: Results, exp: dict[str, Any]) -> pd.DataFrame:
             for s in STAT_NAMES:
                 key = f"{clock}_{s}_us"
                 row[key] = float(t[key]) if t else math.nan
+        row.update(ts.interval_columns(t, "decision", ts.DECISION))
+        row.update(ts.interval_columns(t, "per_sim_s", ts.PER_SECOND))
         row["solver_us"] = _float(t, "solver_time_us")
+        row["solves"] = _info_sum(runs, "info_solves")
         row["per_sim_s_ms"] = (
             float(t["run_compute_s"]) / float(t["duration_s"]) * 1e3 if t else math.nan
         )
@@ -208,7 +241,7 @@ def _reductions(e: dict[str, Any] | None, m: dict[str, Any] | None) -> dict[str,
     em, mm = e["rep_wall_mean_us"], m["rep_wall_mean_us"]
     return {
         "step_mean": less(e["wall_mean_us"], m["wall_mean_us"]),
-        "step_lo": less(max(em), min(mm)),  # the least favourable pair of repetitions
+        "step_lo": less(max(em), min(mm)),  # the least favourable pair of timed runs
         "step_hi": less(min(em), max(mm)),
         "median": less(e["wall_median_us"], m["wall_median_us"]),
         "cpu_mean": less(e["cpu_mean_us"], m["cpu_mean_us"]),
