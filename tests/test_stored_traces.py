@@ -1,0 +1,49 @@
+"""Stored traces read back exactly, are written without deflating (the bookkeeping of every
+traced run), and a trace deflated by older code reads the same."""
+
+from __future__ import annotations
+
+import zlib
+
+import numpy as np
+
+from workbench.study.store import traces as TR
+
+
+def _trace(n: int = 51) -> dict:
+    rng = np.random.default_rng(3)
+    per_axis = lambda: np.round(rng.normal(size=(n, 3)), 4)  # noqa: E731
+    return {
+        "t": np.round(np.arange(n) * 0.1, 4),
+        "eta": per_axis(), "eta_r": np.zeros((n, 3)), "nu": per_axis(),
+        "eta_hat": per_axis(), "tau": per_axis(),
+        "step_us_percentiles": [1.5, 2.0, 3.25],
+        "status": "ok", "fail_time": None,
+    }  # fmt: skip
+
+
+def test_a_stored_trace_reads_back_bit_for_bit_and_is_not_deflated() -> None:
+    trace = _trace()
+    row = TR.trace_row("r0", trace)
+    back = TR.trace_from_row(row)
+    for name in TR.ARRAYS:
+        want = np.asarray(trace[name], float)
+        assert back[name].tobytes() == want.tobytes(), name
+    # eta_r is all zeros: a deflating level would shrink it to a few bytes
+    blob = dict(zip(TR.COLUMNS, row, strict=True))["eta_r"]
+    assert len(blob) >= 51 * 3 * 8
+    nu = TR.velocity_row("r0", trace)[1]
+    assert TR.velocity_from_blob(nu).tobytes() == trace["nu"].tobytes()
+
+
+def test_a_trace_deflated_by_older_code_reads_the_same() -> None:
+    trace = _trace()
+    row = list(TR.trace_row("r0", trace))
+    deflated = list(row)
+    for i, name in enumerate(TR.COLUMNS):
+        if name in TR.ARRAYS:
+            raw = zlib.decompress(row[i])
+            deflated[i] = zlib.compress(raw, 1)
+    new, old = TR.trace_from_row(tuple(row)), TR.trace_from_row(tuple(deflated))
+    for name in TR.ARRAYS:
+        assert new[name].tobytes() == old[name].tobytes(), name
