@@ -2,9 +2,9 @@
 database row (its body velocity in a row of `trace_velocity` beside): each array as
 little-endian float64 bytes in a zlib container, so the values are exactly those the trace
 held (rounded to 4 decimals when it was made). The container is written stored (level 0, no
-deflate): float64 samples barely compress, and deflating every array of every run cost more
-than the rest of a run's bookkeeping. A database written with a deflating level reads the
-same (`zlib.decompress` takes either)."""
+deflate): float64 samples barely compress, and deflating every array of every run was a
+large share of a run's bookkeeping (`bench --sections store`). A database written with a
+deflating level reads the same (`zlib.decompress` takes either)."""
 
 from __future__ import annotations
 
