@@ -28,6 +28,7 @@ from workbench.study.experiments import Experiment
 from workbench.study.outdir import Owner, check_claim, claim, writer_lock
 from workbench.study.provenance import provenance
 from workbench.study.results import ResultStore, code_version
+from workbench.study.row_table import RowTable
 from workbench.study.search import stress, tune
 from workbench.study.search.context import SearchContext
 from workbench.study.search.evaluate import TrialRunner
@@ -216,7 +217,7 @@ def outcome_of(ctx: SearchContext, meta: dict[str, Any], version: str) -> tuple[
     meta["records"] = [r.as_dict() for r in ctx.records]
     study = Study(name, ctx.file.study.title, "search", (exp,), ctx.file.study.description, meta)
     runner = ctx.runner
-    rows: dict[str, dict[str, Any]] = {}
+    rows = RowTable()  # the engine's row store: write_results reads it in task order
     tasks = []
     for rec in ctx.records:
         for rid in rec.run_ids:
