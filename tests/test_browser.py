@@ -4,16 +4,19 @@ Headless Chromium opens reports/index.html and a `--quick` compare report, and e
 show every image (loaded, non-zero size), log no console error, exception or failed load, and
 hold the at-a-glance figure and its verdicts on the first screen (1280 x 900). Every example
 study in examples/studies/ runs with `--quick`: its first screen (1280 x 1000) holds the verdict
-block (id "verdict") and the forest plot (figure id "forest-plot"), and no text of any of its
-SVG figures (nor of the quick compare's) is clipped (each text element's box, as Chromium lays
-it out, lies inside its figure's box). Screenshots of the first screens are saved under
-reports/screenshots/ (`study-<example>.png` for the studies); `make test-browser` is the only
-target that writes them.
+block (id "verdict") and, for a study that pairs controllers with a baseline (a grid study, and
+a tune: each tuned controller against its defaults), the forest plot (figure id "forest-plot");
+a stress search's verdict is its worst case and a fit's its closest readings, which have no
+baseline to draw a ratio to. No text of any of its SVG figures (nor of the quick compare's) is
+clipped (each text element's box, as Chromium lays it out, lies inside its figure's box).
+Screenshots of the first screens are saved under reports/screenshots/ (`study-<example>.png`
+for the studies); `make test-browser` is the only target that writes them.
 """
 
 from __future__ import annotations
 
 import os
+import tomllib
 from pathlib import Path
 
 import pytest
@@ -30,6 +33,7 @@ SHOTS = ROOT / "reports" / "screenshots"
 IMAGES = """Array.from(document.images).map(i => ({src: i.getAttribute('src'),
   complete: i.complete, width: i.naturalWidth, height: i.naturalHeight}))"""
 EXAMPLES = sorted((ROOT / "examples" / "studies").glob("*.toml"))
+PAIRED = ("grid", "tune")  # the kinds of study whose verdict is a paired ratio to a baseline
 STUDY_SCREEN = 1000  # px: the first screen of a study report
 STUDY_FIRST = """(() => { const r = id => { const e = document.getElementById(id);
   if (!e) return null; const b = e.getBoundingClientRect(); return [b.top, b.bottom]; };
@@ -75,6 +79,12 @@ def study_report(request, tmp_path_factory) -> tuple[str, Path]:
     path = ROOT / "examples" / "studies" / f"{request.param}.toml"
     assert main(["study", str(path), "--quick", "--jobs", "2", "--out", str(out)]) == 0
     return request.param, out
+
+
+def kind(example: str) -> str:
+    """ "grid" for a study of cells, else its search's use ("tune", "stress", "fit")."""
+    data = tomllib.loads((ROOT / "examples" / "studies" / f"{example}.toml").read_text())
+    return str(data["search"]["use"]) if "search" in data else "grid"
 
 
 def svg_clipping(browser: Browser, svg: Path) -> dict:
@@ -142,10 +152,12 @@ def test_study_first_screen_holds_the_verdict_and_forest_plot(
         browser.call("Emulation.setDeviceMetricsOverride", {**metrics, "height": HEIGHT})
     assert screen["scroll"] == 0
     assert screen["verdict"] is not None, "no verdict block (id verdict)"
-    assert screen["forest"] is not None, "no forest plot (figure id forest-plot)"
     v_top, _ = screen["verdict"]
-    f_top, f_bottom = screen["forest"]
     assert 0 <= v_top < STUDY_SCREEN - 100, screen  # the verdict starts on the first screen
+    if kind(name) not in PAIRED:
+        return
+    assert screen["forest"] is not None, "no forest plot (figure id forest-plot)"
+    f_top, f_bottom = screen["forest"]
     # the forest plot is on it too: all of it, or at least 300 px of it
     assert f_top >= 0 and (f_bottom <= STUDY_SCREEN or f_top <= STUDY_SCREEN - 300), screen
 
@@ -153,9 +165,9 @@ def test_study_first_screen_holds_the_verdict_and_forest_plot(
 def test_no_text_of_a_study_figure_is_clipped(
     browser: Browser, study_report: tuple[str, Path]
 ) -> None:
-    _, out = study_report
+    name, out = study_report
     svgs = sorted((out / "figures").glob("*.svg"))
-    assert svgs, "the study report has SVG figures"
+    assert svgs or kind(name) == "fit", "the study report has SVG figures"  # a fit draws none
     for svg in svgs:
         seen = svg_clipping(browser, svg)
         assert seen["root"].lower() == "svg" and seen["texts"] > 0, (svg.name, seen)

@@ -303,3 +303,15 @@ def test_seeds_flag_is_refused_before_anything_is_written(tmp_path, capsys):
     err = capsys.readouterr().err
     assert code == 2 and "--seeds: not used by a fit" in err and "Traceback" not in err
     assert not (tmp_path / "o").exists()
+
+
+def test_the_fit_report_opens_with_its_answer(fitted):
+    """The sentence per table (the tables' readings, the closest, the closest realizable) is
+    the report's verdict block, before the method and the tables."""
+    out, _ = fitted
+    html = (out / "index.html").read_text()
+    verdict = html.index('id="verdict"')
+    answer = html[verdict : html.index("</div>", verdict)].replace("&#39;", "'")
+    assert "Table 5 (2 held-out seeds): the tables' readings on the" in answer
+    assert "closest realizable" in answer
+    assert verdict < html.index("Each combination of the readings") < html.index("fit_summary")

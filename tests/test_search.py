@@ -12,6 +12,7 @@ import pytest
 
 from tests.helpers.search_cases import HOLD, LIMITED, STRESS_SPACE, stress_study, tune_study
 from tests.helpers.search_controllers import FAILURE_LIMIT, OPTIMUM, shift, surge_drag
+from workbench.cli.main import main
 from workbench.report.search_tables import heldout_table
 from workbench.report.tables import Results
 from workbench.study.search.api import run_search
@@ -207,3 +208,43 @@ def test_resume_continues_a_longer_budget_and_refuses_another_objective(tmp_path
     other = tune_study(6, objective={"metric": "rms_whole", "axes": "x"})
     with pytest.raises(UserError, match="--resume: the stored search 'tune:shifted' ran with"):
         run_search(other, out=out, resume=True)
+
+
+def test_the_tune_report_opens_with_its_verdict_and_forest_plot(tuned):
+    """Tuned / default on the held-out seeds, paired by seed: the ratio of the held-out table,
+    the paired t-test on the log ratios (scipy), Holm over the controllers; first on the page."""
+    from scipy import stats
+
+    from workbench.report.search_verdict import tune_table
+
+    _, out = tuned
+    assert main(["report", "--out", str(out)]) == 0  # run_search writes the data, not the page
+    res = Results.load(out)
+    (study,) = [s for s in res.manifest["studies"] if s["section"] == "search"]
+    (row,) = [r for _, r in tune_table(res, study).iterrows()]  # one tuned controller
+    held = heldout_table(res, study).iloc[0]
+    assert (row["estimate"], row["lo"], row["hi"]) == (
+        held["ratio"], held["ratio_lo"], held["ratio_hi"]
+    )  # fmt: skip
+    runs = pd.read_csv(out / "data" / "runs.csv")
+    tuned_x = runs[runs["phase"] == "heldout-tuned"].set_index("seed")["rms_steady_x"]
+    default_x = runs[runs["phase"] == "heldout-default"].set_index("seed")["rms_steady_x"]
+    expected = stats.ttest_rel(np.log(tuned_x), np.log(default_x.loc[tuned_x.index])).pvalue
+    assert row["p"] == pytest.approx(expected, rel=1e-9) and row["p_holm"] == row["p"]
+    assert row["wins"] == row["pairs"] == 3 and row["verdict"] == "clearly lower"
+    html = (out / "index.html").read_text()
+    verdict, forest = html.index('id="verdict"'), html.index('id="forest-plot"')
+    assert verdict < forest < html.index("Objective vs trial")
+    assert "(clearly lower, lower on 3 of 3 seeds)" in html[verdict:forest]
+    assert (out / "figures" / "forest.svg").is_file()
+
+
+def test_the_stress_report_opens_with_its_worst_case(stressed):
+    run, out = stressed
+    assert main(["report", "--out", str(out)]) == 0
+    html = (out / "index.html").read_text()
+    verdict = html.index('id="verdict"')
+    assert verdict < html.index("Objective vs trial") and 'id="forest-plot"' not in html
+    answer = html[verdict : html.index("</div>", verdict)]
+    assert "the bound 0.5 is FALSIFIED" in answer
+    assert f"seed {run.study.meta['worst']['seed']}" in answer

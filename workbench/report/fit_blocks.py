@@ -8,7 +8,7 @@ from typing import Any
 
 import pandas as pd
 
-from workbench.report.blocks import Block, Writer, bullet_list, fmt, heading, para
+from workbench.report.blocks import Block, Writer, bullet_list, fmt, heading, para, verdict_block
 from workbench.report.fit_outcome import confirmed, grid_scores, steady_start, value_effects
 from workbench.report.tables import Results
 from workbench.report.yardsticks import CONTROLLER_NAMES
@@ -148,14 +148,20 @@ def method_text(meta: dict[str, Any]) -> str:
     )
 
 
-def outcome_blocks(res: Results, meta: dict[str, Any], w: Writer, prefix: str) -> list[Block]:
-    """The method, one sentence per table and the summary table."""
+def outcome_blocks(
+    res: Results, meta: dict[str, Any], w: Writer, prefix: str, verdict: str | None = None
+) -> list[Block]:
+    """The method, one sentence per table and the summary table; with `verdict` (an id) the
+    sentences come first, as the report's verdict block (a fit study's answer)."""
     table = summary(res, meta)
     if table.empty:
         return [para("The fit has no confirmed combination yet (its second pass did not run).")]
+    if verdict is not None:
+        head = [verdict_block(verdict, sentences(table), [], [], ""), para(method_text(meta))]
+    else:
+        head = [para(method_text(meta)), bullet_list(sentences(table))]
     return [
-        para(method_text(meta)),
-        bullet_list(sentences(table)),
+        *head,
         w.table(
             f"{prefix}summary",
             "The paper's readings fitted to its tables",

@@ -7,13 +7,16 @@ from typing import Any
 
 from matplotlib.figure import Figure
 
+from workbench.report.figure_fit import fit_to_content, wrap
 from workbench.report.figures import new_figure
 
 
 def fig_history(studies: Sequence[dict[str, Any]], title: str, ylabel: str) -> Figure:
-    """One panel per searched study: trial values (dots) and the best so far (a step line)."""
+    """One panel per searched study: trial values (dots) and the best so far (a step line);
+    the title wrapped to the panels' width and the canvas sized to what is drawn."""
     n = max(1, len(studies))
-    fig = new_figure(3.8 * n, 3.0, left=0.1, right=0.98, bottom=0.18, top=0.8, wspace=0.35)
+    width = 3.8 * n
+    fig = new_figure(width, 3.0, left=0.1, right=0.98, bottom=0.18, top=0.8, wspace=0.35)
     for j, s in enumerate(studies):
         ax = fig.add_subplot(1, n, j + 1)
         done = [h for h in s["history"] if h["value"] is not None]
@@ -27,5 +30,5 @@ def fig_history(studies: Sequence[dict[str, Any]], title: str, ylabel: str) -> F
         if j == 0:
             ax.set_ylabel(ylabel)
             ax.legend(fontsize=6)
-    fig.suptitle(title)
-    return fig
+    fig.suptitle(wrap(title, width, 10))
+    return fit_to_content(fig)  # long tick labels or titles grow the canvas, never get cut

@@ -31,7 +31,7 @@ def trial_runs(res: Results) -> pd.DataFrame:
 
 def render(res: Results, w: Writer, study: dict[str, Any]) -> list[Section]:
     meta = study.get("meta", {})
-    blocks = fit_blocks.outcome_blocks(res, meta, w, "fit_")
+    blocks = fit_blocks.outcome_blocks(res, meta, w, "fit_", verdict="verdict")
     runs = trial_runs(res)
     if len(runs):
         atomic_write_text(w.out / "tables" / f"{TRIAL_RUNS}.csv", runs.to_csv(index=False))

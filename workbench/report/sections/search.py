@@ -12,13 +12,22 @@ from typing import Any
 from workbench.report import figures, search_tables
 from workbench.report.blocks import Block, Section, Writer, bullet_list, ci, fmt, para, pre, section
 from workbench.report.search_figures import fig_history
+from workbench.report.search_verdict import stress_verdict, tune_verdict
 from workbench.report.tables import Results
 from workbench.study.search.space import describe
 
 
 def render(res: Results, w: Writer, study: dict[str, Any]) -> list[Section]:
     meta = study["meta"]
+    answer = (
+        tune_verdict(res, w, study)
+        if meta.get("use") == "tune"
+        else stress_verdict(study)
+        if meta.get("use") == "stress"
+        else []
+    )
     sections = [
+        *([section("search_verdict", "Verdict", answer)] if answer else []),
         section("search_setup", study["title"], _setup(study)),
         section("search_history", "Search", _history(w, meta)),
     ]
