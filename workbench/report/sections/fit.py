@@ -9,6 +9,8 @@ import pandas as pd
 
 from workbench.report import fit_blocks
 from workbench.report.blocks import Section, Writer, para, section
+from workbench.report.fit_figures import fig_fit_ratios
+from workbench.report.fit_outcome import confirmed
 from workbench.report.tables import Results
 from workbench.study.results import atomic_write_text
 
@@ -32,6 +34,13 @@ def trial_runs(res: Results) -> pd.DataFrame:
 def render(res: Results, w: Writer, study: dict[str, Any]) -> list[Section]:
     meta = study.get("meta", {})
     blocks = fit_blocks.outcome_blocks(res, meta, w, "fit_", verdict="verdict")
+    for table in meta.get("tables", []):
+        conf = confirmed(res, meta, table)
+        if conf:
+            name = fit_blocks.TABLE_NAMES.get(table["table"], table["table"])
+            title = f"{name}: ours / paper per value, held-out seeds"
+            fig = fig_fit_ratios(conf, title)
+            blocks.append(w.figure(f"fit_{table['table']}_ratios", fig, title))
     runs = trial_runs(res)
     if len(runs):
         atomic_write_text(w.out / "tables" / f"{TRIAL_RUNS}.csv", runs.to_csv(index=False))
