@@ -165,9 +165,9 @@ def test_study_first_screen_holds_the_verdict_and_forest_plot(
 def test_no_text_of_a_study_figure_is_clipped(
     browser: Browser, study_report: tuple[str, Path]
 ) -> None:
-    name, out = study_report
+    _, out = study_report
     svgs = sorted((out / "figures").glob("*.svg"))
-    assert svgs or kind(name) == "fit", "the study report has SVG figures"  # a fit draws none
+    assert svgs, "the study report has SVG figures"
     for svg in svgs:
         seen = svg_clipping(browser, svg)
         assert seen["root"].lower() == "svg" and seen["texts"] > 0, (svg.name, seen)
