@@ -28,7 +28,7 @@ def render(res: Results, w: Writer, study: dict[str, Any]) -> list[Section]:
     )
     sections = [
         *([section("search_verdict", "Verdict", answer)] if answer else []),
-        section("search_setup", study["title"], _setup(study)),
+        section("search_setup", "Setup", _setup(study)),
         section("search_history", "Search", _history(w, meta)),
     ]
     if meta.get("use") == "tune":
@@ -42,7 +42,7 @@ def render(res: Results, w: Writer, study: dict[str, Any]) -> list[Section]:
 def _setup(study: dict[str, Any]) -> list[Block]:
     meta = study["meta"]
     s = meta["search"]
-    blocks: list[Block] = [para(study["description"])] if study.get("description") else []
+    blocks: list[Block] = []  # the title and the description are the page's header
     items = [
         f"study file: {meta['file']}; use: {s['use']}"
         + (

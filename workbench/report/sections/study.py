@@ -144,8 +144,8 @@ def render(res: Results, w: Writer, study: dict[str, Any]) -> list[Section]:
     data = study_tables.study_data(res, study)
     labels = study_tables.label_names(study)
     one_seed = len(meta["seeds"]) < 2
-    setup: list[Block] = [para(study["description"])] if study.get("description") else []
-    setup.append(bullet_list(_setup_items(meta)))
+    # the page's header holds the title and the description: the setup lists the settings only
+    setup: list[Block] = [bullet_list(_setup_items(meta))]
     results: list[Block] = [
         para(
             "Mean over the seeds that finished ok; failed or diverged runs are never averaged "
@@ -219,7 +219,7 @@ def render(res: Results, w: Writer, study: dict[str, Any]) -> list[Section]:
         comparison.append(para("Only the baseline ran: nothing to compare."))
     return [
         section("study_verdict", "Verdict", verdict_blocks(res, w, study)),
-        section("study_setup", study["title"], setup),
+        section("study_setup", "Setup", setup),
         section("study_results", "Results", results),
         section("study_comparison", "Comparison with the baseline", comparison),
         section("study_figures", "Figures", _figures(res, w, study, table)),
