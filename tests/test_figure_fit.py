@@ -219,3 +219,21 @@ def test_sweep_axis_goes_log_for_wide_positive_intervals() -> None:
         for t in (narrow, wide)
     ]
     assert scales == [["linear"] * 3, ["log", "linear", "linear"]]
+
+
+def test_the_compute_time_figure_compares_per_decision_and_per_simulated_second() -> None:
+    lines = [("MPC", [10.0, 20.0, 40.0, 80.0]), (LONG, [5.0, 6.0, 7.0, 9.0])]
+    rates = [("MPC", 0.4, 0.3, 0.5), (LONG, 0.7, 0.6, 0.8)]  # the MPC cheaper per second
+    fig = figures.fig_step_time(lines, TITLE, rates)
+    decision, second = fig.axes[:2]
+    assert "per decision step" in decision.get_xlabel()
+    assert "per simulated second" in second.get_xlabel()
+    dots = [ln for ln in second.get_lines() if ln.get_marker() == "o"]
+    assert [float(d.get_xdata()[0]) for d in dots] == [0.4, 0.7]
+    whiskers = [ln for ln in second.get_lines() if ln.get_marker() != "o"]
+    assert [list(map(float, ln.get_xdata())) for ln in whiskers] == [[0.3, 0.5], [0.6, 0.8]]
+    assert clipped_texts(fig) == []
+    # an older timing document (no per-seed entries): the distribution alone, as before
+    nan = float("nan")
+    alone = figures.fig_step_time(lines, TITLE, [("MPC", nan, nan, nan)])
+    assert len([a for a in alone.axes if a.get_xlabel()]) == 1

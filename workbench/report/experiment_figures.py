@@ -117,4 +117,6 @@ def step_time_distribution(res, exp, fig, w) -> list[Block]:
     if not any(len(p) for _, p in lines):
         return []
     title = f"{fig['title']}, case {cases[0]}"
-    return [w.figure(fig["file"], figures.fig_step_time(lines, title), title)]
+    cells = [c for c in exp["cells"] if c["labels"].get("case") == cases[0]]
+    drawn = figures.fig_step_time(lines, title, timing.per_second_rates(res, cells))
+    return [w.figure(fig["file"], drawn, title)]

@@ -202,11 +202,23 @@ def fig_rms_bars(table: pd.DataFrame, label_cols: Sequence[str], title: str) -> 
     return fit_to_content(fig)
 
 
-def fig_step_time(lines: Sequence[tuple[str, list[float]]], title: str) -> Figure:
+PerSecond = tuple[str, float, float, float]  # label, mean, lo, hi (ms per simulated second)
+
+
+def fig_step_time(
+    lines: Sequence[tuple[str, list[float]]],
+    title: str,
+    per_second: Sequence[PerSecond] = (),
+) -> Figure:
     """Distribution (percentiles 0-100 -> ECDF) of per-step compute time of one run each; the
-    legend under the axes, the title wrapped to the figure's width."""
+    legend under the axes, the title wrapped to the figure's width. With `per_second`, a second
+    panel compares like with like: compute per simulated second, holds included (an MPC that
+    decides every Ts is cheap per second and dear per decision), mean and 95 % interval over
+    the timed seeds."""
     styles = colours([label for label, pct in lines if len(pct)])
-    fig, (ax,) = grid_figure(1, 6.0, 3.2)
+    rates = [r for r in per_second if finite(r[1])]
+    fig, axes = grid_figure(2 if rates else 1, 6.0 if not rates else 4.2, 3.2, gap_w=1.6)
+    ax = axes[0]
     for label, pct in lines:
         if not len(pct):
             continue
@@ -215,9 +227,27 @@ def fig_step_time(lines: Sequence[tuple[str, list[float]]], title: str) -> Figur
     ax.set_xlabel("compute time per decision step (us)")
     ax.set_ylabel("fraction of steps")
     ax.grid(True, which="both", alpha=0.3)
-    figure_title(fig, title, [ax])
-    legend_below(fig, [ax], list(styles.items()))
+    if rates:
+        panel_title(ax, "per decision step", 4.2)
+        _per_second_panel(axes[1], rates, styles)
+    figure_title(fig, title, axes)
+    legend_below(fig, axes, list(styles.items()))
     return fit_to_content(fig)
+
+
+def _per_second_panel(ax: Any, rates: Sequence[PerSecond], styles: dict[str, Any]) -> None:
+    ys = np.arange(len(rates))[::-1]
+    for y, (label, mean, lo, hi) in zip(ys, rates, strict=True):
+        colour = styles.get(label, {}).get("color", "k")
+        if finite(lo) and finite(hi):
+            ax.plot([lo, hi], [y, y], color=colour, lw=1.4)
+        ax.plot([mean], [y], "o", color=colour, ms=4)
+    ax.set_yticks(ys)
+    ax.set_yticklabels([wrap(r[0], 1.6, 8) for r in rates], fontsize=8)
+    ax.set_xscale("log")
+    ax.set_xlabel("compute per simulated second (ms), holds included")
+    ax.grid(True, which="both", axis="x", alpha=0.3)
+    panel_title(ax, "per simulated second: mean, 95% CI over the timed seeds", 4.2)
 
 
 def fig_run_time(table: pd.DataFrame, label_cols: Sequence[str], title: str) -> Figure:

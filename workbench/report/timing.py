@@ -254,10 +254,18 @@ def _reductions(e: dict[str, Any] | None, m: dict[str, Any] | None) -> dict[str,
 def step_time_lines(res: Results, exp: dict[str, Any], case: Any) -> list[tuple[str, list]]:
     """(label, percentiles 0-100 of decision-step wall time) per cell of one case, for the
     distribution figure."""
-    out = []
-    for cell in exp["cells"]:
-        if cell["labels"].get("case") != case:
-            continue
-        t, _ = cell_timing(res, cell)
-        out.append((cell["label"], list(t.get("wall_percentiles_us", [])) if t else []))
-    return out
+    cells = [c for c in exp["cells"] if c["labels"].get("case") == case]
+    return [(c["label"], percentiles(res, c)) for c in cells]
+
+
+def percentiles(res: Results, cell: dict[str, Any]) -> list[float]:
+    t, _ = cell_timing(res, cell)
+    return list(t.get("wall_percentiles_us", [])) if t else []
+
+
+def per_second_rates(
+    res: Results, cells: list[dict[str, Any]]
+) -> list[tuple[str, float, float, float]]:
+    """(label, mean, lo, hi) of the compute per simulated second (ms, holds included) over each
+    cell's timed seeds, for the figure's like-with-like panel (NaN for an older document)."""
+    return [(c["label"], *ts.seed_interval(cell_timing(res, c)[0], ts.PER_SECOND)) for c in cells]

@@ -285,12 +285,10 @@ def _figures(res: Results, w: Writer, study: dict[str, Any], table: pd.DataFrame
         blocks.append(w.figure("study_trajectories", figures.fig_3d_panels(panels, title), title))
         title = f"Tracking error vs time, {seed0}{where}"
         blocks.append(w.figure("study_errors", figures.fig_errors(panels, title), title))
-        timed = [(c, g) for c, g in first if g["scenario"] == 0]
-        lines = []
-        for c, _ in timed:
-            t, _why = timing.cell_timing(res, c)
-            lines.append((c["label"], list(t.get("wall_percentiles_us", [])) if t else []))
+        timed = [c for c, g in first if g["scenario"] == 0]
+        lines = [(c["label"], timing.percentiles(res, c)) for c in timed]
         if any(len(p) for _, p in lines):
-            title = f"Per decision step compute time (serial timing pass), {panels[0][0]}{where}"
-            blocks.append(w.figure("study_step_time", figures.fig_step_time(lines, title), title))
+            title = f"Compute time (serial timing pass), {panels[0][0]}{where}"
+            drawn = figures.fig_step_time(lines, title, timing.per_second_rates(res, timed))
+            blocks.append(w.figure("study_step_time", drawn, title))
     return blocks
