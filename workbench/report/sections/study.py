@@ -144,8 +144,8 @@ def render(res: Results, w: Writer, study: dict[str, Any]) -> list[Section]:
     data = study_tables.study_data(res, study)
     labels = study_tables.label_names(study)
     one_seed = len(meta["seeds"]) < 2
-    setup: list[Block] = [para(study["description"])] if study.get("description") else []
-    setup.append(bullet_list(_setup_items(meta)))
+    # the page's header holds the title and the description: the setup lists the settings only
+    setup: list[Block] = [bullet_list(_setup_items(meta))]
     results: list[Block] = [
         para(
             "Mean over the seeds that finished ok; failed or diverged runs are never averaged "
@@ -219,7 +219,7 @@ def render(res: Results, w: Writer, study: dict[str, Any]) -> list[Section]:
         comparison.append(para("Only the baseline ran: nothing to compare."))
     return [
         section("study_verdict", "Verdict", verdict_blocks(res, w, study)),
-        section("study_setup", study["title"], setup),
+        section("study_setup", "Setup", setup),
         section("study_results", "Results", results),
         section("study_comparison", "Comparison with the baseline", comparison),
         section("study_figures", "Figures", _figures(res, w, study, table)),
@@ -285,12 +285,10 @@ def _figures(res: Results, w: Writer, study: dict[str, Any], table: pd.DataFrame
         blocks.append(w.figure("study_trajectories", figures.fig_3d_panels(panels, title), title))
         title = f"Tracking error vs time, {seed0}{where}"
         blocks.append(w.figure("study_errors", figures.fig_errors(panels, title), title))
-        timed = [(c, g) for c, g in first if g["scenario"] == 0]
-        lines = []
-        for c, _ in timed:
-            t, _why = timing.cell_timing(res, c)
-            lines.append((c["label"], list(t.get("wall_percentiles_us", [])) if t else []))
+        timed = [c for c, g in first if g["scenario"] == 0]
+        lines = [(c["label"], timing.percentiles(res, c)) for c in timed]
         if any(len(p) for _, p in lines):
-            title = f"Per decision step compute time (serial timing pass), {panels[0][0]}{where}"
-            blocks.append(w.figure("study_step_time", figures.fig_step_time(lines, title), title))
+            title = f"Compute time (serial timing pass), {panels[0][0]}{where}"
+            drawn = figures.fig_step_time(lines, title, timing.per_second_rates(res, timed))
+            blocks.append(w.figure("study_step_time", drawn, title))
     return blocks
