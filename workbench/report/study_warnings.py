@@ -74,7 +74,11 @@ def saturation(res: Results, study: dict[str, Any]) -> list[str]:
 
 def unfinished(res: Results, study: dict[str, Any]) -> list[str]:
     """How many runs diverged or failed, and where (controller, cell, seeds)."""
+    from workbench.report.study_tables import study_cells
+
     meta = study["meta"]
+    pairs = study_cells(res, study)
+    runs = res.runs_of_cells([c for c, _ in pairs])
     out = []
     for status, change in (
         ("diverged", "a smaller sampling time T, less noise, a lower reference speed or a "
@@ -83,22 +87,31 @@ def unfinished(res: Results, study: dict[str, Any]) -> list[str]:
                    "python -m workbench check-controller"),
     ):  # fmt: skip
         places, total = [], 0
-        for _cell, g, runs in _cell_runs(res, study):
-            if not len(runs):
-                continue
-            bad = runs[runs["status"] == status]
-            if len(bad):
-                total += len(bad)
-                seeds = ", ".join(map(str, bad["seed"].astype(int).tolist()[:6]))
-                more = ", ..." if len(bad) > 6 else ""
-                at = _where(study, g)
-                places.append(
-                    f"{meta['controllers'][g['controller']]}{' at ' + at if at else ''} "
-                    f"(seeds {seeds}{more})"
-                )
+        for k, seeds_of in _runs_with_status(runs, status).items():
+            total += len(seeds_of)
+            seeds = ", ".join(map(str, seeds_of[:6]))
+            more = ", ..." if len(seeds_of) > 6 else ""
+            g = pairs[k][1]
+            at = _where(study, g)
+            places.append(
+                f"{meta['controllers'][g['controller']]}{' at ' + at if at else ''} "
+                f"(seeds {seeds}{more})"
+            )
         if total:
             listed = "; ".join(places[:5]) + ("; ..." if len(places) > 5 else "")
             out.append(f"{total} runs {status}: {listed}. See {change}.")
+    return out
+
+
+def _runs_with_status(runs: pd.DataFrame, status: str) -> dict[int, list[int]]:
+    """Per cell (in cell order) the seeds of its runs with this status, in seed order."""
+    out: dict[int, list[int]] = {}
+    if not len(runs):
+        return out
+    hit = runs["status"].to_numpy(object) == status
+    cells, seeds = runs["cell"].to_numpy(int)[hit], runs["seed"].to_numpy()[hit]
+    for k in np.argsort(cells, kind="stable"):
+        out.setdefault(int(cells[k]), []).append(int(seeds[k]))
     return out
 
 
