@@ -22,8 +22,9 @@ from tests.helpers.cli import run_cli  # noqa: E402
 from workbench.errors import UserError  # noqa: E402
 from workbench.gym import ENV_IDS, AUVEnv, PolicyController  # noqa: E402
 from workbench.sim.registry import ControllerSpec, controller_entries, make_controller  # noqa: E402
-from workbench.sim.runner import control_context, run, streams  # noqa: E402
+from workbench.sim.runner import control_context, run  # noqa: E402
 from workbench.sim.scenario import builtin_scenario  # noqa: E402
+from workbench.sim.streams import streams  # noqa: E402
 
 EXAMPLE = ROOT / "examples" / "gym_policy.py"
 SHORT = builtin_scenario("paper-case1").with_(duration=3.0, steady_start=1.0)

@@ -23,8 +23,9 @@ from workbench.sim.registry import (
     make_controller,
     options_from_text,
 )
-from workbench.sim.runner import control_context, nominal_model, run, streams
+from workbench.sim.runner import control_context, nominal_model, run
 from workbench.sim.scenario import builtin_scenario
+from workbench.sim.streams import streams
 
 N_PAIRS = 240
 REFERENCE = ("qpsolvers", "quadprog")  # an exact active-set solver, independent of casadi

@@ -187,7 +187,7 @@ def test_garbage_collector_is_restored_after_a_run():
 def test_streams_built_when_asked_for_draw_as_spawned_children():
     """Each stream is built on first use; its draws are those of child i of the seed's
     SeedSequence (the numbers every recorded run was made with), whatever the order of use."""
-    from workbench.sim.runner import STREAMS, streams
+    from workbench.sim.streams import STREAMS, streams
 
     for seed in (0, 3, 2**40 + 1):
         children = np.random.SeedSequence(seed).spawn(len(STREAMS))

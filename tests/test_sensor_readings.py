@@ -15,8 +15,9 @@ from controllers.base import ControlContext, DeadReckoning, Observation
 from controllers.estimators import EnKFEstimator
 from workbench.sim.batch import run_batch
 from workbench.sim.registry import ControllerSpec, make_controller
-from workbench.sim.runner import run, streams
+from workbench.sim.runner import run
 from workbench.sim.scenario import Scenario, builtin_scenario
+from workbench.sim.streams import streams
 from workbench.study.results import ResultStore
 
 ROOT = Path(__file__).resolve().parents[1]

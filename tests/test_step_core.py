@@ -15,10 +15,11 @@ from workbench.sim.model import Plant, VehicleParams
 from workbench.sim.noise import PAPER_CASES
 from workbench.sim.reference import StepReference
 from workbench.sim.registry import ControllerSpec, make_controller
-from workbench.sim.runner import run, streams
+from workbench.sim.runner import run
 from workbench.sim.scenario import Scenario, builtin_scenario
 from workbench.sim.seed_noise import SeedNoise
 from workbench.sim.step_core import Settings, World, advance, plant_rows
+from workbench.sim.streams import streams
 
 B = 7
 

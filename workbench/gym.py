@@ -40,7 +40,6 @@ from controllers.api import ControlContext, DeadReckoning, Observation
 from workbench.api import SEED_LIMIT, check_seed
 from workbench.errors import UserError
 from workbench.sim.model import Plant
-from workbench.sim.runner import streams
 from workbench.sim.scenario import Scenario, builtin_scenario, load_scenario
 from workbench.sim.seed_noise import SeedNoise
 from workbench.sim.step_core import (
@@ -55,6 +54,7 @@ from workbench.sim.step_core import (
     plant_rows,
 )
 from workbench.sim.step_core import start as start_world
+from workbench.sim.streams import streams
 
 try:
     import gymnasium

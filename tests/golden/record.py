@@ -167,7 +167,7 @@ def golden_of(r: GoldenRun, stored: dict[str, np.ndarray]) -> tuple[dict[str, np
 
 def measurement_noise(r: GoldenRun, n: int) -> np.ndarray:
     """The run's measurement noise as documented: N(0, R) from its own stream, one block."""
-    from workbench.sim.runner import streams
+    from workbench.sim.streams import streams
 
     sc = r.scenario()
     draws = streams(r.seed)["measurement"].standard_normal((sc.n_steps, 3))

@@ -37,16 +37,12 @@ import numpy as np
 
 from controllers.base import ObservationBatch
 from workbench.sim.batch_plant import BatchWorld, ReferenceRows
-from workbench.sim.runner import (
-    _options_of,
-    control_context,
-    declared_needs,
-    declared_period,
-    run,
-    streams,
-)
+from workbench.sim.context import control_context
+from workbench.sim.declarations import declared_needs, declared_period, options_of
+from workbench.sim.runner import run
 from workbench.sim.scenario import Scenario
 from workbench.sim.step_core import World, batchable, divergence_reason, lane_key, lane_vehicle
+from workbench.sim.streams import streams
 from workbench.sim.trace import Trace
 
 __all__ = ["can_batch", "lane_key", "run_batch", "supports_batch"]
@@ -303,7 +299,7 @@ def _meta(scenario: Scenario, controller: Any) -> dict[str, Any]:
         "scenario": scenario.name,
         "scenario_digest": scenario.digest(),
         "controller": str(getattr(controller, "name", type(controller).__name__)),
-        "controller_options": _options_of(controller),
+        "controller_options": options_of(controller),
         "T": scenario.T,
         "steady_start": scenario.steady_start,
         "decision_period": declared_period(controller),

@@ -1,6 +1,6 @@
 """Each seed's process noise, measurement noise and current, for the step core.
 
-Drawn from the seed's own streams (`runner.streams`), so two controllers on one seed see the
+Drawn from the seed's own streams (`streams.streams`), so two controllers on one seed see the
 same realisation bit for bit, and laid out as `workbench.sim.step_core.advance` reads them: per
 step a row of 3B floats, axis-major. One seed's run draws everything at once; a batch draws
 CHUNK steps at a time, so its memory stays bounded (a Generator gives the same numbers drawn
