@@ -9,7 +9,6 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from workbench.sim.scenario import (
-    MAX_INTEGRATION_STEPS,
     Scenario,
     ScenarioError,
     builtin_scenario,
@@ -17,6 +16,7 @@ from workbench.sim.scenario import (
     load_scenario,
     scenario_from_dict,
 )
+from workbench.sim.scenario_checks import MAX_INTEGRATION_STEPS
 
 # field -> a strategy of values that must be rejected
 BAD_TOP = {

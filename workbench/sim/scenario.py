@@ -7,9 +7,10 @@ Uncertainty: `vehicle` is the *nominal* vehicle (what a model-based controller i
 the plant integrates `vehicle.scaled(added_mass_scale, drag_scale, buoyancy_scale)`, which the
 controllers are never told.
 
-Limits: a run may ask for at most MAX_INTEGRATION_STEPS plant RK4 steps (duration / dt: the
-paper's run is 10^4; 10^7 is minutes of work), variances at most MAX_VARIANCE, and a reference
-within workbench.sim.reference.REFERENCE_LIMITS. Derived quantities (the scaled plant, the
+Limits (checked in `workbench.sim.scenario_checks`): a run may ask for at most
+MAX_INTEGRATION_STEPS plant RK4 steps (duration / dt: the paper's run is 10^4; 10^7 is minutes
+of work), variances at most MAX_VARIANCE, and a reference within
+workbench.sim.reference.REFERENCE_LIMITS. Derived quantities (the scaled plant, the
 reference over the run) are checked after every scaling and override, and the error names the
 fields the user set. The digest hashes canonical values (1 and 1.0, -0.0 and 0.0 are one
 value), so the same physics always has the same digest and cache key.
@@ -39,13 +40,12 @@ from workbench.sim.noise import (
     NoiseCase,
     ProcessNoiseMode,
 )
-from workbench.sim.reference import PaperReference, Reference, check_extent
+from workbench.sim.reference import PaperReference, Reference
+from workbench.sim.scenario_checks import check_derived, check_ranges
 from workbench.sim.scenario_tables import coerce_top, noise_table, reference_table, vehicle_table
 
 PAPER_KP = (19.0, 8.0, 3.0)
 PAPER_KD = (37.0, 15.0, 4.0)
-MAX_INTEGRATION_STEPS = 10_000_000  # plant RK4 steps per run (duration / dt)
-MAX_VARIANCE = 1e6  # of any process or measurement noise component
 
 
 HALF_PI = math.pi / 2
@@ -206,11 +206,6 @@ class Scenario:
         return cached
 
 
-def _check_range(s: Scenario, name: str, value: Any, r: Range) -> None:
-    if not r.contains(s, value):
-        raise ScenarioError(r.message(s, name, value, FIELD_UNITS.get(name, "")))
-
-
 def canonical(value: Any) -> Any:
     """Plain data with one spelling per value: numbers as floats (-0.0 as 0.0), tuples as lists."""
     if isinstance(value, dict):
@@ -228,8 +223,8 @@ def canonical(value: Any) -> Any:
 def validate(s: Scenario) -> None:
     """Check every field; raise ScenarioError naming the first bad one.
 
-    Number fields are checked against the `Range` declared next to them (in field order, so a
-    bound that names another field is checked after that field)."""
+    The choices here; the numbers against their declared `Range` and what the run will use
+    after every scaling and override in `workbench.sim.scenario_checks`."""
     if not isinstance(s.name, str) or not s.name:
         raise ScenarioError(f"name={s.name!r}: must be a non-empty string")
     try:
@@ -259,67 +254,11 @@ def validate(s: Scenario) -> None:
         raise ScenarioError(f"noise_case={s.noise_case!r}: allowed 1, 2, 3 or none")
     if not isinstance(s.seed, int) or isinstance(s.seed, bool) or s.seed < 0 or s.seed >= 2**63:
         raise ScenarioError(f"seed={s.seed!r}: allowed integers in [0, 2^63)")
-    for f in dataclasses.fields(s):
-        r = f.metadata.get("range")
-        if r is None:
-            continue
-        value = getattr(s, f.name)
-        if isinstance(f.default, tuple):
-            if not isinstance(value, tuple | list) or len(value) != 3:
-                raise ScenarioError(f"{f.name}={list(value)!r}: need 3 values (x, y, z)")
-            for v in value:
-                _check_range(s, f.name, v, r)
-        else:
-            _check_range(s, f.name, value, r)
-        if f.name == "T":
-            ratio = s.T / s.dt
-            if abs(ratio - round(ratio)) > 1e-9 * max(1.0, ratio) or round(ratio) < 1:
-                raise ScenarioError(f"T={s.T!r}: must be a positive multiple of dt={s.dt!r}")
-        if f.name == "duration":
-            steps = s.duration / s.T
-            if abs(steps - round(steps)) > 1e-9 * max(1.0, steps):
-                raise ScenarioError(f"duration={s.duration!r}: must be a multiple of T={s.T!r}")
-    if s.current_sigma > 0 and s.current_tau <= 0:
-        raise ScenarioError("current_sigma>0 needs current_tau>0 (the Gauss-Markov time constant)")
-    _validate_derived(s)
+    check_ranges(s)
+    check_derived(s)
 
 
 FIELD_UNITS = {f.name: f.metadata.get("unit", "") for f in dataclasses.fields(Scenario)}
-
-
-def _validate_derived(s: Scenario) -> None:
-    """What the run will use, after every scaling and override; errors name the user's fields."""
-    integration_steps = s.duration / s.dt
-    if integration_steps > MAX_INTEGRATION_STEPS:
-        raise ScenarioError(
-            f"dt={s.dt!r} with duration={s.duration!r}: {integration_steps:.3g} integration "
-            f"steps per run; allowed at most {MAX_INTEGRATION_STEPS:,} (raise dt or shorten "
-            "the run)"
-        )
-    plant = s.plant_vehicle()
-    scale_of = {"m": "added_mass_scale", "k": "drag_scale", "W": "buoyancy_scale"}
-    for f in dataclasses.fields(plant):
-        value = getattr(plant, f.name)
-        if value is None:
-            continue
-        scale = scale_of["m" if f.name.startswith("m_") else "k" if f.name[0] == "k" else "W"]
-        bad = not math.isfinite(value) or (f.name.startswith("m_") and value <= 0)
-        if f.name != "m" and bad:
-            raise ScenarioError(
-                f"{scale}={getattr(s, scale)!r} with vehicle.{f.name}="
-                f"{getattr(s.vehicle, f.name)!r} (vehicle.m={s.vehicle.m!r}): the plant's "
-                f"{f.name} would be {value:.4g}; allowed a finite value"
-                + (" > 0 kg" if f.name.startswith("m_") else "")
-            )
-    for name, values in (("q", s.noise.q), ("r", s.noise.r)):
-        if any(v > MAX_VARIANCE for v in values):
-            raise ScenarioError(
-                f"noise.{name}={list(values)!r}: allowed variances <= {MAX_VARIANCE:g}"
-            )
-    try:
-        check_extent(s.reference, s.duration, 2 * s.T)  # the controller previews one step
-    except ValueError as exc:
-        raise ScenarioError(str(exc)) from None
 
 
 # --- built-ins ------------------------------------------------------------------------------------
