@@ -1,4 +1,4 @@
-"""The recipe for a new estimator (docs/adding-a-controller.md) is true: in a copy of the tree,
+"""The recipe for a new estimator (docs/adding-an-estimator.md) is true: in a copy of the tree,
 the documented file plus the documented registration line, and nothing else, give an estimator
 that works with every law, per seed and batched, its own option set through estimator_options."""
 
@@ -13,7 +13,7 @@ import sys
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
-DOC = ROOT / "docs" / "adding-a-controller.md"
+DOC = ROOT / "docs" / "adding-an-estimator.md"
 FILE_MARK = "# controllers/alpha_filter.py\n"
 LINE_MARK = "# controllers/estimator_registry.py, one line in BUILTINS:\n"
 BUILTINS_OPEN = "BUILTINS: dict[str, tuple[str, str]] = {\n"
