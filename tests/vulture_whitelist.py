@@ -7,7 +7,7 @@ from html.parser import HTMLParser
 from filterpy.kalman import EnsembleKalmanFilter
 
 import workbench
-from controllers import base, estimators, qp_backends, zero_force
+from controllers import base, estimators, qp_casadi, zero_force
 from tests import conftest, test_browser, test_estimator_options, test_hangs
 from tests.helpers import search_controllers, verdict_controllers
 from workbench import gym
@@ -19,7 +19,7 @@ from workbench.study.search import trial_store
 base.Observation.eta_r_next  # interface fields: plug-in laws read the one-step preview
 base.Observation.a_r_next  # (ObservationBatch has the same fields for batched laws)
 base.BatchController  # the protocol a batched law implements; named in docs and type hints
-qp_backends.CasadiBackend._fn  # holds the CasADi Function alive while its buffer is evaluated
+qp_casadi.CasadiBackend._fn  # holds the CasADi Function alive while its buffer is evaluated
 EnsembleKalmanFilter.Q  # filterpy's filter reads the process noise the benchmark sets on it
 workbench.__getattr__  # module hooks (PEP 562): the lazy public names of `import workbench`
 workbench.__dir__
