@@ -29,7 +29,8 @@ from workbench.sim.registry import ControllerSpec
 from workbench.sim.runner import run
 from workbench.sim.scenario import builtin_scenario
 from workbench.study import beyond_grids
-from workbench.study.experiments import Plan, cell_run_ids, experiment_to_dict
+from workbench.study.experiment_manifest import cell_run_ids, experiment_to_dict
+from workbench.study.experiments import Plan
 
 SHORT = CASE1.with_(duration=60.0)  # 60-s runs, steady state t >= 20 s
 LOW_Q = NoiseCase(q=tuple(beyond_grids.LOW_Q * q for q in CASE1.noise.q), r=CASE1.noise.r)

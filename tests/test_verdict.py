@@ -357,7 +357,8 @@ def test_a_beyond_grid_gets_its_verdict_against_tdc(tmp_path):
     from workbench.report.blocks import Writer
     from workbench.report.sections import beyond_section
     from workbench.study import beyond_grids
-    from workbench.study.experiments import Plan, cell_run_ids, experiment_to_dict
+    from workbench.study.experiment_manifest import cell_run_ids, experiment_to_dict
+    from workbench.study.experiments import Plan
 
     exps = beyond_grids.experiments(Plan(seeds=(0, 1, 2, 3)))
     base = {s: 0.5 + 0.1 * s for s in range(4)}  # TDC's steady RMS per seed, every cell

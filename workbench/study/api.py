@@ -31,7 +31,8 @@ from workbench.sim.registry import controller_entries
 from workbench.study.assumptions import study_assumptions
 from workbench.study.base import Study
 from workbench.study.engine import Job, Outcome, run_engine
-from workbench.study.experiments import Plan, cell_run_ids
+from workbench.study.experiment_manifest import cell_run_ids
+from workbench.study.experiments import Plan
 from workbench.study.outdir import Owner
 from workbench.study.settings import RunSettings, run_settings
 from workbench.study.studyfile import (

@@ -36,7 +36,8 @@ from workbench.study.batch_tasks import (
 )
 from workbench.study.controller_version import code_version_of
 from workbench.study.executor import Executor, ExecutorError, make_executor
-from workbench.study.experiments import Experiment, Plan, experiment_to_dict
+from workbench.study.experiment_manifest import experiment_to_dict
+from workbench.study.experiments import Experiment, Plan
 from workbench.study.manifest_tables import controllers_table, limits_table, scenarios_table
 from workbench.study.outdir import Owner, check_claim, claim, writer_lock
 from workbench.study.provenance import provenance

@@ -23,7 +23,8 @@ import pandas as pd
 from workbench.sim.registry import controller_entries
 from workbench.study.base import Study
 from workbench.study.engine import Job, Outcome, run_engine
-from workbench.study.experiments import Experiment, Plan, cell_run_ids
+from workbench.study.experiment_manifest import cell_run_ids
+from workbench.study.experiments import Experiment, Plan
 from workbench.study.fit import (
     FitRequest,
     confirm_experiment,

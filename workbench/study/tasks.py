@@ -11,7 +11,8 @@ from workbench.sim.registry import ControllerSpec, controller_entries, make_cont
 from workbench.sim.runner import run
 from workbench.sim.scenario import Scenario
 from workbench.sim.trace import Trace
-from workbench.study.experiments import Experiment, cell_run_ids
+from workbench.study.experiment_manifest import cell_run_ids
+from workbench.study.experiments import Experiment
 from workbench.study.results import downsample_trace
 
 

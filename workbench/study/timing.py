@@ -44,7 +44,8 @@ from workbench.sim.metrics import AXES, run_metrics
 from workbench.sim.registry import ControllerSpec, controller_entries, make_controller
 from workbench.sim.runner import run
 from workbench.sim.scenario import Scenario
-from workbench.study.experiments import Experiment, cell_run_ids
+from workbench.study.experiment_manifest import cell_run_ids
+from workbench.study.experiments import Experiment
 from workbench.study.provenance import cpu_model
 from workbench.study.results import ResultStore
 
