@@ -14,7 +14,8 @@ import pandas as pd
 import pytest
 
 from tests.helpers import FAULTY
-from workbench.cli.main import main, option_texts, split_debug
+from workbench.cli.controller_args import option_texts
+from workbench.cli.main import main, split_debug
 from workbench.cli.run_flags import LineProgress
 from workbench.errors import UserError
 from workbench.sim.trace import Trace

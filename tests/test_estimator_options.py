@@ -17,7 +17,8 @@ from controllers.base import ControllerError
 from controllers.batch import batch_estimator
 from controllers.estimators import EnKFEstimator
 from controllers.tdc import TDCController
-from workbench.cli.main import main, option_texts, parse_option
+from workbench.cli.controller_args import option_texts, parse_option
+from workbench.cli.main import main
 from workbench.errors import UserError
 from workbench.sim.batch import run_batch
 from workbench.sim.registry import (

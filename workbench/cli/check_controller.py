@@ -115,11 +115,12 @@ def _check_in_child(
 ) -> None:
     """In the child: load and build the controller (a bad SPEC or option raises, the parent
     reports it in one line), then run the checks, sending each as it finishes."""
-    from workbench.cli.main import entry_name, option_texts
+    from workbench.cli.controller_args import option_texts
     from workbench.sim.contract import Check, Hung, Watch, hung_reason, iter_checks, short_scenario
     from workbench.sim.registry import (
         ControllerSpec,
         controller_entries,
+        entry_name,
         make_controller,
         options_from_text,
     )

@@ -32,7 +32,7 @@ import sys
 import time
 from typing import Any
 
-from workbench.cli.main import add_controller_arguments, entry_name, option_texts
+from workbench.cli.controller_args import add_controller_arguments, option_texts
 from workbench.cli.run_flags import (
     add_run_arguments,
     interrupted_message,
@@ -45,6 +45,7 @@ from workbench.errors import UserError, did_you_mean
 from workbench.sim.registry import (
     ControllerSpec,
     controller_entries,
+    entry_name,
     make_controller,
     merge_options,
     option_error,
