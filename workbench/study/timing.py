@@ -18,24 +18,22 @@ pass replays each timed cell in the main process:
 - summaries over the decision steps of all reps: median, mean, p95, p99, max (wall and CPU),
   and per-run totals (Table 4) per rep.
 
-Whether the machine looked shared is measured, not assumed: over SAMPLE_S before and after the
-pass, while this process sleeps, the busy fraction of all cores (/proc/stat) is other work;
-the load average over one minute and the runnable-task count (/proc/loadavg) are recorded beside it.
+Whether the machine looked shared is measured, not assumed (`workbench.study.machine`): over
+SAMPLE_S before and after the pass, while this process sleeps, the busy fraction of all cores
+(/proc/stat) is other work; the load average over one minute and the runnable-task count
+(/proc/loadavg) are recorded beside it.
 A misbehaving controller is a failed timing row, never a crash of the pass; a cell whose
 recorded accuracy run failed is not replayed (it may have hung, or ended its worker process).
 """
 
 from __future__ import annotations
 
-import contextlib
 import gc
 import math
 import os
-import platform
 import sys
 import time
 from dataclasses import dataclass
-from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -46,15 +44,19 @@ from workbench.sim.runner import run
 from workbench.sim.scenario import Scenario
 from workbench.study.experiment_manifest import cell_run_ids
 from workbench.study.experiments import Experiment
-from workbench.study.provenance import cpu_model
+from workbench.study.machine import (
+    SAMPLE_S,
+    SHARED_BUSY_CORES,
+    looked_shared,
+    machine_activity,
+    machine_id,
+)
 from workbench.study.results import ResultStore
 
 TIMED_KINDS = ("run_time", "step_time")
 DEFAULT_REPS = 3
 WARMUP_RUNS = 1
 WARMUP_FRACTION = 0.1  # of the cell's duration (at least one step)
-SAMPLE_S = 0.5  # idle sample of the machine's other work, before and after the pass
-SHARED_BUSY_CORES = 0.25  # other work above this many cores' worth: the machine was shared
 PERCENTILES = tuple(range(0, 101))
 STATS = ("median", "mean", "p95", "p99", "max")
 
@@ -274,54 +276,6 @@ def _equal(a: Any, b: Any) -> bool:
     if b is None:  # NaN is stored as None
         return isinstance(a, float) and math.isnan(a)
     return float(a) == float(b)
-
-
-# --- the machine ----------------------------------------------------------------------------------
-
-
-def _cpu_jiffies() -> tuple[int, int] | None:
-    """(busy, total) jiffies of all cores since boot, from /proc/stat (None elsewhere)."""
-    try:
-        fields = Path("/proc/stat").read_text().splitlines()[0].split()[1:]
-    except (OSError, IndexError):
-        return None
-    values = [int(v) for v in fields]
-    idle = values[3] + (values[4] if len(values) > 4 else 0)  # idle + iowait
-    return sum(values[:8]) - idle, sum(values[:8])
-
-
-def machine_activity(sample_s: float = SAMPLE_S) -> dict[str, Any]:
-    """Other work on the machine while this process sleeps for `sample_s`."""
-    out: dict[str, Any] = {"load_1min": None, "runnable_tasks": None, "other_busy_cores": None}
-    try:
-        load = Path("/proc/loadavg").read_text().split()
-        out["load_1min"] = float(load[0])
-        out["runnable_tasks"] = int(load[3].split("/")[0]) - 1  # without this process
-    except (OSError, IndexError, ValueError):
-        with contextlib.suppress(OSError):
-            out["load_1min"] = os.getloadavg()[0]
-    before = _cpu_jiffies()
-    time.sleep(sample_s)
-    after = _cpu_jiffies()
-    if before and after and after[1] > before[1]:
-        busy = (after[0] - before[0]) / (after[1] - before[1])
-        out["other_busy_cores"] = round(busy * (os.cpu_count() or 1), 3)
-    return out
-
-
-def looked_shared(activity: dict[str, Any]) -> bool | None:
-    busy = activity.get("other_busy_cores")
-    return None if busy is None else bool(busy >= SHARED_BUSY_CORES)
-
-
-def machine_id() -> dict[str, Any]:
-    """What makes two timing files comparable: the same host, CPU and interpreter."""
-    return {
-        "host": platform.node(),
-        "cpu": cpu_model(),
-        "cores": os.cpu_count(),
-        "python": platform.python_version(),
-    }
 
 
 # --- the pass -------------------------------------------------------------------------------------

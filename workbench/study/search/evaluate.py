@@ -18,10 +18,11 @@ from typing import Any
 
 from controllers.base import ControllerError
 from workbench.study.batch_tasks import group_tasks, run_unit
-from workbench.study.engine import RunsInterrupted, check_specs, reusable
+from workbench.study.engine import RunsInterrupted, reusable
 from workbench.study.executor import Executor, ExecutorError
 from workbench.study.experiments import Cell, Experiment, Plan
 from workbench.study.results import ResultStore
+from workbench.study.spec_checks import check_specs
 from workbench.study.tasks import RunTask, plan_tasks
 
 # the columns of data/runs.csv that say which search, trial and phase first ran a run
