@@ -42,7 +42,13 @@ from workbench.sim.noise import (
 )
 from workbench.sim.reference import PaperReference, Reference
 from workbench.sim.scenario_checks import check_derived, check_ranges
-from workbench.sim.scenario_tables import coerce_top, noise_table, reference_table, vehicle_table
+from workbench.sim.scenario_tables import (
+    coerce_top,
+    noise_case_as_noise,
+    noise_table,
+    reference_table,
+    vehicle_table,
+)
 
 PAPER_KP = (19.0, 8.0, 3.0)
 PAPER_KD = (37.0, 15.0, 4.0)
@@ -360,7 +366,7 @@ def with_overrides(base: Scenario, data: dict[str, Any]) -> Scenario:
             f"{unknown[0]}: unknown key; allowed: {', '.join(allowed)}"
             + did_you_mean(unknown[0], allowed)
         )
-    data = _noise_case_as_noise(data)
+    data = noise_case_as_noise(data)
     changes: dict[str, Any] = {}
     if "name" in data:
         if not isinstance(data["name"], str):
@@ -387,19 +393,3 @@ def with_overrides(base: Scenario, data: dict[str, Any]) -> Scenario:
         return replace(base, **changes)
     except TypeError as exc:  # a wrong type slipped into a comparison inside validate
         raise ScenarioError(f"scenario: {exc}") from None
-
-
-def _noise_case_as_noise(data: dict[str, Any]) -> dict[str, Any]:
-    """A top-level `noise_case = N` means the paper's case N: its Q and R, not only its label
-    (which alone would print case N beside another case's noise)."""
-    if "noise_case" not in data:
-        return data
-    case = data["noise_case"]
-    if "noise" in data:
-        raise ScenarioError("noise_case: give either noise_case or a [noise] table, not both")
-    if case is None:
-        raise ScenarioError("noise_case=None: for custom noise give noise.q and noise.r")
-    if case not in PAPER_CASES or isinstance(case, bool):
-        raise ScenarioError(f"noise_case={case!r}: allowed 1, 2 or 3")
-    rest = {k: v for k, v in data.items() if k != "noise_case"}
-    return {**rest, "noise": {"case": case}}

@@ -170,3 +170,19 @@ def reference_field(key: str, v: Any, shape: str, kind: str) -> Any:
     if shape == "tuple[Triple, ...]":
         return tuple(triple(x) for x in v)
     return tuple(number(x) for x in v)
+
+
+def noise_case_as_noise(data: dict[str, Any]) -> dict[str, Any]:
+    """A top-level `noise_case = N` means the paper's case N: its Q and R, not only its label
+    (which alone would print case N beside another case's noise)."""
+    if "noise_case" not in data:
+        return data
+    case = data["noise_case"]
+    if "noise" in data:
+        raise ScenarioError("noise_case: give either noise_case or a [noise] table, not both")
+    if case is None:
+        raise ScenarioError("noise_case=None: for custom noise give noise.q and noise.r")
+    if case not in PAPER_CASES or isinstance(case, bool):
+        raise ScenarioError(f"noise_case={case!r}: allowed 1, 2 or 3")
+    rest = {k: v for k, v in data.items() if k != "noise_case"}
+    return {**rest, "noise": {"case": case}}
