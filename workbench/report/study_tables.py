@@ -18,21 +18,20 @@ import pandas as pd
 from workbench.report import intervals
 from workbench.report.grouped import cell_statuses
 from workbench.report.tables import Results
-from workbench.study import metric_registry as MR
-from workbench.study import metric_values as MV
+from workbench.study import metric_registry, metric_values
 
 
-def metric_columns(metric: str, metrics: list[MR.Metric] | None = None) -> list[str]:
+def metric_columns(metric: str, metrics: list[metric_registry.Metric] | None = None) -> list[str]:
     """The run-table columns of a metric: per axis (rms_steady_x, ...) or one (effort)."""
     for m in metrics or []:
         if m.name == metric:
             return m.columns()
-    return MR.BUILTINS[metric].columns()
+    return metric_registry.BUILTINS[metric].columns()
 
 
-def unit(column: str, metrics: list[MR.Metric] | None = None) -> str:
+def unit(column: str, metrics: list[metric_registry.Metric] | None = None) -> str:
     """The unit of a run-table column of a metric ("" if no metric has it)."""
-    for m in [*(metrics or []), *MR.BUILTINS.values()]:
+    for m in [*(metrics or []), *metric_registry.BUILTINS.values()]:
         if column in m.columns():
             return m.unit
     return ""
@@ -61,11 +60,11 @@ class StudyData:
     columns: row columns as stored, derived ones computed from them, and a researcher's
     metrics computed from the stored traces; `<column>__reason` says why a run has no value."""
 
-    metrics: list[MR.Metric]
+    metrics: list[metric_registry.Metric]
     runs: pd.DataFrame
     cells: list[dict[str, Any]]
 
-    def columns(self) -> list[tuple[MR.Metric, str]]:
+    def columns(self) -> list[tuple[metric_registry.Metric, str]]:
         return [(m, c) for m in self.metrics for c in m.columns()]
 
 
@@ -87,8 +86,8 @@ def _study_data(res: Results, study: dict[str, Any]) -> StudyData:
     meta = study["meta"]
     cells = [cell for cell, _ in study_cells(res, study)]
     runs = res.runs_of_cells(cells).copy()
-    loaded, broken = MR.study_metrics(meta)
-    metrics: list[MR.Metric] = []
+    loaded, broken = metric_registry.study_metrics(meta)
+    metrics: list[metric_registry.Metric] = []
     for m in with_combined(loaded):
         if m.source == "timing":
             continue
@@ -99,7 +98,7 @@ def _study_data(res: Results, study: dict[str, Any]) -> StudyData:
             metrics.append(m)
             continue
         if m.source == "derived":
-            runs[m.columns()[0]] = MR.derived_values(m, runs) if len(runs) else []
+            runs[m.columns()[0]] = metric_registry.derived_values(m, runs) if len(runs) else []
         elif m.source == "trace":
             m = _trace_metric(res, m, runs, cells)
         for c in m.columns():
@@ -113,15 +112,15 @@ def _study_data(res: Results, study: dict[str, Any]) -> StudyData:
     return StudyData(metrics, runs, cells)
 
 
-def with_combined(metrics: list[MR.Metric]) -> list[MR.Metric]:
+def with_combined(metrics: list[metric_registry.Metric]) -> list[metric_registry.Metric]:
     """The chosen metrics with the combined 3-D RMS (`rms_whole_3d`, ...) after each per-axis
     RMS that has one, unless chosen already: one column that stands for the three axes,
     derived from the rows (no re-run)."""
     chosen = {m.name for m in metrics}
-    out: list[MR.Metric] = []
+    out: list[metric_registry.Metric] = []
     for m in metrics:
         out.append(m)
-        combined = MR.BUILTINS.get(f"{m.name}_3d")
+        combined = metric_registry.BUILTINS.get(f"{m.name}_3d")
         if m.origin == "built-in" and combined is not None and combined.name not in chosen:
             out.append(combined)
             chosen.add(combined.name)
@@ -129,8 +128,8 @@ def with_combined(metrics: list[MR.Metric]) -> list[MR.Metric]:
 
 
 def _trace_metric(
-    res: Results, m: MR.Metric, runs: pd.DataFrame, cells: list[dict[str, Any]]
-) -> MR.Metric:
+    res: Results, m: metric_registry.Metric, runs: pd.DataFrame, cells: list[dict[str, Any]]
+) -> metric_registry.Metric:
     """Fill the columns of a metric of the stored traces (ok runs only: no other is averaged)."""
     refs = []
     if len(runs):
@@ -138,7 +137,7 @@ def _trace_metric(
         for _, r in ok.iterrows():
             cell = cells[int(r["cell"])]
             refs.append(
-                MV.RunRef(
+                metric_values.RunRef(
                     str(r["run_id"]),
                     str(r.get("scenario", "")),
                     str(r.get("label", cell["labels"].get("controller", ""))),
@@ -148,7 +147,7 @@ def _trace_metric(
             )
     store = res.store
     load = store.load_trace if store is not None else (lambda _rid: None)
-    m, values = MV.compute(m, refs, load)
+    m, values = metric_values.compute(m, refs, load)
     cols = m.columns()
     table = {c: [] for c in cols}
     reasons = []
@@ -167,7 +166,7 @@ def accuracy_columns(meta: dict[str, Any]) -> list[str]:
     """The run-row columns of the study's metrics that the accuracy runs measure, as declared
     (a researcher's metric that declares no shape counts as one column here; `study_data`
     knows its shape from its values)."""
-    loaded, _ = MR.study_metrics(meta)
+    loaded, _ = metric_registry.study_metrics(meta)
     return [c for m in loaded if m.source != "timing" for c in m.columns()]
 
 

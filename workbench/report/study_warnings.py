@@ -15,12 +15,12 @@ from workbench.report import verdict as vd
 from workbench.report import verdict_stats as vs
 from workbench.report.intervals import log_t_interval, paired_log_ratio
 from workbench.report.tables import Results
-from workbench.study import metric_registry as MR
+from workbench.study import metric_registry
 
 SATURATED = 0.5  # share of steps at the limit above which a controller is "saturated"
 MATTERS = math.log(1.05)  # a ratio 5 % or more from 1 is a difference worth resolving
 NO_BETTER = 0.95  # a ratio to holding zero force from here up: within 5 % of it, or worse
-ZERO_FORCE_METRIC = MR.BUILTINS["rms_whole_3d"]  # derived from every run row
+ZERO_FORCE_METRIC = metric_registry.BUILTINS["rms_whole_3d"]  # derived from every run row
 
 
 def _where(study: dict[str, Any], g: dict[str, int]) -> str:
@@ -194,8 +194,8 @@ def zero_force(res: Results, study: dict[str, Any]) -> list[str]:
         if not seeds:
             continue
         p = paired_log_ratio(
-            MR.derived_values(ZERO_FORCE_METRIC, mine.loc[seeds]),
-            MR.derived_values(ZERO_FORCE_METRIC, theirs.loc[seeds]),
+            metric_registry.derived_values(ZERO_FORCE_METRIC, mine.loc[seeds]),
+            metric_registry.derived_values(ZERO_FORCE_METRIC, theirs.loc[seeds]),
         )
         if math.isfinite(p.estimate) and p.estimate >= NO_BETTER:
             hits.setdefault(g["controller"], []).append(

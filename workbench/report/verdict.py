@@ -25,12 +25,12 @@ from workbench.report import intervals
 from workbench.report import verdict_stats as vs
 from workbench.report.blocks import fmt
 from workbench.report.tables import Results
-from workbench.study import metric_registry as MR
+from workbench.study import metric_registry
 
 LARGEST_AXIS = ("max_err", "overshoot")  # and every settling time (settling_time*)
 
 
-def combine(metric: MR.Metric) -> str:
+def combine(metric: metric_registry.Metric) -> str:
     """How a metric's values become one number per run: "one", "3d", "max" or "sum"."""
     if not metric.per_axis:
         return "one"
@@ -41,13 +41,13 @@ def combine(metric: MR.Metric) -> str:
     return "sum"
 
 
-def metric_title(metric: MR.Metric) -> str:
+def metric_title(metric: metric_registry.Metric) -> str:
     how = {"one": "", "3d": " 3-D", "max": " largest axis", "sum": " sum of axes"}
     unit = f" ({metric.unit})" if metric.unit else ""
     return f"{metric.name}{how[combine(metric)]}{unit}"
 
 
-def metric_values(runs: pd.DataFrame, metric: MR.Metric) -> np.ndarray:
+def metric_values(runs: pd.DataFrame, metric: metric_registry.Metric) -> np.ndarray:
     """One number per run row for `metric` (see the module docstring)."""
     cols = metric.columns()
     if not len(runs) or not all(c in runs for c in cols):
@@ -63,7 +63,7 @@ def metric_values(runs: pd.DataFrame, metric: MR.Metric) -> np.ndarray:
     return x.sum(axis=1)
 
 
-def verdict_metrics(res: Results, study: dict[str, Any]) -> list[MR.Metric]:
+def verdict_metrics(res: Results, study: dict[str, Any]) -> list[metric_registry.Metric]:
     """The chosen metrics a verdict can judge: measured on every seed (not the timing pass)."""
     from workbench.report.study_tables import study_data
 
