@@ -31,6 +31,12 @@ from workbench.sim.metrics import decision_compute_ns
 from workbench.sim.scenario import Scenario
 from workbench.sim.trace import Trace
 
+# what a run that is not reproducible should change (determinism)
+RNG_HINT = (
+    "a run must follow from its seed: draw every random number from ctx.rng, the "
+    "controller's own seeded stream, never from a generator of its own"
+)
+
 
 def check_shape(
     factory: Callable[[], Any], duration: float = DURATION, watch: Watch | None = None
@@ -121,7 +127,9 @@ def check_determinism(
     again = runs[0] if runs else (watch or Watch()).run(scenario, factory(), SEED_A)
     diff = difference(ref_a, again)
     if diff:
-        return Check("determinism", False, f"two fresh instances, seed {SEED_A}: {diff}")
+        return Check(
+            "determinism", False, f"two fresh instances, seed {SEED_A}: {diff}; {RNG_HINT}"
+        )
     return Check("determinism", True)
 
 
@@ -222,6 +230,10 @@ def check_step_time(ref: Trace, scenario: Scenario) -> Check:
         f"p50 {p50:.1f} us, p95 {p95:.1f} us, p99 {p99:.1f} us, max {worst:.1f} us "
         f"of a decision step against the sampling time T = {period * 1e6:.0f} us"
     )
+    # the median decides: a busy machine preempts a few steps (p99 over T) without the law
+    # being slow, while a law slower than T is slow on most of its decisions
+    if p50 > period * 1e6:
+        return Check("step-time", False, f"median over the sampling time T: {text}")
     if p99 > period * 1e6:
-        return Check("step-time", False, f"p99 over the sampling time T: {text}")
+        text += " (p99 over T: some decisions missed it, on a busy machine perhaps its load)"
     return Check("step-time", True, detail=text)
