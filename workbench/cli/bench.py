@@ -29,14 +29,13 @@ import platform
 import resource
 import tempfile
 import time
-from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-from controllers.base import ControlContext
 from workbench.cli.bench_batch import batch_markdown, bench_batch, rng_floor
+from workbench.cli.bench_estimators import bench_estimators, step_stats
 from workbench.cli.bench_scale import bench_scale, scale_markdown
 from workbench.cli.bench_search import bench_search, search_markdown
 from workbench.cli.bench_store import bench_store, store_markdown
@@ -141,16 +140,6 @@ def machine() -> dict[str, Any]:
     }
 
 
-def _stats(ns: np.ndarray) -> dict[str, float]:
-    us = np.asarray(ns, float) / 1e3
-    return {
-        "median_us": float(np.median(us)),
-        "p95_us": float(np.percentile(us, 95)),
-        "max_us": float(us.max()),
-        "mean_us": float(us.mean()),
-    }
-
-
 def bench_runs(repeats: int, duration: float) -> list[dict[str, Any]]:
     """Each controller's per-step time (runner's perf_counter_ns) and whole-run wall time."""
     scenario = builtin_scenario("paper-case1").with_(
@@ -163,7 +152,7 @@ def bench_runs(repeats: int, duration: float) -> list[dict[str, Any]]:
             trace = run(scenario, make_controller(spec), seed=rep)
             row = {
                 "controller": spec.display,
-                **_stats(trace.compute_ns),
+                **step_stats(trace.compute_ns),
                 "run_wall_s": trace.wall_s,
             }
             if best is None or row["run_wall_s"] < best["run_wall_s"]:
@@ -193,90 +182,6 @@ def bench_plant(n: int) -> dict[str, float]:
         state = rk4_step(f, state, 0.01)
     ref = (time.perf_counter_ns() - t0) / m / 1e3
     return {"rk4_step_fast_us": fast, "rk4_step_numpy_us": ref, "ratio_numpy_over_fast": ref / fast}
-
-
-def _estimation_problem(n: int, seed: int = 0):
-    """The EnKF-TDE's estimation problem: known prediction u(k-1), noisy velocity z(k), case 1."""
-    q, r = np.array([0.16, 0.04, 0.09]), np.array([0.64, 0.04, 1.0])
-    data = np.random.default_rng(seed)
-    prediction = np.cumsum(data.normal(0, 0.01, (n, 3)), axis=0)
-    truth = prediction + data.normal(0, np.sqrt(q), (n, 3))
-    z = truth + data.normal(0, np.sqrt(r), (n, 3))
-    return q, r, prediction, z
-
-
-def _ctx(q: np.ndarray, r: np.ndarray, seed: int) -> ControlContext:
-    return ControlContext(
-        T=0.01, m_rb=219.8, kp=np.zeros(3), kd=np.zeros(3), q=q, r=r,
-        tau_max=np.full(3, math.inf), psi_c=0.0, n_steps=0, rng=np.random.default_rng(seed),
-    )  # fmt: skip
-
-
-def _time_calls(step: Callable[[int], Any], n: int) -> np.ndarray:
-    times = np.zeros(n, dtype=np.int64)
-    clock = time.perf_counter_ns
-    for k in range(n):
-        t0 = clock()
-        step(k)
-        times[k] = clock() - t0
-    return times
-
-
-def bench_estimators(n: int) -> list[dict[str, Any]]:
-    """Per-update time of each EnKF implementation, the exact KF, and filterpy's EnKF (N = 100)."""
-    from controllers.estimators import EnKFEstimator, KalmanEstimator
-
-    q, r, pred, z = _estimation_problem(n)
-    zl, pl = z.tolist(), pred.tolist()
-    rows = []
-    for impl in ("fast", "drawn_statistics", "reference"):
-        est = EnKFEstimator(n_ensemble=100, implementation=impl)
-        est.reset(_ctx(q, r, 1))
-        if impl == "reference":
-            times = _time_calls(lambda k, e=est: e.update(z[k], pred[k]), n)
-        else:
-            times = _time_calls(lambda k, e=est: e.update_floats(zl[k], pl[k]), n)
-        rows.append({"estimator": f"EnKF N=100 ({impl})", **_stats(times)})
-    kf = KalmanEstimator()
-    kf.reset(_ctx(q, r, 1))
-    rows.append(
-        {
-            "estimator": "exact KF",
-            **_stats(_time_calls(lambda k: kf.update_floats(zl[k], pl[k]), n)),
-        }
-    )
-    rows.append(_filterpy_row(q, r, pred, z, n))
-    fast = rows[0]["median_us"]
-    for row in rows:
-        if math.isfinite(row.get("median_us", math.nan)):
-            row["median_ratio_to_fast"] = row["median_us"] / fast
-    return rows
-
-
-def _filterpy_row(q, r, pred, z, n) -> dict[str, Any]:
-    """filterpy's EnsembleKalmanFilter on the same problem (its forecast: fx + N(0, Q) draws).
-
-    filterpy draws from numpy's global RNG; it is seeded here for this baseline only.
-    """
-    try:
-        from filterpy.kalman import EnsembleKalmanFilter
-    except ImportError as exc:  # pragma: no cover - a declared dependency
-        return {"estimator": "filterpy EnsembleKalmanFilter N=100", "error": str(exc)}
-    np.random.seed(0)
-    state = {"k": 0}
-    enkf = EnsembleKalmanFilter(
-        x=np.zeros(3), P=np.diag(q), dim_z=3, dt=0.01, N=100,
-        hx=lambda x: x, fx=lambda x, dt: pred[state["k"]],
-    )  # fmt: skip
-    enkf.Q, enkf.R = np.diag(q), np.diag(r)
-
-    def step(k: int) -> None:
-        state["k"] = k
-        enkf.predict()
-        enkf.update(z[k])
-
-    m = max(1, n // 5)  # far slower than ours: fewer steps suffice
-    return {"estimator": "filterpy EnsembleKalmanFilter N=100", **_stats(_time_calls(step, m))}
 
 
 def bench_mpc(n: int) -> list[dict[str, Any]]:
