@@ -83,6 +83,25 @@ def test_every_trial_has_its_runs_in_runs_csv_with_its_number(tuned):
     assert (counts == 2).all()
 
 
+def test_the_report_names_the_sampler_and_its_seed_and_ranks_each_parameter(tuned):
+    run, out = tuned
+    spec = run.study.meta["search"]
+    res = Results.load(out)
+    settings = res.manifest["settings"]
+    assert (settings["search_sampler"], settings["search_sampler_seed"]) == (
+        spec["sampler"],
+        spec["sampler_seed"],
+    )
+    from workbench.cli.main import main
+
+    assert main(["report", "--out", str(out)]) == 0  # run_search keeps the data; render it
+    html = (out / "index.html").read_text()
+    assert f"sampler: {spec['sampler']}, seed {spec['sampler_seed']}" in html
+    importance = run.study.meta["studies"][0]["importance"]
+    assert set(importance) == {"a", "b"} and sum(importance.values()) == pytest.approx(1.0)
+    assert "Parameter importance" in html
+
+
 def test_same_sampler_seed_gives_identical_trials(tmp_path):
     def points(seed: int, name: str) -> list:
         run = run_search(tune_study(12, sampler_seed=seed), out=tmp_path / name)
