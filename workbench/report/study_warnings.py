@@ -15,12 +15,12 @@ from workbench.report import verdict as vd
 from workbench.report import verdict_stats as vs
 from workbench.report.intervals import log_t_interval, paired_log_ratio
 from workbench.report.tables import Results
-from workbench.study import metric_registry as MR
+from workbench.study import metric_registry
 
 SATURATED = 0.5  # share of steps at the limit above which a controller is "saturated"
 MATTERS = math.log(1.05)  # a ratio 5 % or more from 1 is a difference worth resolving
 NO_BETTER = 0.95  # a ratio to holding zero force from here up: within 5 % of it, or worse
-ZERO_FORCE_METRIC = MR.BUILTINS["rms_whole_3d"]  # derived from every run row
+ZERO_FORCE_METRIC = metric_registry.BUILTINS["rms_whole_3d"]  # derived from every run row
 
 
 def _where(study: dict[str, Any], g: dict[str, int]) -> str:
@@ -244,7 +244,7 @@ def _ok_by_seed(res: Results, cells: list[dict[str, Any]]) -> list[dict[int, flo
     if not len(runs):
         return out
     ok = runs[runs["status"] == "ok"].drop_duplicates(["cell", "seed"])
-    values = np.asarray(MR.derived_values(ZERO_FORCE_METRIC, ok), float)
+    values = np.asarray(metric_registry.derived_values(ZERO_FORCE_METRIC, ok), float)
     cells_seeds = zip(ok["cell"].tolist(), ok["seed"].tolist(), strict=True)
     for (cell, seed), value in zip(cells_seeds, values.tolist(), strict=True):
         out[cell][seed] = value
