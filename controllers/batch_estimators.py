@@ -113,19 +113,25 @@ class BatchEnKF:
     def _draw(self) -> None:
         """The next `steps` steps of every seed, each from its own stream, then all moments."""
         n, steps = self.n, self.steps
-        if self.drawn_statistics:
-            means, cov = self._drawn_statistics(steps, n)
-        else:
+        if not self.drawn_statistics:
+            from controllers.enkf_kernel import ROW, batch_rows  # numba: off the CLI's start-up
+
             if self._buf is None:
                 self._buf = np.empty((len(self.rngs), steps, 2, n, 3))
+                self._out = np.empty((steps, ROW, len(self.rngs)))
+                self._exact = np.zeros(3, np.bool_)
+                self._exact[self.exact_axes] = True
             draws = self._buf
             for j, rng in enumerate(self.rngs):
                 rng.standard_normal(out=draws[j])
-            means = (np.ones((1, n)) @ draws)[..., 0, :] / n  # (B, steps, 2, 3)
-            members = draws[:, :, 0]
-            mq = means[:, :, 0]
-            second = members.transpose(0, 1, 3, 2) @ members
-            cov = (second - n * mq[..., :, None] * mq[..., None, :]) / (n - 1)
+            # compiled, the serial filter's own step function seed by seed (enkf_kernel)
+            out = self._out
+            batch_rows(draws, self.sq, self.sr, np.diag(self.R).copy(), self._exact, out)
+            self._mean_q, self._mean_r = out[:, 0:3], out[:, 3:6]
+            self._gain = out[:, 6:].reshape(steps, 3, 3, -1)
+            self._pos = 0
+            return
+        means, cov = self._drawn_statistics(steps, n)
         p = cov * np.outer(self.sq, self.sq)
         s = p + self.R
         for i in self.exact_axes:  # a noise-free axis: gain 1, as the serial filter

@@ -115,7 +115,7 @@ class EnKFEstimator:
     @property
     def batchable(self) -> bool:
         """The batch version keeps no gains: a filter recording them runs per seed."""
-        return not self.record_gains
+        return not self._record_gains
 
     def reset(self, ctx: ControlContext) -> None:
         self.rng = ctx.rng
@@ -136,10 +136,11 @@ class EnKFEstimator:
         # the rows of `_ahead` and `_spare` as views made once (indexing per step costs a view)
         self._ahead_steps: list[np.ndarray] | None = None
         self._spare_steps: list[np.ndarray] | None = None
-        self._filled = 0  # steps of `_ahead` drawn so far
         self._draw = self.rng.standard_normal
         self._tde = self.options.forecast == "tde"  # the common case of the plain-float step
         self._reference = self.options.implementation == "reference"
+        self._fast = self.options.implementation == "fast"
+        self._plain_end = 0  # the first step decides (`_plain_until`)
         if self.options.implementation == "fast":
             self._next_block()  # the first stack's draws now: no step pays for a whole stack
 
@@ -169,33 +170,60 @@ class EnKFEstimator:
             v_hat, gain = self._update_reference(z, base)
         else:
             v_hat, gain = self._update_fast(z, base)
-        if self.record_gains:
+        if self._record_gains:
             self.gains.append(gain)
         self.v_hat = v_hat
         return v_hat
 
     def update_floats(self, z: list[float], prediction: list[float], oracle_v_prev=None):
         """The fast path in plain floats: same draws, same gain, same answer as `update`."""
+        i = self._pos
+        if i < self._plain_end:  # the common case (see `_plain_until`): nothing to decide
+            self._pos = i + 1
+            self._draw(out=self._ahead_steps[i])  # in stream order: the next stack's row i
+            q0, q1, q2, r0, r1, r2, k00, k01, k02, k10, k11, k12, k20, k21, k22 = self._rows[i]
+            b0, b1, b2 = prediction
+            z0, z1, z2 = z
+            f0, f1, f2 = b0 + q0, b1 + q1, b2 + q2
+            i0, i1, i2 = z0 + r0 - f0, z1 + r1 - f1, z2 + r2 - f2
+            v = [
+                f0 + (k00 * i0 + k01 * i1 + k02 * i2),
+                f1 + (k10 * i0 + k11 * i1 + k12 * i2),
+                f2 + (k20 * i0 + k21 * i1 + k22 * i2),
+            ]
+            self.v_hat = v
+            return v
+        v = self._update_floats_general(z, prediction, oracle_v_prev)
+        self._plain_end = self._plain_until()
+        return v
+
+    @property
+    def record_gains(self) -> bool:
+        return self._record_gains
+
+    @record_gains.setter
+    def record_gains(self, value: bool) -> None:
+        self._record_gains = value
+        self._plain_end = 0  # the next step decides again
+
+    def _plain_until(self) -> int:
+        """The row up to which a step is the common case: after the first step of the fast
+        implementation, the `tde` forecast, no gains recorded, within the current stack (the
+        next stack's normals drawn one per step into `_ahead_steps`); 0 when never."""
+        plain = self._fast and self._tde and not self.first and not self._record_gains
+        return len(self._rows) if plain else 0
+
+    def _update_floats_general(self, z, prediction, oracle_v_prev) -> list[float]:
         if self.first or self._reference:
             return self._update_floats_first_or_reference(z, prediction, oracle_v_prev)
-        if self._tde:  # the common case: `_next_index` inlined, no call but the draw
+        if self._tde:
             b = prediction
-            rows, i = self._rows, self._pos
-            if i == len(rows):
-                self._next_block()
-                rows, i = self._rows, 0
-            self._pos = i + 1
-            ahead = self._ahead_steps
-            if ahead is not None:  # in stream order: this fills the next stack's row i
-                self._draw(out=ahead[self._filled])
-                self._filled += 1
         else:
             prev = self.v_hat if isinstance(self.v_hat, list) else self.v_hat.tolist()
             b = _base_floats(self.options.forecast, prediction, prev, oracle_v_prev)
-            i = self._next_index()
-            rows = self._rows
+        i = self._next_index()
         # this step's mean draws and gain, row-major
-        q0, q1, q2, r0, r1, r2, k00, k01, k02, k10, k11, k12, k20, k21, k22 = rows[i]
+        q0, q1, q2, r0, r1, r2, k00, k01, k02, k10, k11, k12, k20, k21, k22 = self._rows[i]
         f0, f1, f2 = b[0] + q0, b[1] + q1, b[2] + q2
         i0, i1, i2 = z[0] + r0 - f0, z[1] + r1 - f1, z[2] + r2 - f2
         v = [
@@ -203,7 +231,7 @@ class EnKFEstimator:
             f1 + (k10 * i0 + k11 * i1 + k12 * i2),
             f2 + (k20 * i0 + k21 * i1 + k22 * i2),
         ]
-        if self.record_gains:
+        if self._record_gains:
             self.gains.append(self._block[2][i])
         self.v_hat = v
         return v
@@ -250,8 +278,7 @@ class EnKFEstimator:
         i = self._pos
         self._pos += 1
         if self._ahead_steps is not None:  # in stream order: this fills the next stack's row i
-            self._draw(out=self._ahead_steps[self._filled])
-            self._filled += 1
+            self._draw(out=self._ahead_steps[i])
         return i
 
     def _next_block(self) -> None:
@@ -259,29 +286,32 @@ class EnKFEstimator:
         n = self.options.n_ensemble
         if self.options.implementation == "drawn_statistics":
             means, cov = self._drawn_statistics(self.options.block, n)
+            mean_q, mean_r = means[:, 0] * self.sq, means[:, 1] * self.sr
+            gain = self._gain(cov * self._sq_outer)
+            self._block = (mean_q, mean_r, gain)
+            # plain floats, one list per step: a step unpacks its row without a numpy call
+            self._rows = np.concatenate([mean_q, mean_r, gain.reshape(-1, 9)], axis=1).tolist()
+            self._pos = 0
+            return
+        from controllers.enkf_kernel import ROW, stack_rows  # numba: off the CLI's start-up
+
+        b = self.options.gain_steps
+        if self._ahead is None:  # the first stack: drawn now, all at once (same order)
+            draws = self.rng.standard_normal((b, 2, n, 3))
+            self._spare = np.empty_like(draws)
+            self._spare_steps, self._ahead_steps = list(self._spare), list(draws)
+            self._exact = np.zeros(3, np.bool_)
+            self._exact[self.exact_axes] = True
+            self._r = np.diag(self.R).copy()
         else:
-            b = self.options.gain_steps
-            if self._ahead is None:  # the first stack: drawn now, all at once (same order)
-                draws = self.rng.standard_normal((b, 2, n, 3))
-                self._spare = np.empty_like(draws)
-                self._spare_steps, self._ahead_steps = list(self._spare), list(draws)
-            else:
-                draws = self._ahead
-            self._ahead, self._spare, self._filled = self._spare, draws, 0
-            self._ahead_steps, self._spare_steps = self._spare_steps, self._ahead_steps
-            # moments of the standard normals by matmul (numpy's axis reductions are slow here),
-            # then scaled: P^- = S C S with S = diag(sqrt(Q))
-            means = (np.ones((1, n)) @ draws)[:, :, 0, :] / n  # (b, 2, 3)
-            members = draws[:, 0]
-            mq = means[:, 0]
-            second = members.transpose(0, 2, 1) @ members
-            cov = (second - n * mq[:, :, None] * mq[:, None, :]) / (n - 1)
-        mean_q, mean_r = means[:, 0] * self.sq, means[:, 1] * self.sr
-        p_minus = cov * self._sq_outer
-        gain = self._gain(p_minus)
-        self._block = (mean_q, mean_r, gain)
-        # plain floats, one list per step: a step unpacks its row without a numpy call
-        self._rows = np.concatenate([mean_q, mean_r, gain.reshape(-1, 9)], axis=1).tolist()
+            draws = self._ahead
+        self._ahead, self._spare = self._spare, draws
+        self._ahead_steps, self._spare_steps = self._spare_steps, self._ahead_steps
+        # compiled: per step the means, the scatter about zero and the gain (enkf_kernel)
+        out = np.empty((b, ROW))  # a fresh one: recorded gains are views of it
+        stack_rows(draws, self.sq, self.sr, self._r, self._exact, out)
+        self._block = (out[:, 0:3], out[:, 3:6], out[:, 6:].reshape(-1, 3, 3))
+        self._rows = out.tolist()
         self._pos = 0
 
     def _drawn_statistics(self, b: int, n: int) -> tuple[np.ndarray, np.ndarray]:

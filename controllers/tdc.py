@@ -127,16 +127,15 @@ class TDCController(BatchMixin):
         f = self._fs
         v = self._update_floats(obs.z.tolist(), f.prediction, obs.oracle_v_prev)
         v0, v1, v2 = v
-        c, s, T = f.c, f.s, f.T
+        # the run's constants in one unpack: c, s = cos, sin psi_c; g = M_RB / T; limits +-l
+        c, s, T, g, kp0, kp1, kp2, kd0, kd1, kd2, n0, n1, n2, l0, l1, l2 = f.constants
         r0, r1, r2 = obs.eta_r.tolist()
         w0, w1, w2 = obs.v_r.tolist()
         p = f.eta_hat if obs.eta_fix is None else position_from_fix(obs, f.last_step)
         p0, p1, p2 = p
         e0, e1, e2 = r0 - p0, r1 - p1, r2 - p2
-        jv0, jv1, jv2 = c * v0 - s * v1, s * v0 + c * v1, v2  # J v_hat
-        d0, d1, d2 = w0 - jv0, w1 - jv1, w2 - jv2
-        kp0, kp1, kp2 = f.kp
-        kd0, kd1, kd2 = f.kd
+        jv0, jv1 = c * v0 - s * v1, s * v0 + c * v1  # J v_hat (its third entry is v2)
+        d0, d1, d2 = w0 - jv0, w1 - jv1, w2 - v2
         if f.acceleration:
             b0, b1, b2 = obs.a_r.tolist()
             a0 = b0 + kp0 * e0 + kd0 * d0
@@ -149,19 +148,17 @@ class TDCController(BatchMixin):
             a1 = b1 + kp1 * e1 + kd1 * d1
             a2 = b2 + kp2 * e2 + kd2 * d2
             u0, u1, u2 = c * a0 + s * a1, c * a1 - s * a0, a2
-        g = f.gain
         t0, t1, t2 = f.tau_prev
         q0, q1, q2 = f.v_prev
-        l0, l1, l2 = f.limit
         x0 = t0 + g * (u0 - 2.0 * v0 + q0)
         x1 = t1 + g * (u1 - 2.0 * v1 + q1)
         x2 = t2 + g * (u2 - 2.0 * v2 + q2)
-        x0 = -l0 if -l0 > x0 else x0
-        x1 = -l1 if -l1 > x1 else x1
-        x2 = -l2 if -l2 > x2 else x2
+        x0 = n0 if n0 > x0 else x0
+        x1 = n1 if n1 > x1 else x1
+        x2 = n2 if n2 > x2 else x2
         tau = [l0 if l0 < x0 else x0, l1 if l1 < x1 else x1, l2 if l2 < x2 else x2]
         f.estimate = (p, v)
-        h0, h1, h2 = f.last_step = [T * jv0, T * jv1, T * jv2]
+        h0, h1, h2 = f.last_step = [T * jv0, T * jv1, T * v2]
         f.eta_hat = [p0 + h0, p1 + h1, p2 + h2]  # dead reckoning
         f.tau_prev, f.v_prev, f.prediction = tau, v, [u0, u1, u2]
         if self._observe_command is not None:
@@ -178,13 +175,8 @@ class TDCController(BatchMixin):
 class _FloatState:
     """Everything the fast path carries between steps, as plain floats."""
 
-    T: float
-    gain: float  # M_RB / T
-    c: float  # cos psi_c
-    s: float  # sin psi_c
-    kp: list[float]
-    kd: list[float]
-    limit: list[float]
+    # cos psi_c, sin psi_c, T, M_RB / T, Kp (3), Kd (3), -tau_max (3), tau_max (3)
+    constants: tuple[float, ...]
     acceleration: bool
     tau_prev: list[float] = field(default_factory=lambda: [0.0, 0.0, 0.0])
     v_prev: list[float] = field(default_factory=lambda: [0.0, 0.0, 0.0])
@@ -195,13 +187,10 @@ class _FloatState:
 
     @classmethod
     def start(cls, ctx: ControlContext, acceleration: bool) -> _FloatState:
-        return cls(
-            T=ctx.T,
-            gain=ctx.m_rb / ctx.T,
-            c=math.cos(ctx.psi_c),
-            s=math.sin(ctx.psi_c),
-            kp=np.asarray(ctx.kp, float).tolist(),
-            kd=np.asarray(ctx.kd, float).tolist(),
-            limit=np.asarray(ctx.tau_max, float).tolist(),
-            acceleration=acceleration,
-        )
+        limit = np.asarray(ctx.tau_max, float)
+        constants = (
+            math.cos(ctx.psi_c), math.sin(ctx.psi_c), ctx.T, ctx.m_rb / ctx.T,
+            *np.asarray(ctx.kp, float).tolist(), *np.asarray(ctx.kd, float).tolist(),
+            *(-limit).tolist(), *limit.tolist(),
+        )  # fmt: skip
+        return cls(constants=constants, acceleration=acceleration)
