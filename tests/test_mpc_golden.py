@@ -6,6 +6,8 @@ backend and solver, both bookkeeping implementations, both prediction models. Ea
 sum of every command and the last command, as float.hex, and the number of failed solves (the
 numpy backend fails whenever a limit binds, so its runs exercise the fallback to the previous plan).
 Bit for bit on the platform they were recorded on: BLAS may choose other kernels on another CPU.
+The EnKF entry was re-recorded when the filter's moments were compiled (controllers.enkf_kernel:
+its sums run in member order, no longer in BLAS's, so its gains moved by rounding, about 1e-16).
 """
 
 from __future__ import annotations
@@ -112,8 +114,8 @@ GOLDEN = {
         0,
     ),
     ("casadi", "daqp", "reference", "mrb", "enkf"): (
-        "0x1.0a3f4e5cc616cp+18",
-        ("0x1.3bc262832e3e4p+5", "0x1.ad1b0cad90c8fp+6", "-0x1.71630eeef78c4p+2"),
+        "0x1.0a3f4e5cc616ep+18",
+        ("0x1.3bc262832e3dap+5", "0x1.ad1b0cad90c9dp+6", "-0x1.71630eeef7898p+2"),
         0,
     ),
 }
