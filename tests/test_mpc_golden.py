@@ -7,7 +7,7 @@ sum of every command and the last command, as float.hex, and the number of faile
 numpy backend fails whenever a limit binds, so its runs exercise the fallback to the previous plan).
 Bit for bit on the platform they were recorded on: BLAS may choose other kernels on another CPU.
 The EnKF entry was re-recorded when the filter's moments were compiled (controllers.enkf_kernel:
-its sums run in member order, no longer in BLAS's, so its gains moved by rounding, about 1e-16).
+its sums run in member order, no longer in BLAS's, so its gains moved by rounding).
 """
 
 from __future__ import annotations
