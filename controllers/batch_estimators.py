@@ -79,6 +79,10 @@ class BatchEnKF:
         self.forecast = options.forecast
         self.drawn_statistics = options.implementation == "drawn_statistics"
         self.block = options.block  # those draws depend on it: mirror the serial block
+        if not self.drawn_statistics:  # numba: at construction, out of the run's reset
+            from controllers.enkf_kernel import load
+
+            load()
 
     def reset(self, ctxs: Sequence[ControlContext]) -> None:
         ctx = ctxs[0]
@@ -114,7 +118,7 @@ class BatchEnKF:
         """The next `steps` steps of every seed, each from its own stream, then all moments."""
         n, steps = self.n, self.steps
         if not self.drawn_statistics:
-            from controllers.enkf_kernel import ROW, batch_rows  # numba: off the CLI's start-up
+            from controllers.enkf_kernel import ROW, batch_rows  # loaded at construction
 
             if self._buf is None:
                 self._buf = np.empty((len(self.rngs), steps, 2, n, 3))

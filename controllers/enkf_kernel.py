@@ -11,7 +11,7 @@ The serial filter and the batched one call this same step function, seed by seed
 step with the same operations, so a seed's moments and gains are bit for bit the same in a
 batch and alone. numba does not reorder nor fuse floating-point operations without fastmath
 (not used here), so the sums run in member order. The module is imported when a filter is
-reset, so numba stays off the CLI's start-up.
+built (`load`), so numba stays off the CLI's start-up and out of a run's reset.
 """
 
 from __future__ import annotations
@@ -114,3 +114,12 @@ def batch_rows(
             _step_row(draws[j, t], sq, sr, r, exact, p, s, x, row)
             for c in range(ROW):
                 out[t, c, j] = row[c]
+
+
+def load() -> None:
+    """Import numba and load (or compile) both kernels now, on tiny arrays of the types a filter
+    passes: a filter calls this when it is built, so the one-time cost of a process falls on
+    its construction, never inside a run's reset (which the run deadline bounds)."""
+    draws, sq, exact = np.zeros((1, 1, 2, 2, 3)), np.ones(3), np.zeros(3, np.bool_)
+    stack_rows(draws[0], sq, sq, sq, exact, np.empty((1, ROW)))
+    batch_rows(draws, sq, sq, sq, exact, np.empty((1, ROW, 1)))

@@ -111,6 +111,10 @@ class EnKFEstimator:
         self.needs_oracle = self.options.forecast == "oracle"
         self.gains: list[np.ndarray] = []  # gain per step, kept only when record_gains is set
         self.record_gains = False
+        if self.options.implementation == "fast":  # numba: at construction, off the CLI's
+            from controllers.enkf_kernel import load  # start-up and out of the run's reset
+
+            load()
 
     @property
     def batchable(self) -> bool:
@@ -293,7 +297,7 @@ class EnKFEstimator:
             self._rows = np.concatenate([mean_q, mean_r, gain.reshape(-1, 9)], axis=1).tolist()
             self._pos = 0
             return
-        from controllers.enkf_kernel import ROW, stack_rows  # numba: off the CLI's start-up
+        from controllers.enkf_kernel import ROW, stack_rows  # loaded at construction
 
         b = self.options.gain_steps
         if self._ahead is None:  # the first stack: drawn now, all at once (same order)
