@@ -84,3 +84,15 @@ def test_a_copied_filter_mid_run_goes_on_like_the_original() -> None:
         expected = enkf.update_floats(z, prediction)
         for other in copies:
             assert other.update_floats(z, prediction) == expected
+
+
+def test_a_seed_batched_equals_it_alone_bit_for_bit() -> None:
+    """The serial and the batched filter compute their moments and gains with one compiled
+    step function (controllers.enkf_kernel), so a seed's batched run is its serial run exactly."""
+    sc = short("paper-case2", 3.0)
+    batched = run_batch(sc, EnKFTDEController, SEEDS)
+    for seed, trace in zip(SEEDS, batched, strict=True):
+        assert trace.batched
+        alone = run(sc, EnKFTDEController(), seed)
+        for name in ("v_hat", "eta_hat", "eta", "nu", "tau"):
+            np.testing.assert_array_equal(getattr(trace, name), getattr(alone, name), name)
