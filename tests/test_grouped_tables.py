@@ -15,11 +15,11 @@ import pytest
 from hypothesis import given
 from hypothesis import strategies as st
 
-from workbench.report import study_tables as ST
+from workbench.report import study_tables
 from workbench.report.grouped import cell_statuses, grouped_t_interval
 from workbench.report.intervals import mean_interval, paired
 from workbench.report.tables import Results, cell_status, t_interval
-from workbench.study import metric_registry as MR
+from workbench.study import metric_registry
 from workbench.study.api import execute_study
 from workbench.study.settings import run_settings
 from workbench.study.studyfile import MAX_SEEDS
@@ -98,7 +98,7 @@ def test_grouped_intervals_are_each_cells_interval(groups: list[list[float]]) ->
 
 def test_status_of_every_cell_at_once(study) -> None:
     res, s = study
-    cells = [c for c, _ in ST.study_cells(res, s)]
+    cells = [c for c, _ in study_tables.study_cells(res, s)]
     assert [cell_status(c, res.cell_runs(c)) for c in cells] == cell_statuses(
         cells, res.runs_of_cells(cells)
     )
@@ -107,8 +107,8 @@ def test_status_of_every_cell_at_once(study) -> None:
 
 def test_summary_and_paired_tables_are_the_per_cell_numbers(study) -> None:
     res, s = study
-    _equal(ST.summary_table(res, s), summary_per_cell(res, s))
-    paired = ST.paired_table(res, s)
+    _equal(study_tables.summary_table(res, s), summary_per_cell(res, s))
+    paired = study_tables.paired_table(res, s)
     # sweep x scenarios x other controllers x columns (rms x, y, z and 3-D twice, effort)
     assert len(paired) == 2 * 2 * 2 * 9
     _equal(paired, paired_per_cell(res, s))
@@ -124,12 +124,12 @@ def _equal(a: pd.DataFrame, b: pd.DataFrame) -> None:
 
 
 def summary_per_cell(res: Results, study: dict) -> pd.DataFrame:
-    data = ST.study_data(res, study)
+    data = study_tables.study_data(res, study)
     rows = []
-    for cell, _ in ST.study_cells(res, study):
+    for cell, _ in study_tables.study_cells(res, study):
         runs = with_derived(res.cell_runs(cell), data.metrics)
-        ok = ST._ok(runs)
-        row = {k: ST._plain(cell["labels"][k]) for k in ST.label_names(study)}
+        ok = study_tables._ok(runs)
+        row = {k: study_tables._plain(cell["labels"][k]) for k in study_tables.label_names(study)}
         row.update(
             scenario_digest=cell["scenario_digest"],
             spec_key=cell["spec_key"],
@@ -151,27 +151,27 @@ def with_derived(runs: pd.DataFrame, metrics: list) -> pd.DataFrame:
     runs = runs.copy()
     for m in metrics:
         if m.source == "derived":
-            runs[m.columns()[0]] = MR.derived_values(m, runs) if len(runs) else []
+            runs[m.columns()[0]] = metric_registry.derived_values(m, runs) if len(runs) else []
     return runs
 
 
 def paired_values(a: pd.DataFrame, b: pd.DataFrame, col: str):
     if not len(a) or not len(b) or col not in a or col not in b:
         return np.array([]), np.array([])
-    left = ST._ok(a).set_index("seed")[col].astype(float)
-    right = ST._ok(b).set_index("seed")[col].astype(float)
+    left = study_tables._ok(a).set_index("seed")[col].astype(float)
+    right = study_tables._ok(b).set_index("seed")[col].astype(float)
     both = left.to_frame("a").join(right.to_frame("b"), how="inner")
     return both["a"].to_numpy(), both["b"].to_numpy()
 
 
 def paired_per_cell(res: Results, study: dict) -> pd.DataFrame:
     meta = study["meta"]
-    data = ST.study_data(res, study)
-    cells = ST.study_cells(res, study)
-    base = {(g["point"], g["scenario"]): c for c, g in cells if ST._is_base(g, meta)}
+    data = study_tables.study_data(res, study)
+    cells = study_tables.study_cells(res, study)
+    base = {(g["point"], g["scenario"]): c for c, g in cells if study_tables._is_base(g, meta)}
     rows = []
     for cell, g in cells:
-        if ST._is_base(g, meta) or (g["point"], g["scenario"]) not in base:
+        if study_tables._is_base(g, meta) or (g["point"], g["scenario"]) not in base:
             continue
         partner = base[(g["point"], g["scenario"])]
         a_runs = with_derived(res.cell_runs(cell), data.metrics)
@@ -182,7 +182,9 @@ def paired_per_cell(res: Results, study: dict) -> pd.DataFrame:
             nan3 = (math.nan,) * 3
             r = (p.estimate, p.lo, p.hi) if m.positive else nan3
             d = nan3 if m.positive else (p.estimate, p.lo, p.hi)
-            row = {k: ST._plain(cell["labels"][k]) for k in ST.label_names(study)}
+            row = {
+                k: study_tables._plain(cell["labels"][k]) for k in study_tables.label_names(study)
+            }
             row.update(
                 metric=c, metric_name=m.name, positive=m.positive,
                 lower_is_better=m.lower_is_better, baseline=meta["baseline"], pairs=p.n,
@@ -208,7 +210,7 @@ def test_the_interval_quantile_is_scipy_stats_own() -> None:
 
 def test_runs_of_cells_keeps_each_cells_seed_order(study, tmp_path: Path) -> None:
     res, s = study
-    cells = [c for c, _ in ST.study_cells(res, s)]
+    cells = [c for c, _ in study_tables.study_cells(res, s)]
     many = res.runs_of_cells(cells)
     for i, cell in enumerate(cells):
         assert list(many[many["cell"] == i]["run_id"]) == list(res.cell_runs(cell)["run_id"])

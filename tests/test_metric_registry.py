@@ -16,13 +16,12 @@ import pytest
 from scipy import stats
 
 from workbench.cli.main import main
-from workbench.report import intervals
-from workbench.report import study_tables as ST
+from workbench.report import intervals, study_tables
 from workbench.report.tables import Results
-from workbench.sim import metric_defs as D
+from workbench.sim import metric_defs
 from workbench.sim.metrics import run_metrics
 from workbench.sim.trace import Trace
-from workbench.study import metric_registry as MR
+from workbench.study import metric_registry
 from workbench.study.studyfile import StudyError, load_study_file
 
 
@@ -46,25 +45,25 @@ def step_trace() -> Trace:
 def test_each_builtin_equals_a_hand_computation() -> None:
     tr = step_trace()
     # left rectangles of width 0.5 over k = 0..5 (the last instant ends the run)
-    assert D.iae(tr) == pytest.approx([0.5 * (0.5 + 0.2 + 0.04 + 0.005), 0, 0])
-    assert D.ise(tr) == pytest.approx([0.5 * (0.25 + 0.04 + 0.0016 + 0.000025), 0, 0])
-    assert D.itae(tr) == pytest.approx(
+    assert metric_defs.iae(tr) == pytest.approx([0.5 * (0.5 + 0.2 + 0.04 + 0.005), 0, 0])
+    assert metric_defs.ise(tr) == pytest.approx([0.5 * (0.25 + 0.04 + 0.0016 + 0.000025), 0, 0])
+    assert metric_defs.itae(tr) == pytest.approx(
         [0.5 * (0.5 * 0.5 + 1.0 * 0.2 + 1.5 * 0.04 + 2 * 0.005), 0, 0]
     )
     # 2 %: |e| > 0.02 last at t = 1.5, so within the band from t = 2.0; 5 %: from t = 1.5
-    assert D.settling_time(tr)[0] == 2.0
-    assert D.settling_time(tr, 0.05)[0] == 1.5
-    assert D.settling_time(tr, 0.01)[0] == 2.0
-    assert list(D.settling_time(tr)[1:]) == [0.0, 0.0]  # y, z never leave the band
-    over = D.overshoot(tr)
+    assert metric_defs.settling_time(tr)[0] == 2.0
+    assert metric_defs.settling_time(tr, 0.05)[0] == 1.5
+    assert metric_defs.settling_time(tr, 0.01)[0] == 2.0
+    assert list(metric_defs.settling_time(tr)[1:]) == [0.0, 0.0]  # y, z never leave the band
+    over = metric_defs.overshoot(tr)
     assert over[0] == pytest.approx(0.2) and math.isnan(over[1]) and math.isnan(over[2])
-    assert D.energy_abs(tr) == pytest.approx(0.5 * (5.0 + 1.0 + 0.2))
-    assert D.energy_sq(tr) == pytest.approx(0.5 * (100 + 25 + 4 + 1) + 0.5 * 6)
-    assert D.chattering(tr) == pytest.approx(5 + 7 + 3 + 1)
+    assert metric_defs.energy_abs(tr) == pytest.approx(0.5 * (5.0 + 1.0 + 0.2))
+    assert metric_defs.energy_sq(tr) == pytest.approx(0.5 * (100 + 25 + 4 + 1) + 0.5 * 6)
+    assert metric_defs.chattering(tr) == pytest.approx(5 + 7 + 3 + 1)
     row = run_metrics(tr)
     assert row["settling_time_x"] == 2.0 and row["settling_time_5pct_x"] == 1.5
     assert row["iae_x"] == pytest.approx(0.3725) and row["chattering"] == pytest.approx(16)
-    for name, m in MR.BUILTINS.items():  # every built-in's columns are in a run row
+    for name, m in metric_registry.BUILTINS.items():  # every built-in's columns are in a run row
         if m.source == "row":
             assert set(m.columns()) <= set(row), name
 
@@ -72,7 +71,7 @@ def test_each_builtin_equals_a_hand_computation() -> None:
 def test_a_run_that_never_settles_has_no_settling_time() -> None:
     tr = step_trace()
     tr.eta[-1, 0] = 0.5  # ends outside every band
-    assert math.isnan(D.settling_time(tr)[0])
+    assert math.isnan(metric_defs.settling_time(tr)[0])
 
 
 def test_the_3d_rms_is_the_rms_of_the_euclidean_error() -> None:
@@ -80,7 +79,9 @@ def test_the_3d_rms_is_the_rms_of_the_euclidean_error() -> None:
     row = pd.DataFrame([run_metrics(tr)])
     err = tr.eta_r - tr.eta
     want = math.sqrt(np.mean(np.sum(err**2, axis=1)))
-    assert MR.derived_values(MR.BUILTINS["rms_whole_3d"], row)[0] == pytest.approx(want)
+    assert metric_registry.derived_values(metric_registry.BUILTINS["rms_whole_3d"], row)[
+        0
+    ] == pytest.approx(want)
 
 
 # --- intervals -------------------------------------------------------------------------------
@@ -192,15 +193,15 @@ def test_a_metric_from_a_file_is_computed_from_the_stored_traces(finished) -> No
     out, _, _ = finished
     res = Results.load(out)
     study = res.manifest["studies"][0]
-    table = ST.summary_table(res, study)
-    data = ST.study_data(res, study)
+    table = study_tables.summary_table(res, study)
+    data = study_tables.study_data(res, study)
     final = next(m for m in data.metrics if m.name == "final_error")
     assert final.per_axis and final.columns() == ["user_final_error_x", "user_final_error_y",
                                                   "user_final_error_z"]  # fmt: skip
     length = next(m for m in data.metrics if m.name == "path_length")
     assert not length.per_axis
     runs = data.runs
-    for i in range(len(ST.study_cells(res, study))):
+    for i in range(len(study_tables.study_cells(res, study))):
         mine = runs[runs["cell"] == i]
         want = []
         for rid in mine["run_id"]:
@@ -216,7 +217,7 @@ def test_a_raising_metric_gives_its_reason_and_loses_nothing_else(finished) -> N
     out, _, _ = finished
     res = Results.load(out)
     study = res.manifest["studies"][0]
-    table = ST.summary_table(res, study)
+    table = study_tables.summary_table(res, study)
     assert all("broken raised ValueError: no luck with seed" in w
                for w in table["user_broken_reason"])  # fmt: skip
     assert table["user_broken_mean"].isna().all()
@@ -238,7 +239,7 @@ def test_study_and_compare_take_the_same_interval_function(finished, monkeypatch
     monkeypatch.setattr(intervals, "mean_interval", spy)
     res = Results.load(out)
     study = res.manifest["studies"][0]
-    table = ST.summary_table(res, study)
+    table = study_tables.summary_table(res, study)
     assert calls and all(table["rms_steady_x_lo"] > 0)
     from workbench.report.tables import rms_table
 
@@ -278,7 +279,7 @@ def test_an_installed_metric_is_found_by_its_entry_point(tmp_path, monkeypatch) 
     (info / "METADATA").write_text("Metadata-Version: 2.1\nName: auv-metric-pkg\nVersion: 0.1\n")
     (info / "entry_points.txt").write_text("[auv_workbench.metrics]\npeak = auv_metric_pkg:peak\n")
     monkeypatch.syspath_prepend(str(site))
-    m = MR.load_metric("peak")
+    m = metric_registry.load_metric("peak")
     assert (m.name, m.unit, m.lower_is_better, m.positive, m.per_axis) == (
         "peak",
         "N",

@@ -21,7 +21,7 @@ from workbench.cli.main import main
 from workbench.study.api import execute_study, runs_frame
 from workbench.study.results import ResultStore, SchemaError, StoreError
 from workbench.study.settings import run_settings
-from workbench.study.store import schema as S
+from workbench.study.store import schema
 from workbench.study.studyfile import MAX_SEEDS
 from workbench.study.studyfile_expand import REFERENCE
 
@@ -144,7 +144,7 @@ def _cell(column: str, value):
     numbers bit for bit as floats."""
     if value is None or value == "" or (isinstance(value, float) and math.isnan(value)):
         return None
-    if column in S.FLAGS:
+    if column in schema.FLAGS:
         return bool(value)
     if isinstance(value, (int, float, np.number)):
         return bits(float(value))
@@ -173,8 +173,8 @@ def test_load_results_equals_the_frame_of_the_run(tmp_path: Path) -> None:
     # overshoot_z) is stored only where it has a value, so one that is NaN in every run is absent
     labels = list(theirs.columns[: list(theirs.columns).index("seed") + 1])
     assert list(mine.columns[: len(labels)]) == labels
-    core = [c for c in theirs.columns if c in S.CORE_NAMES]
-    assert [c for c in mine.columns if c in S.CORE_NAMES] == core
+    core = [c for c in theirs.columns if c in schema.CORE_NAMES]
+    assert [c for c in mine.columns if c in schema.CORE_NAMES] == core
     assert set(mine.columns) <= set(theirs.columns)
     assert all(theirs[c].isna().all() for c in set(theirs.columns) - set(mine.columns))
     for col in mine.columns:
@@ -247,7 +247,7 @@ def test_a_database_made_before_a_core_column_is_read_and_written(tmp_path: Path
     db = sqlite3.connect(tmp_path / "data" / "results.sqlite")
     db.execute("DROP VIEW report")
     db.execute('ALTER TABLE runs DROP COLUMN "max_err_steady_x"')  # as before the column
-    db.execute(S.TABLES[-1])  # the view again
+    db.execute(schema.TABLES[-1])  # the view again
     db.commit()
     db.close()
     ro = ResultStore(tmp_path, readonly=True)

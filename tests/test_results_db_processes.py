@@ -57,15 +57,15 @@ name = "tdc"
 # after its rows are inserted and before the commit
 DIE_IN_SECOND_BATCH = """
 import os, sys
-import workbench.study.store.sql as Q
+from workbench.study.store import sql
 from workbench.study.api import execute_study
-save, calls = Q.save, []
+save, calls = sql.save, []
 def dying(db, rows, traces):
     save(db, rows, traces)
     calls.append(len(rows))
     if len(calls) == 2:
         os._exit(3)
-Q.save = dying
+sql.save = dying
 from workbench.study.settings import run_settings
 from workbench.study.studyfile import MAX_SEEDS
 execute_study(sys.argv[1], run_settings(out=sys.argv[2], seeds_max=MAX_SEEDS, jobs=1,

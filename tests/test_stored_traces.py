@@ -7,7 +7,7 @@ import zlib
 
 import numpy as np
 
-from workbench.study.store import traces as TR
+from workbench.study.store import traces
 
 
 def _trace(n: int = 51) -> dict:
@@ -24,26 +24,26 @@ def _trace(n: int = 51) -> dict:
 
 def test_a_stored_trace_reads_back_bit_for_bit_and_is_not_deflated() -> None:
     trace = _trace()
-    row = TR.trace_row("r0", trace)
-    back = TR.trace_from_row(row)
-    for name in TR.ARRAYS:
+    row = traces.trace_row("r0", trace)
+    back = traces.trace_from_row(row)
+    for name in traces.ARRAYS:
         want = np.asarray(trace[name], float)
         assert back[name].tobytes() == want.tobytes(), name
     # eta_r is all zeros: a deflating level would shrink it to a few bytes
-    blob = dict(zip(TR.COLUMNS, row, strict=True))["eta_r"]
+    blob = dict(zip(traces.COLUMNS, row, strict=True))["eta_r"]
     assert len(blob) >= 51 * 3 * 8
-    nu = TR.velocity_row("r0", trace)[1]
-    assert TR.velocity_from_blob(nu).tobytes() == trace["nu"].tobytes()
+    nu = traces.velocity_row("r0", trace)[1]
+    assert traces.velocity_from_blob(nu).tobytes() == trace["nu"].tobytes()
 
 
 def test_a_trace_deflated_by_older_code_reads_the_same() -> None:
     trace = _trace()
-    row = list(TR.trace_row("r0", trace))
+    row = list(traces.trace_row("r0", trace))
     deflated = list(row)
-    for i, name in enumerate(TR.COLUMNS):
-        if name in TR.ARRAYS:
+    for i, name in enumerate(traces.COLUMNS):
+        if name in traces.ARRAYS:
             raw = zlib.decompress(row[i])
             deflated[i] = zlib.compress(raw, 1)
-    new, old = TR.trace_from_row(tuple(row)), TR.trace_from_row(tuple(deflated))
-    for name in TR.ARRAYS:
+    new, old = traces.trace_from_row(tuple(row)), traces.trace_from_row(tuple(deflated))
+    for name in traces.ARRAYS:
         assert new[name].tobytes() == old[name].tobytes(), name

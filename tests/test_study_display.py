@@ -7,7 +7,7 @@ from __future__ import annotations
 
 import pandas as pd
 
-from workbench.report import study_display as SD
+from workbench.report import study_display
 from workbench.report.study_display import Column
 
 LABELS = ["scenario", "current", "controller"]
@@ -39,7 +39,7 @@ COLUMNS = [Column("rms_x", "m"), Column("rms_3d", "m"), Column("share", "", Fals
 
 
 def test_best_per_column_within_each_sweep_point() -> None:
-    marks = SD.best_marks(table(), COLUMNS, ["scenario", "current"])
+    marks = study_display.best_marks(table(), COLUMNS, ["scenario", "current"])
     # lower is better: point 0 -> B (x), A (3d); point 1 ties on x (both), B on 3d
     assert {(i, c) for i, c in marks if c == "rms_x"} == {(1, "rms_x"), (2, "rms_x"), (3, "rms_x")}
     assert {(i, c) for i, c in marks if c == "rms_3d"} == {(0, "rms_3d"), (3, "rms_3d")}
@@ -48,34 +48,36 @@ def test_best_per_column_within_each_sweep_point() -> None:
 
 
 def test_one_row_per_group_marks_nothing() -> None:
-    assert SD.best_marks(table(), COLUMNS, ["scenario", "current", "controller"]) == set()
+    assert (
+        study_display.best_marks(table(), COLUMNS, ["scenario", "current", "controller"]) == set()
+    )
 
 
 def test_headline_has_the_combined_column_and_folds_the_axes() -> None:
     cols = [Column(f"rms_steady_{a}", "m") for a in "xyz"] + [Column("rms_steady_3d", "m")]
     cols.append(Column("max_err_x", "m"))
-    assert [c.name for c in SD.headline(cols)] == ["rms_steady_3d", "max_err_x"]
+    assert [c.name for c in study_display.headline(cols)] == ["rms_steady_3d", "max_err_x"]
 
 
 def test_headers_units_marks_and_swept_values() -> None:
-    (head, rows), (all_head, all_rows), note = SD.summary_tables(
+    (head, rows), (all_head, all_rows), note = study_display.summary_tables(
         table(), study([0, 1]), LABELS, COLUMNS
     )
     assert head[:3] == ["scenario", "current y (m/s)", "controller"]
     assert "rms_x (m), mean [95% CI]" in all_head and "rms_3d (m), mean [95% CI]" in head
     assert [r[1] for r in rows] == ["0", "0", "0.25", "0.25"]
-    assert rows[0][head.index("rms_3d (m), mean [95% CI]")].endswith(SD.BEST)
-    assert not rows[1][head.index("rms_3d (m), mean [95% CI]")].endswith(SD.BEST)
+    assert rows[0][head.index("rms_3d (m), mean [95% CI]")].endswith(study_display.BEST)
+    assert not rows[1][head.index("rms_3d (m), mean [95% CI]")].endswith(study_display.BEST)
     assert "higher is better for share" in note and "sweep point" in note
 
 
 def test_one_seed_says_mean_without_an_interval() -> None:
-    (head, _), _, _ = SD.summary_tables(table(), study([0]), LABELS, COLUMNS)
+    (head, _), _, _ = study_display.summary_tables(table(), study([0]), LABELS, COLUMNS)
     assert "rms_3d (m), mean" in head and not any("CI" in h for h in head)
 
 
 def test_a_reason_replaces_the_value() -> None:
     t = table()
     t["rms_3d_reason"] = ["", "my_metric: raised ValueError", "", ""]
-    (head, rows), _, _ = SD.summary_tables(t, study([0, 1]), LABELS, COLUMNS)
+    (head, rows), _, _ = study_display.summary_tables(t, study([0, 1]), LABELS, COLUMNS)
     assert rows[1][head.index("rms_3d (m), mean [95% CI]")] == "my_metric: raised ValueError"

@@ -30,11 +30,8 @@ from typing import Any
 
 import numpy as np
 
-from workbench.study.store import export as X
-from workbench.study.store import legacy as L
-from workbench.study.store import schema as S
-from workbench.study.store import sql as Q
-from workbench.study.store import traces as TR
+from workbench.study.store import export, legacy, schema, sql
+from workbench.study.store import traces as trace_blobs
 from workbench.study.store.files import TMP_SUFFIX, is_stale_temporary
 
 DB_NAME = "results.sqlite"
@@ -59,10 +56,10 @@ class ResultStore:
         if self._db is None:
             self.upgrade()
             if self.readonly and not self.path.is_file():
-                raise Q.StoreError(
+                raise sql.StoreError(
                     f"{self.path}: no results database; run `compare` or `study` first"
                 )
-            self._db = Q.connect(self.path, readonly=self.readonly)
+            self._db = sql.connect(self.path, readonly=self.readonly)
         return self._db
 
     def close(self) -> None:
@@ -79,38 +76,38 @@ class ResultStore:
         self.close()
 
     def exists(self) -> bool:
-        return self.path.is_file() or L.is_old_format(self.data)
+        return self.path.is_file() or legacy.is_old_format(self.data)
 
     def upgrade(self) -> str | None:
         """Convert an output directory of the old layout into the database, once; returns what
         was done (None: nothing to do). The database is built beside and moved into place
         whole, so an interrupted conversion leaves the old files as they were."""
-        if self.path.is_file() or not L.is_old_format(self.data):
+        if self.path.is_file() or not legacy.is_old_format(self.data):
             return None
-        old = L.read_old_format(self.data)
+        old = legacy.read_old_format(self.data)
         if not os.access(self.data, os.W_OK):
-            raise Q.StoreError(
+            raise sql.StoreError(
                 f"{self.data}: holds results in the old layout (a JSON file per run); converting "
                 "them into the database needs a writable directory"
             )
         tmp = self.data / f".{DB_NAME}.{os.getpid()}.{secrets.token_hex(4)}{TMP_SUFFIX}"
-        db = Q.connect(tmp)
+        db = sql.connect(tmp)
         try:
-            with Q.transaction(db):
-                Q.save(db, old.rows, old.traces)
-                Q.set_report(db, old.report_ids)
+            with sql.transaction(db):
+                sql.save(db, old.rows, old.traces)
+                sql.set_report(db, old.report_ids)
                 if old.manifest is not None:
-                    Q.put_document(db, "manifest", _manifest_parts(old.manifest))
+                    sql.put_document(db, "manifest", _manifest_parts(old.manifest))
                 if old.timing is not None:
-                    Q.put_document(db, "timing", _timing_parts(old.timing))
+                    sql.put_document(db, "timing", _timing_parts(old.timing))
                 db.execute("INSERT INTO meta VALUES ('converted_from', 'per-run JSON files')")
             db.close()
             try:
                 os.link(tmp, self.path)  # never over a database another process made first
             except FileExistsError:
                 return None
-        except S.SchemaError as exc:
-            raise Q.StoreError(f"{self.data}: old results damaged ({exc})") from None
+        except schema.SchemaError as exc:
+            raise sql.StoreError(f"{self.data}: old results damaged ({exc})") from None
         finally:
             db.close()
             for suffix in ("", "-wal", "-shm"):
@@ -121,8 +118,8 @@ class ResultStore:
             else:
                 path.unlink(missing_ok=True)
         with self:
-            self._db = Q.connect(self.path)
-            X.export(self._db, self.data)
+            self._db = sql.connect(self.path)
+            export.export(self._db, self.data)
         self.notice = (
             f"converted {self.data} from the old layout (a JSON file per run) into "
             f"{self.path}: {len(old.rows)} runs, {len(old.traces)} traces"
@@ -154,22 +151,22 @@ class ResultStore:
         rows = [r["row"] for r in results]
         traces = [(r["row"]["run_id"], r["trace"]) for r in results if r.get("trace") is not None]
         db = self._conn()
-        with Q.transaction(db):
-            Q.save(db, rows, traces)
+        with sql.transaction(db):
+            sql.save(db, rows, traces)
 
     def load_rows(self, run_ids: Iterable[str]) -> dict[str, dict[str, Any]]:
         """The stored rows of these runs (one query), by run id; absent runs are left out."""
-        return Q.load_rows(self._conn(), list(run_ids))
+        return sql.load_rows(self._conn(), list(run_ids))
 
     def traced(self, run_ids: Iterable[str]) -> set[str]:
         """Which of these runs have a stored trace (one query)."""
-        return Q.traced(self._conn(), list(run_ids))
+        return sql.traced(self._conn(), list(run_ids))
 
     def load_trace(self, rid: str) -> dict[str, np.ndarray] | None:
         try:
-            return Q.load_trace(self._conn(), rid)
-        except TR.TraceDamaged as exc:
-            raise Q.StoreError(
+            return sql.load_trace(self._conn(), rid)
+        except trace_blobs.TraceDamaged as exc:
+            raise sql.StoreError(
                 f"{self.path}: damaged trace of run {rid} ({exc}); rerun `compare`"
             ) from None
 
@@ -177,10 +174,10 @@ class ResultStore:
         """Drop cached rows of other code versions (never reusable) with their traces. Rows of
         the current version stay, even of experiments this compare did not run."""
         db = self._conn()
-        with Q.transaction(db):
+        with sql.transaction(db):
             dropped = db.execute("DELETE FROM runs WHERE code_version IS NOT ?", (version,))
             if dropped.rowcount:
-                Q.bump(db)
+                sql.bump(db)
         db.execute("PRAGMA wal_checkpoint(TRUNCATE)")
         return dropped.rowcount
 
@@ -192,29 +189,31 @@ class ResultStore:
         try:
             manifest = self.read_manifest()
             if not isinstance(manifest.get("experiments"), list):
-                raise Q.StoreError(
+                raise sql.StoreError(
                     f"{self.path}: damaged (no list of experiments); rerun `compare`"
                 )
-            damage = S.manifest_damage(manifest)
+            damage = schema.manifest_damage(manifest)
             if damage is not None:
-                raise Q.StoreError(f"{self.path}: damaged ({damage}); rerun `compare`")
+                raise sql.StoreError(f"{self.path}: damaged ({damage}); rerun `compare`")
             db = self._conn()
-            absent = frozenset(Q.missing_core(db))  # an older read-only database
-            counts = db.execute(S.violations_sql(absent=absent)).fetchone()
-            for col, n in zip(S.violation_columns(absent), counts, strict=True):
+            absent = frozenset(sql.missing_core(db))  # an older read-only database
+            counts = db.execute(schema.violations_sql(absent=absent)).fetchone()
+            for col, n in zip(schema.violation_columns(absent), counts, strict=True):
                 if n:
-                    raise Q.StoreError(
+                    raise sql.StoreError(
                         f"{self.path}: damaged ({n} runs with {col.name} outside "
                         f"{col.allowed}); rerun `compare`"
                     )
             shown = db.execute("SELECT count(*) FROM report").fetchone()[0]
         except sqlite3.DatabaseError as exc:
-            raise Q.StoreError(f"{self.path}: damaged ({Q.short(exc)}); rerun `compare`") from None
+            raise sql.StoreError(
+                f"{self.path}: damaged ({sql.short(exc)}); rerun `compare`"
+            ) from None
         except ValueError as exc:  # a manifest part that is not JSON
-            raise Q.StoreError(f"{self.path}: damaged manifest ({Q.short(exc)})") from None
+            raise sql.StoreError(f"{self.path}: damaged manifest ({sql.short(exc)})") from None
         expected = (manifest.get("settings") or {}).get("runs")
         if isinstance(expected, int) and shown != expected:
-            raise Q.StoreError(
+            raise sql.StoreError(
                 f"{self.path}: damaged ({shown} report runs, the manifest counts {expected}); "
                 "rerun `compare --resume` to rebuild it from the saved runs"
             )
@@ -231,13 +230,13 @@ class ResultStore:
             for cell in e.get("cells") or ()
             if isinstance(cell, dict) and isinstance(cell.get("trace_run_id"), str)
         ]
-        have = Q.traced(self._conn(), wanted) if wanted else set()
+        have = sql.traced(self._conn(), wanted) if wanted else set()
         lost = [rid for rid in wanted if rid not in have]
-        rows = Q.load_rows(self._conn(), lost) if lost else {}
+        rows = sql.load_rows(self._conn(), lost) if lost else {}
         # a run that failed before its first step (construction, a dead worker) has no trace
         missing = [rid for rid in lost if rows.get(rid, {}).get("status") != "failed"]
         if missing:
-            raise Q.StoreError(
+            raise sql.StoreError(
                 f"{self.path}: {len(missing)} of the {len(wanted)} traces the figures draw are "
                 f"missing (run {missing[0]}, ...); rerun `compare --resume`, which runs them again"
             )
@@ -256,9 +255,9 @@ class ResultStore:
         `run_ids` (the rows' run ids, in order) spares reading every row for its id: a caller
         whose rows are built when read (workbench.study.row_table) passes them."""
         db = self._conn()
-        with Q.transaction(db):
+        with sql.transaction(db):
             self._report_rows(db, rows, run_ids)
-            Q.put_document(db, "manifest", _manifest_parts(manifest))
+            sql.put_document(db, "manifest", _manifest_parts(manifest))
         self._export(db)
 
     def _report_rows(
@@ -268,39 +267,39 @@ class ResultStore:
         stored = {r[0] for r in db.execute("SELECT run_id FROM runs")} if ids else set()
         missing = [rows[i] for i, rid in enumerate(ids) if rid not in stored]
         if missing:
-            Q.save(db, missing, [])
-        Q.set_report(db, ids)
+            sql.save(db, missing, [])
+        sql.set_report(db, ids)
 
     def _export(self, db: sqlite3.Connection) -> None:
-        X.export(db, self.data)
+        export.export(db, self.data)
         db.execute("PRAGMA wal_checkpoint(TRUNCATE)")
 
     def read_runs_table(self) -> Any:
         """The report's runs as a DataFrame (the same table as data/runs.csv)."""
-        return X.frame(self._conn())
+        return export.frame(self._conn())
 
     def read_all_runs(self) -> Any:
         """Every stored run (the whole resume cache) as a DataFrame."""
-        return X.frame(self._conn(), "runs")
+        return export.frame(self._conn(), "runs")
 
     def write_manifest(self, manifest: dict[str, Any]) -> None:
-        with Q.transaction(self._conn()) as db:
-            Q.put_document(db, "manifest", _manifest_parts(manifest))
+        with sql.transaction(self._conn()) as db:
+            sql.put_document(db, "manifest", _manifest_parts(manifest))
 
     def read_manifest(self) -> dict[str, Any]:
-        parts = Q.get_document(self._conn(), "manifest")
+        parts = sql.get_document(self._conn(), "manifest")
         if parts is None:
-            raise Q.StoreError(f"{self.path}: no manifest; run `compare` or `study` first")
+            raise sql.StoreError(f"{self.path}: no manifest; run `compare` or `study` first")
         return {k: json.loads(v) for k, v in parts.items()}
 
     # --- the timing pass (workbench.study.timing) ------------------------------------------------
     def write_timing(self, doc: dict[str, Any]) -> None:
-        with Q.transaction(self._conn()) as db:
-            Q.put_document(db, "timing", _timing_parts(doc))
+        with sql.transaction(self._conn()) as db:
+            sql.put_document(db, "timing", _timing_parts(doc))
 
     def read_timing(self) -> dict[str, Any] | None:
         """The timing document, or None when absent or unreadable."""
-        parts = Q.get_document(self._conn(), "timing")
+        parts = sql.get_document(self._conn(), "timing")
         try:
             doc = {k: json.loads(v) for k, v in (parts or {}).items()}
         except ValueError:
@@ -309,7 +308,7 @@ class ResultStore:
 
     def remove_timing(self) -> None:
         """A compare without the timing pass must not show an older pass's times."""
-        with Q.transaction(self._conn()) as db:
+        with sql.transaction(self._conn()) as db:
             db.execute("DELETE FROM documents WHERE doc = 'timing'")
 
 
@@ -329,7 +328,8 @@ def _timing_parts(doc: dict[str, Any]) -> dict[str, str]:
 
 def _clean_row(row: dict[str, Any]) -> dict[str, Any]:
     return {
-        k: [S.plain(x) for x in v] if isinstance(v, list) else S.plain(v) for k, v in row.items()
+        k: [schema.plain(x) for x in v] if isinstance(v, list) else schema.plain(v)
+        for k, v in row.items()
     }
 
 

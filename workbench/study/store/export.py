@@ -17,8 +17,7 @@ from typing import Any
 
 import numpy as np
 
-from workbench.study.store import schema as S
-from workbench.study.store import sql as Q
+from workbench.study.store import schema, sql
 from workbench.study.store.files import atomic_write_bytes, atomic_write_chunks, atomic_write_text
 
 CHUNK_ROWS = 5000  # rows per piece of the CSV export: its memory does not grow with the runs
@@ -36,23 +35,22 @@ def frames(db: sqlite3.Connection, source: str = "report", chunk: int | None = C
     frame. Yields at least one (possibly empty) frame."""
     import pandas as pd  # here: `run` and `list` start without pandas
 
-    kinds = Q.extras(db)
-    names = (*S.CORE_NAMES, *kinds)
+    kinds = sql.extras(db)
+    names = (*schema.CORE_NAMES, *kinds)
     order = " ORDER BY scenario_digest, spec_key, seed" if source == "runs" else ""
-    absent = set(Q.missing_core(db))  # an older read-only database: those are empty
-    probe = [n for n in names if (n in kinds or n in S.INTEGERS) and n not in absent]
+    absent = set(sql.missing_core(db))  # an older read-only database: those are empty
+    probe = [n for n in names if (n in kinds or n in schema.INTEGERS) and n not in absent]
+    filled_terms = ", ".join(f"count({schema.quote(n)})" for n in probe)
     counts = (
-        db.execute(
-            f"SELECT count(*), {', '.join(f'count({S.quote(n)})' for n in probe)} FROM {source}"
-        ).fetchone()
+        db.execute(f"SELECT count(*), {filled_terms} FROM {source}").fetchone()
         if probe
         else (db.execute(f"SELECT count(*) FROM {source}").fetchone()[0],)
     )
     total, filled = counts[0], dict(zip(probe, counts[1:], strict=True))
     filled.update({n: 0 for n in absent})
     kept = [n for n in names if n not in kinds or filled[n] > 0]  # an empty extra: left out
-    holes = {n for n in S.INTEGERS if n in filled and filled[n] < total}
-    cols = ", ".join(f"NULL AS {S.quote(n)}" if n in absent else S.quote(n) for n in kept)
+    holes = {n for n in schema.INTEGERS if n in filled and filled[n] < total}
+    cols = ", ".join(f"NULL AS {schema.quote(n)}" if n in absent else schema.quote(n) for n in kept)
     cursor = db.execute(f"SELECT {cols} FROM {source}{order}")
     first = True
     while True:
@@ -63,13 +61,13 @@ def frames(db: sqlite3.Connection, source: str = "report", chunk: int | None = C
         columns: dict[str, Any] = {}
         for i, name in enumerate(kept):
             values = [r[i] for r in data]
-            if name in S.FLAGS:
+            if name in schema.FLAGS:
                 columns[name] = [None if v is None else bool(v) for v in values]
             elif name in kinds:
-                columns[name] = [S.decode_extra(kinds[name], v) for v in values]
-            elif name in S.REALS or name in holes:
+                columns[name] = [schema.decode_extra(kinds[name], v) for v in values]
+            elif name in schema.REALS or name in holes:
                 columns[name] = np.array(values, dtype=float)
-            elif name in S.INTEGERS:
+            elif name in schema.INTEGERS:
                 columns[name] = np.array(values, dtype=np.int64)
             else:
                 columns[name] = values
@@ -88,7 +86,7 @@ def export(db: sqlite3.Connection, data: Path) -> None:
     run), as the stamp in `meta` says: revision, and each file's size and time."""
     csv, parquet = data / "runs.csv", data / "runs.parquet"
     with_parquet = has_parquet()
-    rev = Q.revision(db)
+    rev = sql.revision(db)
     row = db.execute("SELECT value FROM meta WHERE key = 'export'").fetchone()
     if row is not None and row[0] == _stamp(rev, csv, parquet if with_parquet else None):
         return
@@ -100,7 +98,7 @@ def export(db: sqlite3.Connection, data: Path) -> None:
         atomic_write_chunks(csv, csv_chunks(db))
         parquet.unlink(missing_ok=True)
     stamp = _stamp(rev, csv, parquet if with_parquet else None)
-    with Q.transaction(db):
+    with sql.transaction(db):
         db.execute("INSERT OR REPLACE INTO meta VALUES ('export', ?)", (stamp,))
 
 

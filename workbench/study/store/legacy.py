@@ -20,7 +20,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from workbench.study.store import schema as S
+from workbench.study.store import schema
 from workbench.study.store.sql import StoreError, short
 
 OLD_NAMES = ("runs", "traces", "manifest.json", "timing.json")
@@ -54,7 +54,7 @@ def read_old_format(data: Path) -> OldFormat:
         manifest = _json_file(manifest_path)
         if not isinstance(manifest, dict) or not isinstance(manifest.get("experiments"), list):
             raise StoreError(f"{manifest_path}: damaged (no list of experiments); rerun `compare`")
-        damage = S.manifest_damage(manifest)
+        damage = schema.manifest_damage(manifest)
         if damage is not None:
             raise StoreError(f"{manifest_path}: damaged ({damage}); rerun `compare`")
         old.manifest = manifest
@@ -83,7 +83,11 @@ def _cached_rows(directory: Path, files: list[Path]) -> dict[str, dict[str, Any]
             row = json.loads(path.read_text(encoding="utf-8"))
         except (OSError, ValueError):
             continue
-        if isinstance(row, dict) and row.get("run_id") == path.stem and S.check_core(row) is None:
+        if (
+            isinstance(row, dict)
+            and row.get("run_id") == path.stem
+            and schema.check_core(row) is None
+        ):
             rows[path.stem] = row
     if directory.is_dir():
         files.append(directory)
@@ -103,7 +107,9 @@ def _table_rows(path: Path, manifest: dict[str, Any] | None) -> list[dict[str, A
     import pandas as pd
 
     try:
-        text = {c.name: str for c in S.CORE if c.sql == "TEXT"}  # a digest of digits stays text
+        text = {
+            c.name: str for c in schema.CORE if c.sql == "TEXT"
+        }  # a digest of digits stays text
         frame = pd.read_csv(path, dtype=text)
     except (OSError, ValueError) as exc:
         raise StoreError(f"{path}: damaged ({short(exc)}); rerun `compare`") from None
@@ -115,7 +121,7 @@ def _table_rows(path: Path, manifest: dict[str, Any] | None) -> list[dict[str, A
     rows = []
     for record in frame.to_dict("records"):
         row = {k: _csv_value(k, v) for k, v in record.items()}
-        why = S.check_core(row)
+        why = schema.check_core(row)
         if why is not None:
             raise StoreError(f"{path}: damaged ({why}); rerun `compare`")
         rows.append(row)
@@ -123,12 +129,12 @@ def _table_rows(path: Path, manifest: dict[str, Any] | None) -> list[dict[str, A
 
 
 def _csv_value(name: str, value: Any) -> Any:
-    value = S.plain(value)
+    value = schema.plain(value)
     if isinstance(value, float) and math.isnan(value):
         return None
-    if name in S.FLAGS and isinstance(value, str):
+    if name in schema.FLAGS and isinstance(value, str):
         return {"True": True, "False": False}.get(value, value)
-    if name in S.INTEGERS and isinstance(value, float) and value.is_integer():
+    if name in schema.INTEGERS and isinstance(value, float) and value.is_integer():
         return int(value)
     return value
 

@@ -20,8 +20,8 @@ from pathlib import Path
 from typing import Any
 
 from workbench.errors import UserError
-from workbench.study.store import schema as S
-from workbench.study.store import traces as TR
+from workbench.study.store import schema
+from workbench.study.store import traces as trace_blobs
 from workbench.study.store.files import TMP_SUFFIX
 from workbench.study.store.space import out_of_space, space_text
 
@@ -54,7 +54,7 @@ def connect(path: Path, *, readonly: bool = False) -> sqlite3.Connection:
             db.execute("PRAGMA synchronous = NORMAL")
         _check_version(db, path)
         if not readonly and not _has_table(db, "trace_velocity"):
-            db.execute(S.VELOCITY_TABLE)  # a database of older code gains it
+            db.execute(schema.VELOCITY_TABLE)  # a database of older code gains it
         if not readonly:
             add_missing_core(db)
     except sqlite3.DatabaseError as exc:
@@ -100,9 +100,9 @@ def _has_table(db: sqlite3.Connection, name: str) -> bool:
 
 
 def create(db: sqlite3.Connection) -> None:
-    for statement in S.TABLES:
+    for statement in schema.TABLES:
         db.execute(statement)
-    db.execute("INSERT INTO meta VALUES ('schema_version', ?)", (str(S.SCHEMA_VERSION),))
+    db.execute("INSERT INTO meta VALUES ('schema_version', ?)", (str(schema.SCHEMA_VERSION),))
     db.execute("INSERT INTO meta VALUES ('revision', '0')")
 
 
@@ -121,10 +121,10 @@ def _check_version(db: sqlite3.Connection, path: Path) -> None:
     if not _has_table(db, "meta"):
         raise StoreError(f"{path}: not a results database (no meta table)")
     row = db.execute("SELECT value FROM meta WHERE key = 'schema_version'").fetchone()
-    if row is None or row[0] != str(S.SCHEMA_VERSION):
+    if row is None or row[0] != str(schema.SCHEMA_VERSION):
         found = "none" if row is None else row[0]
         raise StoreError(
-            f"{path}: schema version {found}, this code reads version {S.SCHEMA_VERSION}; "
+            f"{path}: schema version {found}, this code reads version {schema.SCHEMA_VERSION}; "
             "rerun `compare` or `study` into a new directory"
         )
 
@@ -133,7 +133,7 @@ def missing_core(db: sqlite3.Connection) -> list[str]:
     """The core columns the runs table lacks: added to the schema after the database was
     made (a new metric such as max_err_steady_<axis>)."""
     have = {row[1] for row in db.execute("PRAGMA table_info(runs)")}
-    return [name for name in S.CORE_NAMES if name not in have]
+    return [name for name in schema.CORE_NAMES if name not in have]
 
 
 def add_missing_core(db: sqlite3.Connection) -> None:
@@ -142,7 +142,7 @@ def add_missing_core(db: sqlite3.Connection) -> None:
     for name in missing_core(db):
         with transaction(db):
             if name in missing_core(db):  # another writer may have added it meanwhile
-                db.execute(f"ALTER TABLE runs ADD COLUMN {S.CORE_BY_NAME[name].ddl()}")
+                db.execute(f"ALTER TABLE runs ADD COLUMN {schema.CORE_BY_NAME[name].ddl()}")
 
 
 @contextlib.contextmanager
@@ -167,45 +167,49 @@ def extras(db: sqlite3.Connection) -> dict[str, str]:
 
 def _add_columns(db: sqlite3.Connection, rows: Sequence[dict], known: dict[str, str]) -> None:
     """Add a column for each key no row had before (inside the caller's transaction)."""
-    lower = {name.lower(): name for name in (*S.CORE_NAMES, *known)}
-    seen = {*S.CORE_NAMES, *known}
+    lower = {name.lower(): name for name in (*schema.CORE_NAMES, *known)}
+    seen = {*schema.CORE_NAMES, *known}
     new: dict[str, str | None] = {}
     for row in rows:
         fresh = row.keys() - seen
         for key in (k for k in row if k in fresh):  # in the row's order: a stable table
             if not isinstance(key, str) or not key:
-                raise S.SchemaError(f"run {row.get('run_id')}: column name {key!r}: not a name")
+                raise schema.SchemaError(
+                    f"run {row.get('run_id')}: column name {key!r}: not a name"
+                )
             if key.lower() in lower and lower[key.lower()] != key:
-                raise S.SchemaError(
+                raise schema.SchemaError(
                     f"run {row.get('run_id')}: column {key!r}: clashes with column "
                     f"{lower[key.lower()]!r} (names are compared ignoring case)"
                 )
             lower[key.lower()] = key
             if new.get(key) is None:
-                new[key] = S.extra_kind(row[key])
+                new[key] = schema.extra_kind(row[key])
                 if new[key] is not None:
                     seen.add(key)
     for key, kind in new.items():
         kind = kind or "value"  # only NULLs so far: any value will do
-        db.execute(f"ALTER TABLE runs ADD COLUMN {S.quote(key)} ANY")
+        db.execute(f"ALTER TABLE runs ADD COLUMN {schema.quote(key)} ANY")
         db.execute("INSERT INTO columns VALUES (?, ?, (SELECT count(*) FROM columns))", (key, kind))
         known[key] = kind
 
 
 def _upsert_sql(names: Sequence[str]) -> str:
-    cols = ", ".join(S.quote(n) for n in names)
+    cols = ", ".join(schema.quote(n) for n in names)
     marks = ", ".join("?" * len(names))
-    sets = ", ".join(f"{S.quote(n)} = excluded.{S.quote(n)}" for n in names if n != "run_id")
+    sets = ", ".join(
+        f"{schema.quote(n)} = excluded.{schema.quote(n)}" for n in names if n != "run_id"
+    )
     return f"INSERT INTO runs ({cols}) VALUES ({marks}) ON CONFLICT (run_id) DO UPDATE SET {sets}"
 
 
 def _encode(row: dict[str, Any], extra: dict[str, str]) -> list[Any]:
-    get, plain = row.get, S.plain
-    values = [plain(get(name)) for name in S.CORE_NAMES]
+    get, plain = row.get, schema.plain
+    values = [plain(get(name)) for name in schema.CORE_NAMES]
     rid = str(get("run_id"))
     for name, kind in extra.items():
         v = get(name)
-        values.append(None if v is None else S.encode_extra(name, kind, v, rid))
+        values.append(None if v is None else schema.encode_extra(name, kind, v, rid))
     return values
 
 
@@ -215,26 +219,26 @@ def save(db: sqlite3.Connection, rows: Sequence[dict], traces: Sequence[tuple[st
     _add_columns(db, rows, known)
     try:
         params = [_encode(row, known) for row in rows]
-        db.executemany(_upsert_sql((*S.CORE_NAMES, *known)), params)
+        db.executemany(_upsert_sql((*schema.CORE_NAMES, *known)), params)
     except (sqlite3.IntegrityError, OverflowError, sqlite3.ProgrammingError) as exc:
-        raise S.SchemaError(_explain(rows, exc)) from None
+        raise schema.SchemaError(_explain(rows, exc)) from None
     if rows or traces:
         bump(db)
     if traces:
-        marks = ", ".join("?" * len(TR.COLUMNS))
+        marks = ", ".join("?" * len(trace_blobs.COLUMNS))
         db.executemany(
             f"INSERT OR REPLACE INTO traces VALUES ({marks})",
-            [TR.trace_row(rid, trace) for rid, trace in traces],
+            [trace_blobs.trace_row(rid, trace) for rid, trace in traces],
         )
         db.executemany(
             "INSERT OR REPLACE INTO trace_velocity VALUES (?, ?)",
-            [TR.velocity_row(rid, t) for rid, t in traces if len(t.get("nu", ()))],
+            [trace_blobs.velocity_row(rid, t) for rid, t in traces if len(t.get("nu", ()))],
         )
 
 
 def _explain(rows: Sequence[dict], exc: BaseException) -> str:
     for row in rows:
-        why = S.check_core(row)
+        why = schema.check_core(row)
         if why is not None:
             return f"results database refuses {why}"
     return f"results database refuses a row ({short(exc)})"
@@ -244,11 +248,11 @@ def decode(names: Sequence[str], kinds: dict[str, str], values: Sequence[Any]) -
     """A stored row as the engine wrote it (flags as bools; extra columns only where set)."""
     row: dict[str, Any] = {}
     for name, value in zip(names, values, strict=True):
-        if name in S.FLAGS:
+        if name in schema.FLAGS:
             row[name] = None if value is None else bool(value)
         elif name in kinds:
             if value is not None:
-                row[name] = S.decode_extra(kinds[name], value)
+                row[name] = schema.decode_extra(kinds[name], value)
         else:
             row[name] = value
     return row
@@ -256,8 +260,8 @@ def decode(names: Sequence[str], kinds: dict[str, str], values: Sequence[Any]) -
 
 def load_rows(db: sqlite3.Connection, run_ids: Sequence[str]) -> dict[str, dict[str, Any]]:
     kinds = extras(db)
-    names = (*S.CORE_NAMES, *kinds)
-    cols = ", ".join(S.quote(n) for n in names)
+    names = (*schema.CORE_NAMES, *kinds)
+    cols = ", ".join(schema.quote(n) for n in names)
     sql = f"SELECT {cols} FROM runs WHERE run_id IN (SELECT value FROM json_each(?))"
     out = {}
     for values in db.execute(sql, (json.dumps(list(run_ids)),)):
@@ -272,15 +276,15 @@ def traced(db: sqlite3.Connection, run_ids: Sequence[str]) -> set[str]:
 
 
 def load_trace(db: sqlite3.Connection, rid: str) -> dict[str, Any] | None:
-    cols = ", ".join(TR.COLUMNS)
+    cols = ", ".join(trace_blobs.COLUMNS)
     row = db.execute(f"SELECT {cols} FROM traces WHERE run_id = ?", (rid,)).fetchone()
     if row is None:
         return None
-    trace = TR.trace_from_row(row)
+    trace = trace_blobs.trace_from_row(row)
     if _has_table(db, "trace_velocity"):
         nu = db.execute("SELECT nu FROM trace_velocity WHERE run_id = ?", (rid,)).fetchone()
         if nu is not None:
-            trace["nu"] = TR.velocity_from_blob(nu[0])
+            trace["nu"] = trace_blobs.velocity_from_blob(nu[0])
     return trace
 
 
@@ -298,7 +302,7 @@ def set_report(db: sqlite3.Connection, run_ids: Sequence[str]) -> None:
         db.executemany("INSERT OR IGNORE INTO report_runs VALUES (?)", [(r,) for r in run_ids])
     except sqlite3.IntegrityError:
         missing = set(run_ids) - set(load_rows(db, run_ids))
-        raise S.SchemaError(
+        raise schema.SchemaError(
             f"results database: the report names {len(missing)} runs that are not stored "
             f"(e.g. {sorted(missing)[0]})"
         ) from None
