@@ -25,7 +25,7 @@ from workbench.cli.run_flags import (
 from workbench.study.api import default_out, execute_study, load_study
 from workbench.study.engine import RunsInterrupted, all_failed
 from workbench.study.results import StoreError
-from workbench.study.studyfile import MAX_SEEDS
+from workbench.study.studyfile import MAX_SEEDS, read_study_toml
 
 
 def configure(parser: argparse.ArgumentParser) -> None:
@@ -44,7 +44,7 @@ def execute(args: argparse.Namespace) -> int:
     from workbench.study.search.api import is_search
 
     start = time.perf_counter()
-    if is_search(args.file) and fit_file.is_fit(fit_file.read_toml(args.file)):
+    if is_search(args.file) and fit_file.is_fit(read_study_toml(args.file)):
         return execute_fit(args, start)  # [search] use = "fit": the paper's readings
     if is_search(args.file):  # a [search] table: tune or stress (docs/search.md)
         from workbench.cli import search

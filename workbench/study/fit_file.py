@@ -23,7 +23,6 @@ from __future__ import annotations
 
 import re
 import tempfile
-import tomllib
 from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
@@ -34,7 +33,7 @@ from workbench.study.fit import FitError, FitRequest, check_table, fit_space
 from workbench.study.fit_run import FitRun, run_passes
 from workbench.study.outdir import Owner
 from workbench.study.settings import RunSettings, run_settings
-from workbench.study.studyfile import MAX_SEEDS, StudyError, parse_seeds
+from workbench.study.studyfile import MAX_SEEDS, StudyError, parse_seeds, read_study_toml
 
 USE = "fit"
 TOP = ("title", "description", "search")
@@ -69,19 +68,9 @@ def is_fit(data: Any) -> bool:
     return isinstance(search, dict) and search.get("use") == USE
 
 
-def read_toml(path: str | Path) -> dict[str, Any]:
-    path = Path(path)
-    try:
-        return tomllib.loads(path.read_text())
-    except FileNotFoundError:
-        raise StudyError(f"study file {str(path)!r}: not found") from None
-    except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
-        raise StudyError(f"{path.name}: not valid TOML ({exc})") from None
-
-
 def load_fit_file(path: str | Path) -> FitFile:
     path = Path(path)
-    return parse_fit(read_toml(path), path)
+    return parse_fit(read_study_toml(path), path)
 
 
 def parse_fit(data: dict[str, Any], path: Path) -> FitFile:

@@ -86,18 +86,22 @@ __all__ = [
 def load_study_file(path: str | Path) -> StudyFile:
     """Read and validate a study file; every value of every sweep is built once here."""
     path = Path(path)
-    where = path.name
+    return parse_study(read_study_toml(path), path)
+
+
+def read_study_toml(path: str | Path) -> dict[str, Any]:
+    """A study file's TOML (a plain study, a search or a fit), or one line saying why not."""
+    path = Path(path)
     if path.is_dir():
         raise StudyError(f"study file {str(path)!r}: is a directory, expected a .toml file")
     try:
-        data = tomllib.loads(path.read_text())
+        return tomllib.loads(path.read_text())
     except FileNotFoundError:
         raise StudyError(f"study file {str(path)!r}: not found") from None
     except OSError as exc:
         raise StudyError(f"study file {str(path)!r}: cannot be read ({exc.strerror})") from None
     except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
-        raise StudyError(f"{where}: not valid TOML ({exc})") from None
-    return parse_study(data, path)
+        raise StudyError(f"{path.name}: not valid TOML ({exc})") from None
 
 
 def parse_study(data: dict[str, Any], path: Path) -> StudyFile:

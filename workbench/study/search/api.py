@@ -22,10 +22,9 @@ from workbench.study.search.searchfile import (
     has_search,
     load_search_file,
     parse_search,
-    read_toml,
 )
 from workbench.study.settings import run_settings
-from workbench.study.studyfile import MAX_SEEDS, StudyError
+from workbench.study.studyfile import MAX_SEEDS, StudyError, read_study_toml
 
 if TYPE_CHECKING:
     import pandas as pd
@@ -43,7 +42,7 @@ def is_search(source: Any) -> bool:
     if isinstance(source, dict):
         return has_search(source)
     path = Path(source)
-    return path.is_file() and path.suffix == ".toml" and has_search(read_toml(path))
+    return path.is_file() and path.suffix == ".toml" and has_search(read_study_toml(path))
 
 
 def load_search(source: str | Path | dict[str, Any] | SearchFile) -> SearchFile:

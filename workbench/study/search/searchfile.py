@@ -24,7 +24,6 @@ allowed; every end of every range is built and validated before a run.
 
 from __future__ import annotations
 
-import tomllib
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -42,7 +41,14 @@ from workbench.study.search.space import (
     scenario_data_at,
     split_point,
 )
-from workbench.study.studyfile import MAX_SEEDS, StudyError, StudyFile, parse_seeds, parse_study
+from workbench.study.studyfile import (
+    MAX_SEEDS,
+    StudyError,
+    StudyFile,
+    parse_seeds,
+    parse_study,
+    read_study_toml,
+)
 from workbench.study.studyfile_controllers import check_controller
 from workbench.study.studyfile_scenarios import build_scenario
 from workbench.study.sweeps import check_scenario_field
@@ -111,19 +117,9 @@ def has_search(data: dict[str, Any]) -> bool:
     return isinstance(data, dict) and "search" in data
 
 
-def read_toml(path: str | Path) -> dict[str, Any]:
-    path = Path(path)
-    try:
-        return tomllib.loads(path.read_text())
-    except FileNotFoundError:
-        raise StudyError(f"study file {str(path)!r}: not found") from None
-    except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
-        raise StudyError(f"{path.name}: not valid TOML ({exc})") from None
-
-
 def load_search_file(path: str | Path) -> SearchFile:
     path = Path(path)
-    return parse_search(read_toml(path), path)
+    return parse_search(read_study_toml(path), path)
 
 
 def parse_search(data: dict[str, Any], path: Path) -> SearchFile:
