@@ -65,7 +65,9 @@ def test_a_study_on_dask_gives_the_rows_of_local_processes(tmp_path: Path) -> No
                   + ["--scheduler", cluster.scheduler_address])  # fmt: skip
     assert rc == 0
     a, b = _runs(local), _runs(dask)
-    assert len(a) == 2 * 2 * 5 * 20 and set(a["status"]) == {"ok"}
+    ours = a[a["controller"] != "zero_force"]  # the hidden reference runs its first 5 seeds
+    assert len(ours) == 2 * 2 * 5 * 20 and set(a["status"]) == {"ok"}
+    assert len(a) - len(ours) == 2 * 5 * 5  # once per scenario and sweep point
     assert "rms_steady_x" in a.columns and "effort" in a.columns
     pd.testing.assert_frame_equal(a, b, check_exact=True)
 
