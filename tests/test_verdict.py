@@ -14,6 +14,7 @@ import pandas as pd
 import pytest
 from scipy import stats
 
+from tests.helpers.study_files import SMALL
 from workbench.cli.main import main
 from workbench.report import intervals
 from workbench.report import verdict as vd
@@ -47,23 +48,7 @@ name = "tdc"
 """
 
 # 4 s of case 1: TDC and EnKF-TDE cannot be told apart in so short a run
-SHORT = """
-title = "short"
-seeds = 3
-baseline = "TDC"
-[[scenario]]
-label = "case 1"
-base = "paper-case1"
-duration = 4.0
-steady_start = 2.0
-[[controller]]
-label = "TDC"
-name = "tdc"
-[[controller]]
-label = "EnKF"
-name = "enkf_tde"
-estimator_options = { n_ensemble = 20 }
-"""
+SHORT = SMALL.replace('title = "small"', 'title = "short"')
 
 
 class Blocks(HTMLParser):

@@ -192,6 +192,13 @@ def load_file_class(path_text: str, cls_name: str, shown: str = "") -> type:
     return cls
 
 
+def file_module_name(path: Path, prefix: str) -> str:
+    """A user file's module name: a hash of its path and content, the same in every process."""
+    digest = hashlib.sha256(str(path).encode() + b"\0" + path.read_bytes()).hexdigest()[:16]
+    stem = re.sub(r"\W", "_", path.stem)
+    return f"{prefix}_{stem}_{digest}"
+
+
 def load_file_module(path_text: str, shown: str = "") -> Any:
     """Execute a Python file as a module, once per process for the same path and content.
 
@@ -203,10 +210,7 @@ def load_file_module(path_text: str, shown: str = "") -> Any:
     if not path.is_file():
         raise ControllerError(f"--controller {path_text!r}: file not found")
     resolved = path.resolve()
-    data = resolved.read_bytes()
-    digest = hashlib.sha256(str(resolved).encode() + b"\0" + data).hexdigest()[:16]
-    stem = re.sub(r"\W", "_", path.stem)
-    mod_name = f"_auv_controller_{stem}_{digest}"
+    mod_name = file_module_name(resolved, "_auv_controller")
     if mod_name in sys.modules:
         return sys.modules[mod_name]
     spec = importlib.util.spec_from_file_location(mod_name, resolved)

@@ -25,7 +25,6 @@ or, from an installed distribution, by its name in the entry point group
 
 from __future__ import annotations
 
-import hashlib
 import importlib.metadata
 import importlib.util
 import math
@@ -37,6 +36,7 @@ from pathlib import Path
 from typing import Any
 
 from workbench.errors import UserError
+from workbench.sim.controller_loading import file_module_name
 from workbench.sim.metric_defs import DEFAULT_SETTLING_BAND, SETTLING_BANDS, band_name
 
 AXES = ("x", "y", "z")
@@ -255,19 +255,16 @@ def _load_file(file: str, spec: str) -> Any:
     path = Path(file)
     if not path.is_file():
         raise UserError(f"metric {spec!r}: file not found ({file})")
-    data = path.read_bytes()
-    digest = hashlib.sha256(str(path).encode() + b"\0" + data).hexdigest()[:16]
-    stem = re.sub(r"\W", "_", path.stem)
-    mod_name = f"_auv_metric_{stem}_{digest}"
+    mod_name = file_module_name(path, "_auv_metric")
     if mod_name in sys.modules:
         return sys.modules[mod_name]
-    spec = importlib.util.spec_from_file_location(mod_name, path)
-    if spec is None or spec.loader is None:
+    found = importlib.util.spec_from_file_location(mod_name, path)
+    if found is None or found.loader is None:
         raise UserError(f"metric {spec!r}: cannot be loaded as a Python module")
-    module = importlib.util.module_from_spec(spec)
+    module = importlib.util.module_from_spec(found)
     sys.modules[mod_name] = module
     try:
-        spec.loader.exec_module(module)
+        found.loader.exec_module(module)
     except Exception as exc:  # noqa: BLE001 - the user's file, reported in one line
         del sys.modules[mod_name]
         raise UserError(f"metric {spec!r}: import failed: {type(exc).__name__}: {exc}") from None
