@@ -62,5 +62,6 @@ def test_bench_scale_section_times_a_big_study_and_checks_dask_rows(tmp_path):
     assert scale["runs"] == scale["cells"] * scale["seeds"] > scale["small_runs"]
     assert scale["wall_s"] > 0 and scale["peak_rss_mb"] > 0
     assert scale["dask"]["identical"] is True
-    assert scale["dask"]["rows_compared"] == scale["runs"]
+    assert scale["dask"]["study_rows"] == scale["runs"]  # the reference's rows counted apart
+    assert scale["dask"]["rows_compared"] > scale["runs"]
     assert "A big study" in (tmp_path / "bench.md").read_text()

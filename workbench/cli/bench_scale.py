@@ -106,7 +106,8 @@ def bench_scale(quick: bool = False) -> dict[str, Any]:
         dask = _dask(tmp / f"scale{cells}.toml", tmp / "dask", tmp)
         if "error" not in dask:
             a, b = _rows(tmp / f"out{cells}"), _rows(tmp / "dask")
-            dask["rows_compared"] = len(a)
+            dask["rows_compared"] = len(a)  # the study's runs and its hidden zero-force reference
+            dask["study_rows"] = int((a["controller"] != "zero_force").sum())
             dask["identical"] = bool(a.shape == b.shape and a.equals(b))
         result["dask"] = dask
     return result
@@ -114,8 +115,8 @@ def bench_scale(quick: bool = False) -> dict[str, Any]:
 
 def scale_targets(scale: dict[str, Any]) -> list[tuple[str, float | None, float]]:
     """(target, measured, limit); the Dask row is 1 when its rows equal the local ones."""
-    out = [(f"study of {scale['runs']} 5-s TDC runs, whole command (s)", scale["wall_s"],
-            TARGET_S)]  # fmt: skip
+    runs = f"{scale['runs']} {scale['run_duration_s']:g}-s TDC runs"
+    out = [(f"study of {runs}, whole command (s)", scale["wall_s"], TARGET_S)]
     dask = scale.get("dask", {})
     if "identical" in dask:
         name = f"Dask rows differing from local, {dask['rows_compared']} runs (0 = identical)"
@@ -131,8 +132,9 @@ def scale_markdown(scale: dict[str, Any]) -> list[str]:
         same = "identical rows" if dask.get("identical") else "rows DIFFER"
         dask_text = (
             f"The same study on a local Dask cluster (scheduler + 2 worker processes): "
-            f"{dask['wall_s']:.1f} s, {same} ({dask['rows_compared']} runs, every column but "
-            "the wall-clock ones)."
+            f"{dask['wall_s']:.1f} s, {same} ({dask['rows_compared']} runs: the study's "
+            f"{dask['study_rows']} and its zero-force reference's; every column but the "
+            "wall-clock ones)."
         )
     return [
         "",
