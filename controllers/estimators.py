@@ -133,7 +133,9 @@ class EnKFEstimator:
         self.first = True
         self.gains = []
         self._block: tuple[np.ndarray, ...] | None = None
-        self._rows: list[list[float]] = []  # per step: mean_q, mean_r, gain (row-major)
+        self._rows: list[list[float]] | None = []  # per step: mean_q, mean_r, gain (row-major)
+        self._stack = np.empty((0, 15))  # the same rows as an array (`gain_row`)
+        self._n_rows = 0
         self._pos = 0
         self._ahead: np.ndarray | None = None  # normals of the next stack, (gain_steps, 2, N, 3)
         self._spare: np.ndarray | None = None  # the buffer the current stack was computed from
@@ -144,7 +146,7 @@ class EnKFEstimator:
         self._tde = self.options.forecast == "tde"  # the common case of the plain-float step
         self._reference = self.options.implementation == "reference"
         self._fast = self.options.implementation == "fast"
-        self._plain_end = 0  # the first step decides (`_plain_until`)
+        self._plain_end = self._row_end = 0  # the first step decides (`_plain_until`)
         if self.options.implementation == "fast":
             self._next_block()  # the first stack's draws now: no step pays for a whole stack
 
@@ -208,14 +210,46 @@ class EnKFEstimator:
     @record_gains.setter
     def record_gains(self, value: bool) -> None:
         self._record_gains = value
-        self._plain_end = 0  # the next step decides again
+        self._plain_end = self._row_end = 0  # the next step decides again
 
     def _plain_until(self) -> int:
         """The row up to which a step is the common case: after the first step of the fast
         implementation, the `tde` forecast, no gains recorded, within the current stack (the
         next stack's normals drawn one per step into `_ahead_steps`); 0 when never."""
         plain = self._fast and self._tde and not self.first and not self._record_gains
-        return len(self._rows) if plain else 0
+        if not plain:
+            return 0
+        self._row_list()
+        return self._n_rows
+
+    def _row_list(self) -> list[list[float]]:
+        """The current stack's rows as plain floats, made when a step first needs them: a law
+        that applies the update compiled (`gain_row`) reads the array and never pays for it."""
+        if self._rows is None:
+            self._rows = self._stack.tolist()
+        return self._rows
+
+    def gain_row(self) -> tuple[np.ndarray, int] | None:
+        """This step for a law that applies the update itself, compiled (controllers.tdc_kernel):
+        (rows, i) with row i = this step's mean_q, mean_r and gain (row-major), i = -1 on the
+        first step (v_hat(0) = 0), after the same draws as `update_floats`; None when the step is
+        not the common case (the fast implementation, the `tde` forecast, no gains recorded),
+        and then nothing is drawn. The law computes v_hat = f + K (z + mean_r - f), f =
+        prediction + mean_q, as `update_floats` does, and keeps it: with the `tde` forecast the
+        filter never reads its previous estimate."""
+        i = self._pos
+        if i < self._row_end:  # the common case (see `_plain_until`): nothing to decide
+            self._pos = i + 1
+            self._draw(out=self._ahead_steps[i])  # in stream order: the next stack's row i
+            return self._stack, i
+        if not (self._fast and self._tde) or self._record_gains:
+            return None
+        if self.first:
+            self.first = False
+            return self._stack, -1
+        i = self._next_index()
+        self._row_end = self._n_rows
+        return self._stack, i
 
     def _update_floats_general(self, z, prediction, oracle_v_prev) -> list[float]:
         if self.first or self._reference:
@@ -227,7 +261,8 @@ class EnKFEstimator:
             b = _base_floats(self.options.forecast, prediction, prev, oracle_v_prev)
         i = self._next_index()
         # this step's mean draws and gain, row-major
-        q0, q1, q2, r0, r1, r2, k00, k01, k02, k10, k11, k12, k20, k21, k22 = self._rows[i]
+        row = self._row_list()[i]
+        q0, q1, q2, r0, r1, r2, k00, k01, k02, k10, k11, k12, k20, k21, k22 = row
         f0, f1, f2 = b[0] + q0, b[1] + q1, b[2] + q2
         i0, i1, i2 = z[0] + r0 - f0, z[1] + r1 - f1, z[2] + r2 - f2
         v = [
@@ -277,7 +312,7 @@ class EnKFEstimator:
 
     def _next_index(self) -> int:
         """This step's row in the current stack; draws one step of the next stack's normals."""
-        if self._pos == len(self._rows):
+        if self._pos == self._n_rows:
             self._next_block()
         i = self._pos
         self._pos += 1
@@ -294,8 +329,9 @@ class EnKFEstimator:
             gain = self._gain(cov * self._sq_outer)
             self._block = (mean_q, mean_r, gain)
             # plain floats, one list per step: a step unpacks its row without a numpy call
-            self._rows = np.concatenate([mean_q, mean_r, gain.reshape(-1, 9)], axis=1).tolist()
-            self._pos = 0
+            self._stack = np.concatenate([mean_q, mean_r, gain.reshape(-1, 9)], axis=1)
+            self._rows, self._n_rows = self._stack.tolist(), len(self._stack)
+            self._pos = self._plain_end = self._row_end = 0
             return
         from controllers.enkf_kernel import ROW, stack_rows  # loaded at construction
 
@@ -315,8 +351,9 @@ class EnKFEstimator:
         out = np.empty((b, ROW))  # a fresh one: recorded gains are views of it
         stack_rows(draws, self.sq, self.sr, self._r, self._exact, out)
         self._block = (out[:, 0:3], out[:, 3:6], out[:, 6:].reshape(-1, 3, 3))
-        self._rows = out.tolist()
-        self._pos = 0
+        # plain floats only when a step reads them (`_row_list`); the stack is never edited
+        self._stack, self._rows, self._n_rows = out, None, b
+        self._pos = self._plain_end = self._row_end = 0
 
     def _drawn_statistics(self, b: int, n: int) -> tuple[np.ndarray, np.ndarray]:
         """Draw the filter's only inputs directly, from their exact joint law.

@@ -76,6 +76,16 @@ class TDCController(BatchMixin):
         self.needs_oracle = getattr(self.estimator, "needs_oracle", False)
         self.needs_nominal_model = getattr(self.estimator, "needs_nominal_model", False)
         self.dead_reckoning = DeadReckoning()
+        # an estimator that hands its step's gain row to the law (the EnKF): the law and the
+        # filter's update run as one compiled step (controllers.tdc_kernel), loaded now, at
+        # construction, off the run's reset; the plain-float path stays for every other step
+        self._gain_row = getattr(self.estimator, "gain_row", None)
+        self._kernel = None
+        if self._gain_row is not None and self.options.implementation != "reference":
+            from controllers import tdc_kernel
+
+            tdc_kernel.load()
+            self._kernel, self._kernel_views = tdc_kernel.step, tdc_kernel.views
 
     def reset(self, ctx: ControlContext) -> None:
         self.T = ctx.T
@@ -92,8 +102,23 @@ class TDCController(BatchMixin):
         self._v_hat = np.zeros(3)
         self._fast = self.options.implementation != "reference"
         self._fs = _FloatState.start(ctx, self.options.reading == "acceleration")
+        compiled = self._fast and self._fs.acceleration and self._observe_command is None
+        self._compiled = compiled and self._kernel is not None
+        self._st: np.ndarray | None = None  # the compiled step's state while it holds it
 
     def step(self, obs: Observation) -> np.ndarray:
+        if self._compiled:  # the estimator's update and the law as one compiled call
+            z, r, w, a = obs.z, obs.eta_r, obs.v_r, obs.a_r
+            nd = np.ndarray  # it takes the runner's arrays as they come
+            if z.__class__ is nd and r.__class__ is nd and w.__class__ is nd and a.__class__ is nd:
+                got = self._gain_row() if obs.eta_fix is None else None
+                if got is not None:  # (the same operations as `_step_fast`, so the same numbers)
+                    st = self._st
+                    if st is None:
+                        st = self._st = self._fs.array()
+                        self._views = self._kernel_views(st)
+                    self._kernel(z, r, w, a, st, *got)
+                    return self._views[0].copy()
         if self._fast:
             return self._step_fast(obs)
         return self._step_reference(obs)
@@ -124,6 +149,9 @@ class TDCController(BatchMixin):
         into locals, and the clip written out as the builtins min(max(x, -lim), lim) compare
         (max keeps its first argument unless the second is greater; min unless less), so
         every operation, NaN included, is the reference's in the reference's order."""
+        if self._st is not None:  # the compiled step held the state until now
+            self._fs.take(self._st)
+            self._st = None
         f = self._fs
         v = self._update_floats(obs.z.tolist(), f.prediction, obs.oracle_v_prev)
         v0, v1, v2 = v
@@ -166,6 +194,9 @@ class TDCController(BatchMixin):
         return np.array(tau)
 
     def estimate(self) -> tuple[np.ndarray, np.ndarray]:
+        if self._st is not None:  # fresh lists: the caller may keep them
+            _, eta_hat, v_hat = self._views
+            return eta_hat.tolist(), v_hat.tolist()
         if self._fast:
             return self._fs.estimate
         return self._eta_hat, self._v_hat
@@ -194,3 +225,15 @@ class _FloatState:
             *(-limit).tolist(), *limit.tolist(),
         )  # fmt: skip
         return cls(constants=constants, acceleration=acceleration)
+
+    def array(self) -> np.ndarray:
+        """The state as controllers.tdc_kernel lays it out."""
+        carried = (self.tau_prev, self.v_prev, self.prediction, self.eta_hat, self.last_step)
+        estimate = (0.0, 0.0, 0.0)  # the step's own (written by it)
+        return np.array([*self.constants, *(x for p in (*carried, estimate) for x in p)], float)
+
+    def take(self, st: np.ndarray) -> None:
+        """The state back from controllers.tdc_kernel's layout (`array`)."""
+        carried = st[len(self.constants) :].tolist()
+        self.tau_prev, self.v_prev, self.prediction = carried[0:3], carried[3:6], carried[6:9]
+        self.eta_hat, self.last_step = carried[9:12], carried[12:15]
