@@ -15,8 +15,8 @@ from __future__ import annotations
 import numba
 import numpy as np
 
-# the state vector `st`: the run's constants, then what the law carries between steps
-CONSTANTS = 16  # cos psi_c, sin psi_c, T, M_RB / T, Kp (3), Kd (3), -tau_max (3), tau_max (3)
+# the state vector `st`: the run's constants at 0..15 (cos psi_c, sin psi_c, T, M_RB / T, Kp (3),
+# Kd (3), -tau_max (3), tau_max (3)), then what the law carries between steps
 TAU, V_PREV, PREDICTION, ETA_HAT, LAST_STEP = 16, 19, 22, 25, 28
 ESTIMATE = 31  # the step's eta_hat (before dead reckoning); its v_hat is V_PREV after it
 SIZE = 34

@@ -96,3 +96,41 @@ def test_a_seed_batched_equals_it_alone_bit_for_bit() -> None:
         alone = run(sc, EnKFTDEController(), seed)
         for name in ("v_hat", "eta_hat", "eta", "nu", "tau"):
             np.testing.assert_array_equal(getattr(trace, name), getattr(alone, name), name)
+
+
+class _Switching:
+    """EnKF-TDE whose filter records its gains over steps 50..119 (those steps leave the
+    compiled step for the plain-float one) and whose runs see a position fix at step 200
+    (likewise), so the law hands its state between the two paths mid-stack."""
+
+    name = "switching"
+
+    def __init__(self, compiled: bool) -> None:
+        self.inner = EnKFTDEController(estimator_options={"gain_steps": 16})
+        if not compiled:
+            self.inner._kernel = None  # the plain-float path throughout
+
+    def reset(self, ctx) -> None:
+        self.inner.reset(ctx)
+
+    def step(self, obs):
+        if obs.k in (50, 120):
+            self.inner.estimator.record_gains = obs.k == 50
+        if obs.k == 200:
+            obs = obs._replace(eta_fix=np.asarray(self.inner.estimate()[0]) + 0.01)
+        return self.inner.step(obs)
+
+    def estimate(self):
+        return self.inner.estimate()
+
+
+def test_the_compiled_step_hands_over_to_the_plain_float_one_bit_for_bit() -> None:
+    """The filter's update and the law as one compiled call (controllers.tdc_kernel) give the
+    plain-float path's numbers bit for bit, switching back and forth between them mid-run."""
+    sc = short("paper-case2", 3.0)
+    compiled = _Switching(True)
+    a = run(sc, compiled, 2)
+    b = run(sc, _Switching(False), 2)
+    assert compiled.inner._compiled and compiled.inner.estimator.gains  # both paths were taken
+    for name in ("v_hat", "eta_hat", "eta", "nu", "tau"):
+        np.testing.assert_array_equal(getattr(a, name), getattr(b, name), name)

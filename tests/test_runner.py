@@ -45,6 +45,7 @@ def test_zero_order_hold(monkeypatch, T):
         return step_core.advance(settings, plant, cmd, *rest)
 
     monkeypatch.setattr(runner_module, "advance", recording_advance)
+    monkeypatch.setattr(runner_module, "compiled_world", lambda *a: None)  # the one recorded
     scenario = builtin_scenario("paper-case1").with_(T=T, duration=2.0, steady_start=1.0)
     trace = run(scenario, Wobble(), seed=1)
     n = scenario.n_steps
@@ -58,6 +59,34 @@ def test_zero_order_hold(monkeypatch, T):
         for _ in range(int(round(T / 0.01))):
             plant.advance(trace.tau[k], 1)
         np.testing.assert_allclose(plant.eta, trace.eta[k + 1], rtol=0, atol=1e-12)
+
+
+@pytest.mark.parametrize(
+    "case, changes",
+    [
+        ("paper-case1", {}),
+        ("paper-case2", {"process_noise": "velocity", "tau_max": 60.0}),
+        ("paper-case3", {"process_noise": "force", "T": 0.05}),
+        ("paper-case1", {"position": "one_step", "position_sigma": 0.1, "divergence_bound": 0.3}),
+    ],
+)
+def test_the_compiled_world_step_is_the_interpreted_one_bit_for_bit(monkeypatch, case, changes):
+    """Where numba is loaded the runner steps the world compiled (workbench.sim.serial_kernel);
+    every logged number is the interpreted step's, to the last bit, and so is a divergence."""
+    import numba  # noqa: F401 - loaded, as a compiled controller loads it
+
+    from controllers.enkf_tde import EnKFTDEController
+
+    scenario = builtin_scenario(case).with_(duration=3.0, steady_start=1.0, **changes)
+    for make in (EnKFTDEController, Wobble):
+        compiled = run(scenario, make(), seed=4)
+        with monkeypatch.context() as m:
+            m.setattr(runner_module, "compiled_world", lambda *a: None)
+            interpreted = run(scenario, make(), seed=4)
+        assert (compiled.status, compiled.fail_step) == (interpreted.status, interpreted.fail_step)
+        for name in ("eta", "nu", "tau", "z", "eta_hat", "v_hat"):
+            a, b = getattr(compiled, name), getattr(interpreted, name)
+            assert a.shape == b.shape and np.array_equal(a, b, equal_nan=True), name
 
 
 def test_same_seed_same_trace_bit_for_bit():

@@ -34,6 +34,7 @@ from __future__ import annotations
 import contextlib
 import gc
 import math
+import sys
 import time
 
 import numpy as np
@@ -107,7 +108,8 @@ def run(
     pos_list = pos_r.tolist()
     world = World.of(scenario)
     # process noise, current (body frame) and measurement noise per step, as lists of 3 floats
-    proc_rows, cur_rows, meas_rows = SeedNoise(world, [rngs], chunk=n).lists()
+    noise = SeedNoise(world, [rngs], chunk=n)
+    proc_rows, cur_rows, meas_rows = noise.lists()
     settings = world.settings(1)
     vehicle = lane_vehicle(scenario)
     if vehicle.has_yaw:  # the 4-DOF plant holds its own state
@@ -119,6 +121,11 @@ def run(
     idle = (False, False, False)
     start_world(advance, settings, NO_PLANT, cur_rows[0], meas_rows[0], pos_list[0], ZERO3, idle,
                 vel, tnet, moved, pos, nu, z_next)  # fmt: skip
+    at_start = (pos, nu, z_next, vel, tnet, moved)
+    compiled = None if vehicle.has_yaw else compiled_world(noise, settings, plant, at_start)
+    if compiled is not None:  # the world's step compiled: it writes whole-run arrays by index
+        world_step, sf, plant2d, noise9, buf, log, eta_v, nu_v, z_v = compiled
+        pos, nu, z_next = eta_v[0], nu_v[0], z_v[0]
     # logs are Python lists of rows (an append is far cheaper than a numpy row assignment)
     eta_log: list = [pos]
     nu_log: list = [nu]
@@ -228,6 +235,7 @@ def run(
                     cmd = f"step returned a non-finite command {cmd}"
             else:
                 cmd = command_floats(tau)
+                tau = np.array(cmd) if cmd.__class__ is list else tau
             if cmd.__class__ is str:
                 status, reason, fail_step = "failed", cmd, k
                 break
@@ -248,15 +256,21 @@ def run(
                     status, fail_step, tb_text = "failed", k, traceback_text(exc)
                     reason = raised("estimate()", exc, controller)
                     break
-            # the true world's step (step_core.advance), logged as fresh lists
+            # the true world's step (step_core.advance), logged as fresh lists or rows
             prev_nu = nu
-            pos_next, nu, z_next = [0.0, 0.0, 0.0], [0.0, 0.0, 0.0], [0.0, 0.0, 0.0]
-            outside = step_world(
-                settings, plant, cmd, proc_rows[k], cur_rows[k], cur_rows[k + 1],
-                meas_rows[k + 1], pos_list[k + 1], RUNNING, pos, vel, tnet, moved,
-                pos_next, nu, z_next,
-            )  # fmt: skip
-            pos = pos_next
+            if compiled is not None:  # (a command array of another layout: a copy)
+                if not (tau.flags.c_contiguous and tau.flags.writeable):
+                    tau = np.array(cmd)
+                outside = world_step(sf, plant2d, tau, noise9, pos_r, k, buf, log)
+                pos, nu, z_next = eta_v[k + 1], nu_v[k + 1], z_v[k + 1]
+            else:
+                pos_next, nu, z_next = [0.0, 0.0, 0.0], [0.0, 0.0, 0.0], [0.0, 0.0, 0.0]
+                outside = step_world(
+                    settings, plant, cmd, proc_rows[k], cur_rows[k], cur_rows[k + 1],
+                    meas_rows[k + 1], pos_list[k + 1], RUNNING, pos, vel, tnet, moved,
+                    pos_next, nu, z_next,
+                )  # fmt: skip
+                pos = pos_next
             log_eta(pos)
             log_nu(nu)
             if outside:
@@ -326,3 +340,23 @@ def run(
         wall_s=wall,
         traceback=tb_text,
     )
+
+
+def compiled_world(noise: SeedNoise, settings, plant, at_start: tuple) -> tuple | None:
+    """The compiled world step and its arrays (workbench.sim.serial_kernel), from the
+    interpreted start (position, nu(0), z(0), the relative velocity, advance's scratch); None
+    where numba is not loaded already: its import costs a short run more than the step saves
+    (the numbers are the same either way)."""
+    if "numba" not in sys.modules:
+        return None
+    from workbench.sim import serial_kernel as sk
+
+    n = noise.proc.shape[0]
+    pos, nu, z, *scratch = at_start
+    log = np.zeros((n, 9))
+    log[0] = [*pos, *nu, *z]
+    noise9 = np.concatenate([noise.proc, noise.cur, noise.meas], axis=1)
+    buf = np.array(scratch, float)  # the relative velocity and advance's scratch
+    rows = (list(log[:, i : i + 3]) for i in (sk.ETA, sk.NU, sk.Z))
+    return (sk.world_step, sk.settings_array(settings), np.array(plant, float), noise9, buf, log,
+            *rows)  # fmt: skip
