@@ -154,6 +154,10 @@ def bench_runs(repeats: int, duration: float) -> list[dict[str, Any]]:
                 "controller": spec.display,
                 **step_stats(trace.compute_ns),
                 "run_wall_s": trace.wall_s,
+                # the runner's own cost per step (plant, sensors, logs): the run minus the law
+                "outside_law_us": (trace.wall_s - trace.compute_ns.sum() / 1e9)
+                / max(1, len(trace.compute_ns))
+                * 1e6,
             }
             if best is None or row["run_wall_s"] < best["run_wall_s"]:
                 best = row
@@ -270,13 +274,14 @@ def markdown(result: dict[str, Any]) -> str:
             "",
             f"## Per-step controller time, paper-case1, {result['run_duration_s']:g}-s runs",
             "",
-            "| controller | median us | p95 us | max us | mean us | run wall s |",
-            "|---|---:|---:|---:|---:|---:|",
+            "| controller | median us | p95 us | max us | mean us | run wall s | runner us/step |",
+            "|---|---:|---:|---:|---:|---:|---:|",
         ]
         for row in result["runs"]:
             lines.append(
                 f"| {row['controller']} | {row['median_us']:.1f} | {row['p95_us']:.1f} | "
-                f"{row['max_us']:.0f} | {row['mean_us']:.1f} | {row['run_wall_s']:.3f} |"
+                f"{row['max_us']:.0f} | {row['mean_us']:.1f} | {row['run_wall_s']:.3f} | "
+                f"{row.get('outside_law_us', math.nan):.1f} |"
             )
     if "plant" in result:
         p = result["plant"]
