@@ -11,6 +11,11 @@ optionally
   - `update_floats(z, prediction, oracle_v_prev=None) -> list[float]`: its fast path, the same
     on lists of floats, for the laws' plain-float steps (without it, `float_update` wraps
     `update`);
+  - `gain_row() -> (rows, i) | None`: for a law that applies the update itself, compiled (the
+    TDC law, controllers.tdc_kernel), this step's row i of `rows` (mean_q, mean_r, K
+    row-major: v_hat = f + K (z + mean_r - f), f = prediction + mean_q; i = -1: v_hat = 0),
+    drawn as `update_floats` draws, or None when the step is not that case (then
+    `update_floats` runs it);
   - `batch_class`: its batch version, built as `batch_class(options)` from the validated
     options (kept as `self.options`), with `reset(ctxs)` (one context per seed) and
     `update(z, prediction, oracle_v_prev)` on (B, 3) arrays, and `observe_command(tau)` if the
@@ -21,8 +26,8 @@ optionally
   - `observe_command(tau)`, called by the law with the command it issued after each step.
 A subclass keeps its parent's fast path and batch version only where it overrides none of the
 members they stand for (`update` for the fast path; `options_class`, `__init__`, `reset`,
-`update`, `update_floats`, `observe_command` for the batch version): a variant is never batched
-with its parent's arithmetic.
+`update`, `update_floats`, `observe_command` for the batch version and for `gain_row`): a
+variant is never batched, nor compiled, with its parent's arithmetic.
 
 A law that carries an estimator declares `estimator: str` and `estimator_options: dict` in its
 options class, checks the name with `check_estimator` in its `validate`, and builds both with
@@ -347,6 +352,18 @@ def batch_version(estimator: Any) -> Any | None:
     if cls is None or not getattr(estimator, "batchable", True):
         return None
     return cls(estimator.options)
+
+
+def gain_row_of(estimator: Any) -> Callable[[], Any] | None:
+    """The estimator's `gain_row`, unless a subclass overrode what it stands for (the members of
+    the batch version: its update, options, construction and reset), or None."""
+    cls = type(estimator)
+    owner = _owner(cls, "gain_row")
+    if owner is None or any(
+        at is not None and at < owner for at in (_owner(cls, m) for m in _BATCH_MEMBERS)
+    ):
+        return None
+    return estimator.gain_row
 
 
 def float_update(estimator: Any) -> Callable[..., list[float]]:

@@ -24,7 +24,12 @@ import numpy as np
 
 from controllers.base import ControlContext, DeadReckoning, Observation, position_from_fix
 from controllers.batch import BatchMixin, BatchTDCLaw
-from controllers.estimator_registry import check_estimator, float_update, with_estimator
+from controllers.estimator_registry import (
+    check_estimator,
+    float_update,
+    gain_row_of,
+    with_estimator,
+)
 
 # the old flat names of estimator options, kept as deprecated aliases of estimator_options.NAME
 ESTIMATOR_ALIASES = ("n_ensemble", "forecast")
@@ -79,9 +84,11 @@ class TDCController(BatchMixin):
         # an estimator that hands its step's gain row to the law (the EnKF): the law and the
         # filter's update run as one compiled step (controllers.tdc_kernel), loaded now, at
         # construction, off the run's reset; the plain-float path stays for every other step
-        self._gain_row = getattr(self.estimator, "gain_row", None)
+        self._gain_row = gain_row_of(self.estimator)
         self._kernel = None
-        if self._gain_row is not None and self.options.implementation != "reference":
+        # (a subclass that rewrites the plain-float law keeps it: the kernel is this law's)
+        law_as_is = type(self)._step_fast is TDCController._step_fast
+        if self._gain_row is not None and law_as_is and self.options.implementation != "reference":
             from controllers import tdc_kernel
 
             tdc_kernel.load()

@@ -187,3 +187,27 @@ def test_entry_point_may_not_take_a_builtin_name(site: Path) -> None:
     install_fake_dist(site, "evil", {"kf": "fake_filters:Blend"}, "fake_filters")
     with pytest.raises(ControllerError, match="'kf' is defined twice: by built-in and by entry"):
         estimator_entries()
+
+
+def test_a_variant_of_the_enkf_is_never_compiled_with_its_parents_arithmetic() -> None:
+    """The TDC law runs the EnKF's update compiled (`gain_row`) only for the class that
+    declares it: a subclass that rewrites the update, or a law that rewrites the plain-float
+    step, runs its own code, and its numbers differ from the parent's."""
+    from controllers.enkf_tde import EnKFTDEController
+    from controllers.estimator_registry import gain_row_of
+    from controllers.estimators import EnKFEstimator
+
+    class Damped(EnKFEstimator):
+        def update_floats(self, z, prediction, oracle_v_prev=None):
+            return [0.5 * v for v in super().update_floats(z, prediction, oracle_v_prev)]
+
+    class Slower(EnKFTDEController):
+        def _step_fast(self, obs):
+            return 0.5 * super()._step_fast(obs)
+
+    assert gain_row_of(EnKFEstimator()) is not None
+    assert gain_row_of(Damped()) is None
+    sc = builtin_scenario("paper-case1").with_(duration=1.0, steady_start=0.5)
+    plain, slower = run(sc, EnKFTDEController(), 0), run(sc, Slower(), 0)
+    assert Slower()._kernel is None and EnKFTDEController()._kernel is not None
+    assert not np.array_equal(slower.tau, plain.tau)
