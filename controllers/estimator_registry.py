@@ -69,7 +69,7 @@ NAMESPACE = "estimator_options"  # the law option that holds the estimator's own
 BUILTINS: dict[str, tuple[str, str]] = {
     "raw": ("controllers.estimators", "RawEstimator"),
     "enkf": ("controllers.estimators", "EnKFEstimator"),
-    "kf": ("controllers.estimators", "KalmanEstimator"),
+    "kf": ("controllers.kalman", "KalmanEstimator"),
     "enkf_classic": ("controllers.classic_enkf", "ClassicEnKFEstimator"),
 }
 

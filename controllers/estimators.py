@@ -32,8 +32,9 @@ from typing import Any, ClassVar, Literal
 import numpy as np
 
 from controllers.base import ControlContext, make_options, require
-from controllers.batch_estimators import BatchEnKF, BatchKalman, BatchRaw
-from controllers.forecast import ForecastKind, forecast_base
+from controllers.batch_estimators import BatchEnKF, BatchRaw
+from controllers.forecast import ForecastKind, base_floats, forecast_base
+from controllers.kalman import KalmanEstimator, KalmanOptions  # noqa: F401 - its old place
 
 
 @dataclass(frozen=True)
@@ -59,14 +60,6 @@ class RawEstimator:
 
     def update_floats(self, z: list[float], prediction, oracle_v_prev=None) -> list[float]:
         return z
-
-
-def _base_floats(
-    kind: str, prediction: list[float], v_hat_prev: list[float], oracle_v_prev
-) -> list[float]:
-    """`forecast_base` for the plain-float fast paths (the same operations per element)."""
-    prev = np.asarray(v_hat_prev, float)
-    return forecast_base(kind, np.asarray(prediction, float), prev, oracle_v_prev).tolist()
 
 
 @dataclass(frozen=True)
@@ -258,7 +251,7 @@ class EnKFEstimator:
             b = prediction
         else:
             prev = self.v_hat if isinstance(self.v_hat, list) else self.v_hat.tolist()
-            b = _base_floats(self.options.forecast, prediction, prev, oracle_v_prev)
+            b = base_floats(self.options.forecast, prediction, prev, oracle_v_prev)
         i = self._next_index()
         # this step's mean draws and gain, row-major
         row = self._row_list()[i]
@@ -369,57 +362,6 @@ class EnKFEstimator:
         a[:, [0, 1, 2], [0, 1, 2]] = np.sqrt(rng.chisquare(n - 1 - np.arange(3), size=(b, 3)))
         a[:, [1, 2, 2], [0, 0, 1]] = rng.standard_normal((b, 3))
         return means, a @ a.transpose(0, 2, 1) / (n - 1)
-
-
-@dataclass(frozen=True)
-class KalmanOptions:
-    forecast: ForecastKind = "tde"
-
-
-class KalmanEstimator:
-    """The exact Kalman filter of the same forecast model: P^- = Q, K = Q (Q + R)^-1, constant.
-
-    It is what the EnKF's mean converges to as N grows, at the cost of a few multiplications.
-    """
-
-    name = "kf"
-    options_class = KalmanOptions
-    batch_class = BatchKalman
-    description = "the exact Kalman filter of the EnKF's model (constant gain Q / (Q + R))"
-
-    def __init__(self, **options) -> None:
-        self.options: KalmanOptions = make_options(KalmanOptions, options, "estimator kf")
-        self.forecast = self.options.forecast
-        self.needs_oracle = self.forecast == "oracle"
-
-    def reset(self, ctx: ControlContext) -> None:
-        q, r = np.asarray(ctx.q, float), np.asarray(ctx.r, float)
-        denom = q + r
-        self.gain = np.divide(q, denom, out=np.ones(3), where=denom > 0)
-        self.gain_floats = self.gain.tolist()
-        self.v_hat = np.zeros(3)
-        self.first = True
-
-    def update(self, z, prediction, oracle_v_prev=None) -> np.ndarray:
-        if self.first:
-            self.first = False
-            return self.v_hat
-        base = forecast_base(self.forecast, prediction, self.v_hat, oracle_v_prev)
-        self.v_hat = base + self.gain * (z - base)
-        return self.v_hat
-
-    def update_floats(self, z: list[float], prediction: list[float], oracle_v_prev=None):
-        if self.first:
-            self.first = False
-            self.v_hat = [0.0, 0.0, 0.0]
-            return self.v_hat
-        if self.forecast == "tde":  # the common case, without a call (the MPC's hold steps)
-            b0, b1, b2 = prediction
-        else:
-            b0, b1, b2 = _base_floats(self.forecast, prediction, self.v_hat, oracle_v_prev)
-        g0, g1, g2 = self.gain_floats
-        self.v_hat = [b0 + g0 * (z[0] - b0), b1 + g1 * (z[1] - b1), b2 + g2 * (z[2] - b2)]
-        return self.v_hat
 
 
 # Names that moved, kept here for at least one minor release (CHANGELOG.md): old name ->

@@ -29,3 +29,11 @@ def forecast_base(
             raise RuntimeError("forecast='oracle' needs the runner's oracle_v_prev channel")
         return prediction + (oracle_v_prev - v_hat_prev)
     return v_hat_prev + prediction  # "printed"
+
+
+def base_floats(
+    kind: str, prediction: list[float], v_hat_prev: list[float], oracle_v_prev
+) -> list[float]:
+    """`forecast_base` for the plain-float fast paths (the same operations per element)."""
+    prev = np.asarray(v_hat_prev, float)
+    return forecast_base(kind, np.asarray(prediction, float), prev, oracle_v_prev).tolist()
