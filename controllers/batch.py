@@ -95,7 +95,8 @@ class _Law:
 
 
 class BatchTDCLaw(_Law):
-    """Eq. (18) + estimator for B seeds (TDCController's fast path, per seed)."""
+    """Eq. (18) + estimator for B seeds (TDCController's fast path, per seed); the law's
+    arithmetic is compiled (controllers.tdc_kernel), element for element the numpy form's."""
 
     def reset(self, ctxs: Sequence[ControlContext]) -> None:
         super().reset(ctxs)
@@ -104,34 +105,22 @@ class BatchTDCLaw(_Law):
         self.gain = self.m_rb / self.T
         self.tau_prev = seed_rows(b)
         self.v_prev = seed_rows(b)
+        from controllers.tdc_kernel import step  # numba: loaded with the first batch
+
+        self._kernel = step
 
     def step(self, obs: ObservationBatch) -> np.ndarray:
         v = self.est.update(obs.z, self.prediction, obs.oracle_v_prev)
         p = self.position(obs)
-        e = obs.eta_r - p
-        jv = self._rotate(v)
-        d = obs.v_r - jv
-        c, s, T = self.c, self.s, self.T
-        if self.acceleration and c == 1.0 and s == 0.0:
-            u = v + T * (obs.a_r + self.kp * e + self.kd * d)
-        elif self.acceleration:
-            a = obs.a_r + self.kp * e + self.kd * d
-            u = np.empty_like(v)
-            u[:, 0] = v[:, 0] + T * (c * a[:, 0] + s * a[:, 1])
-            u[:, 1] = v[:, 1] + T * (c * a[:, 1] - s * a[:, 0])
-            u[:, 2] = v[:, 2] + T * a[:, 2]
-        else:
-            a = obs.v_r_next + self.kp * e + self.kd * d
-            u = np.empty_like(v)
-            u[:, 0] = c * a[:, 0] + s * a[:, 1]
-            u[:, 1] = c * a[:, 1] - s * a[:, 0]
-            u[:, 2] = a[:, 2]
-        tau = self.tau_prev + self.gain * (u - 2.0 * v + self.v_prev)
-        if self.limited:  # min(max(x, -inf), inf) is x: skipped without a limit
-            tau = np.minimum(np.maximum(tau, -self.limit), self.limit)
+        # tau, u, T J v and the dead-reckoned position: fresh (B, 3) rows, stored axis-major
+        tau, u, last_step, eta_hat = (row.T for row in np.empty((4, 3, len(v))))
+        self._kernel(
+            v, p, obs.eta_r, obs.v_r, obs.a_r, obs.v_r_next, self.kp, self.kd, self.tau_prev,
+            self.v_prev, self.c, self.s, self.T, self.gain, self.limit, self.limited,
+            not self.acceleration, tau, u, last_step, eta_hat,
+        )  # fmt: skip
         self._estimate = (p, v)
-        self.last_step = T * jv
-        self.eta_hat = p + self.last_step  # dead reckoning
+        self.last_step, self.eta_hat = last_step, eta_hat
         self.tau_prev, self.v_prev, self.prediction = tau, v, u
         self._observe(tau)
         return tau

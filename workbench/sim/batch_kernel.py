@@ -7,12 +7,38 @@ so every seed's numbers are its per-seed run's, bit for bit. numba does not cont
 and an add into one fused operation unless told to (no fastmath here), so the rounding is the
 interpreted one. This module is imported only when a batch runs, so numba's import and the
 compile (once, then cached on disk) stay off `run` and the CLI.
+
+`advance_packed` is the same step called with its settings as one float array and the plant as
+one (4, 3B) array: numba types a named tuple and a tuple of arrays argument by argument on
+every call, which cost more than the step itself for a small batch; flat arrays it types at
+once. The tuples `advance` reads are rebuilt inside the compiled code from the same values.
 """
 
 from __future__ import annotations
 
 import numba
+import numpy as np
 
 from workbench.sim import step_core
 
 advance_seeds = numba.njit(cache=True)(step_core.advance)
+
+
+def pack_settings(s: step_core.Settings) -> np.ndarray:
+    """The settings as `advance_packed` takes them (every field a float64, exactly)."""
+    return np.array([float(v) for v in s])
+
+
+@numba.njit(cache=True)
+def advance_packed(
+    settings, plant, cmd, proc, cur, cur_next, meas_next, ref_next, live, pos, vel, tnet, moved,
+    pos_out, nu_out, z_out,
+):  # fmt: skip  # pragma: no cover - compiled; tested through the batched runs
+    """`advance` with `pack_settings(s)` and the plant rows stacked (4, 3B)."""
+    s = (
+        int(settings[0]), int(settings[1]), settings[2], settings[3], settings[4], settings[5],
+        settings[6] != 0.0, settings[7] != 0.0, settings[8],
+    )  # fmt: skip
+    rows = (plant[0], plant[1], plant[2], plant[3])
+    return advance_seeds(s, rows, cmd, proc, cur, cur_next, meas_next, ref_next, live, pos, vel,
+                         tnet, moved, pos_out, nu_out, z_out)  # fmt: skip

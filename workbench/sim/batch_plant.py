@@ -37,9 +37,12 @@ class BatchWorld:
         self.tnet, self.moved = np.empty(3 * b), np.empty(3 * b)
         self.live = np.ones(3 * b, dtype=bool)
         # numba is imported (and the compiled step loaded) only when a batch runs
-        from workbench.sim.batch_kernel import advance_seeds
+        from workbench.sim.batch_kernel import advance_packed, advance_seeds, pack_settings
 
         self._advance = advance_seeds
+        self._packed = advance_packed
+        self._settings = pack_settings(self.settings)
+        self._plant = np.stack(self.plant)
 
     def start(self, ref0: np.ndarray, pos0: np.ndarray, nu0: np.ndarray, z0: np.ndarray) -> None:
         """Position 0, nu(0) and z(0) into the logs' first rows (flat, axis-major)."""
@@ -61,8 +64,8 @@ class BatchWorld:
         """Step k of every lane (step_core.advance); the number of running lanes that left the
         divergence bound. All arrays flat (3B,) axis-major but ref_next (3,)."""
         proc, cur, cur_next, meas_next = self.noise.at(k)
-        return self._advance(
-            self.settings, self.plant, cmd, proc, cur, cur_next, meas_next, ref_next, self.live,
+        return self._packed(
+            self._settings, self._plant, cmd, proc, cur, cur_next, meas_next, ref_next, self.live,
             pos, self.vel, self.tnet, self.moved, pos_out, nu_out, z_out,
         )  # fmt: skip
 
