@@ -113,7 +113,8 @@ class BatchTDCLaw(_Law):
         v = self.est.update(obs.z, self.prediction, obs.oracle_v_prev)
         p = self.position(obs)
         # tau, u, T J v and the dead-reckoned position: fresh (B, 3) rows, stored axis-major
-        tau, u, last_step, eta_hat = (row.T for row in np.empty((4, 3, len(v))))
+        rows = np.empty((4, 3, len(v))).transpose(0, 2, 1)
+        tau, u, last_step, eta_hat = rows[0], rows[1], rows[2], rows[3]
         self._kernel(
             v, p, obs.eta_r, obs.v_r, obs.a_r, obs.v_r_next, self.kp, self.kd, self.tau_prev,
             self.v_prev, self.c, self.s, self.T, self.gain, self.limit, self.limited,

@@ -177,25 +177,33 @@ def _batch_loop(scenarios: list[Scenario], controller: Any, seeds: list[int]) ->
     bound = core.settings.bound
     fixes = BatchPositionFixes(scenario, rngs, n)
     reference = ReferenceRows(pos_r, vel_r, acc_r, b)
-    ks = np.zeros(b, dtype=np.int64)
-    ts = np.zeros(b)
+    # per-step views made once: each seed's k and t (stride 0 along the seeds, read-only), the
+    # logs' rows flat (3B,) for the step core, and z(k) seed-major and read-only for the law
+    ks = np.broadcast_to(np.arange(n)[:, None], (n, b))
+    ts = np.broadcast_to((np.arange(n) * T)[:, None], (n, b))
+    flat = [log.reshape(len(log), 3 * b) for log in (lanes.eta, lanes.nu, lanes.z, lanes.tau)]
+    eta_f, nu_f, z_f, tau_f = flat
+    z_seeds = lanes.z.transpose(0, 2, 1).view()
+    z_seeds.setflags(write=False)
+    eta_seeds, nu_seeds = lanes.eta.transpose(0, 2, 1), lanes.nu.transpose(0, 2, 1)
+    step_batch = controller.step_batch
+    oracle = None
 
     with np.errstate(all="ignore"):  # stopped lanes may hold inf/NaN; they are never logged
         for k in range(n):
-            z = lanes.z[k].T  # z(k), written by the step before (seed-major view of the log)
-            z.setflags(write=False)
-            ks.fill(k)
-            ts.fill(k * T)
-            rows = reference.at(k)
-            oracle = lanes.nu[max(k - 1, 0)].T.copy() if wants_oracle else None
-            obs = ObservationBatch(ks, ts, z, *rows, oracle, *fixes.at(k, lanes.eta))
+            if wants_oracle:
+                oracle = nu_seeds[max(k - 1, 0)].copy()
+            obs = ObservationBatch(
+                ks[k], ts[k], z_seeds[k], *reference.at(k), oracle, *fixes.at(k, lanes.eta)
+            )
             try:
-                tau = np.asarray(controller.step_batch(obs), dtype=float)
+                tau = np.asarray(step_batch(obs), dtype=float)
             except Exception:  # noqa: BLE001
                 return _rerun_active(lanes, scenarios, controller, seeds, (t, pos_r, vel_r))
             if tau.shape != (b, 3):
                 return _rerun_active(lanes, scenarios, controller, seeds, (t, pos_r, vel_r))
-            stopped = not np.isfinite(tau).all()
+            # a sum is finite only when every command is (an overflow is checked lane by lane)
+            stopped = not math.isfinite(tau.sum())
             if stopped:
                 bad = lanes.active & ~np.isfinite(tau).all(axis=1)
                 for j in np.flatnonzero(bad):
@@ -208,12 +216,10 @@ def _batch_loop(scenarios: list[Scenario], controller: Any, seeds: list[int]) ->
                 lanes.eta_hat[k] = eh.T
                 lanes.v_hat[k] = vh.T
             outside = core.advance(
-                k, lanes.tau[k].reshape(-1), pos_r[k + 1], lanes.eta[k].reshape(-1),
-                lanes.eta[k + 1].reshape(-1), lanes.nu[k + 1].reshape(-1),
-                lanes.z[k + 1].reshape(-1),
-            )  # fmt: skip
+                k, tau_f[k], pos_r[k + 1], eta_f[k], eta_f[k + 1], nu_f[k + 1], z_f[k + 1]
+            )
             if outside:
-                _diverged(lanes, pos_r[k + 1], lanes.eta[k + 1].T, lanes.nu[k + 1].T, bound, k + 1)
+                _diverged(lanes, pos_r[k + 1], eta_seeds[k + 1], nu_seeds[k + 1], bound, k + 1)
                 core.hold(lanes.active)
                 stopped = True
             if stopped and not lanes.active.any():
