@@ -202,22 +202,21 @@ def _batch_loop(scenarios: list[Scenario], controller: Any, seeds: list[int]) ->
                 return _rerun_active(lanes, scenarios, controller, seeds, (t, pos_r, vel_r))
             if tau.shape != (b, 3):
                 return _rerun_active(lanes, scenarios, controller, seeds, (t, pos_r, vel_r))
-            # a sum is finite only when every command is (an overflow is checked lane by lane)
-            stopped = not math.isfinite(tau.sum())
-            if stopped:
-                bad = lanes.active & ~np.isfinite(tau).all(axis=1)
-                for j in np.flatnonzero(bad):
-                    why = f"step returned a non-finite command {tau[j].tolist()}"
-                    lanes.stop(j, "failed", why, k, k)
-                core.hold(lanes.active)  # before the step: a stopped lane is held at rest
             lanes.tau[k] = tau.T
             if estimate is not None:
                 eh, vh = estimate()
                 lanes.eta_hat[k] = eh.T
                 lanes.v_hat[k] = vh.T
-            outside = core.advance(
-                k, tau_f[k], pos_r[k + 1], eta_f[k], eta_f[k + 1], nu_f[k + 1], z_f[k + 1]
-            )
+            step = (k, tau_f[k], pos_r[k + 1], eta_f[k], eta_f[k + 1], nu_f[k + 1], z_f[k + 1])
+            outside = core.advance(*step)
+            stopped = outside < 0  # a running lane's command is not finite: nothing moved
+            if stopped:
+                bad = lanes.active & ~np.isfinite(tau).all(axis=1)
+                for j in np.flatnonzero(bad):
+                    why = f"step returned a non-finite command {tau[j].tolist()}"
+                    lanes.stop(j, "failed", why, k, k)
+                core.hold(lanes.active)  # a stopped lane is held at rest through the step
+                outside = core.advance(*step)
             if outside:
                 _diverged(lanes, pos_r[k + 1], eta_seeds[k + 1], nu_seeds[k + 1], bound, k + 1)
                 core.hold(lanes.active)

@@ -12,9 +12,14 @@ compile (once, then cached on disk) stay off `run` and the CLI.
 one (4, 3B) array: numba types a named tuple and a tuple of arrays argument by argument on
 every call, which cost more than the step itself for a small batch; flat arrays it types at
 once. The tuples `advance` reads are rebuilt inside the compiled code from the same values.
+It also takes the noise as the blocks `seed_noise.SeedNoise` holds and the step's row in them,
+and refuses a step (returns -1, nothing moved) when a running lane's command is not finite,
+so the loop stops that lane first without a check of its own every step.
 """
 
 from __future__ import annotations
+
+import math
 
 import numba
 import numpy as np
@@ -31,14 +36,19 @@ def pack_settings(s: step_core.Settings) -> np.ndarray:
 
 @numba.njit(cache=True)
 def advance_packed(
-    settings, plant, cmd, proc, cur, cur_next, meas_next, ref_next, live, pos, vel, tnet, moved,
-    pos_out, nu_out, z_out,
+    settings, plant, cmd, proc, cur, meas, i, ref_next, live, pos, vel, tnet, moved, pos_out,
+    nu_out, z_out,
 ):  # fmt: skip  # pragma: no cover - compiled; tested through the batched runs
-    """`advance` with `pack_settings(s)` and the plant rows stacked (4, 3B)."""
+    """`advance` with `pack_settings(s)`, the plant rows stacked (4, 3B) and the noise blocks
+    (proc, cur, meas) with the step's row i in them; -1 when a live lane's command is not
+    finite (nothing stepped), else `advance`'s count."""
+    for a in range(cmd.shape[0]):
+        if live[a] and not math.isfinite(cmd[a]):
+            return -1
     s = (
         int(settings[0]), int(settings[1]), settings[2], settings[3], settings[4], settings[5],
         settings[6] != 0.0, settings[7] != 0.0, settings[8],
     )  # fmt: skip
     rows = (plant[0], plant[1], plant[2], plant[3])
-    return advance_seeds(s, rows, cmd, proc, cur, cur_next, meas_next, ref_next, live, pos, vel,
-                         tnet, moved, pos_out, nu_out, z_out)  # fmt: skip
+    return advance_seeds(s, rows, cmd, proc[i], cur[i], cur[i + 1], meas[i + 1], ref_next, live,
+                         pos, vel, tnet, moved, pos_out, nu_out, z_out)  # fmt: skip

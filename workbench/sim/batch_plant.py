@@ -62,10 +62,11 @@ class BatchWorld:
         z_out: np.ndarray,
     ) -> int:
         """Step k of every lane (step_core.advance); the number of running lanes that left the
-        divergence bound. All arrays flat (3B,) axis-major but ref_next (3,)."""
-        proc, cur, cur_next, meas_next = self.noise.at(k)
+        divergence bound, or -1 when a running lane's command is not finite (nothing moved:
+        stop it, `hold`, and call again). All arrays flat (3B,) axis-major but ref_next (3,)."""
+        proc, cur, meas, i = self.noise.blocks(k)
         return self._packed(
-            self._settings, self._plant, cmd, proc, cur, cur_next, meas_next, ref_next, self.live,
+            self._settings, self._plant, cmd, proc, cur, meas, i, ref_next, self.live,
             pos, self.vel, self.tnet, self.moved, pos_out, nu_out, z_out,
         )  # fmt: skip
 

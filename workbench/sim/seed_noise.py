@@ -104,6 +104,13 @@ class SeedNoise:
         i = k - self.start
         return self.proc[i], self.cur[i], self.cur[i + 1], self.meas[i + 1]
 
+    def blocks(self, k: int) -> tuple[np.ndarray, np.ndarray, np.ndarray, int]:
+        """(process noise, current, measurement noise blocks, row of step k in them): `at`'s
+        rows are block[i], cur[i + 1] and meas[i + 1]."""
+        if k >= self.start + self.m:
+            self._fill(k)
+        return self.proc, self.cur, self.meas, k - self.start
+
     def first(self) -> tuple[np.ndarray, np.ndarray]:
         """(current at 0, measurement noise at 0)."""
         return self.cur[0], self.meas[0]
