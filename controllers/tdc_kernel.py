@@ -11,7 +11,6 @@ batched TDC law is built, so numba stays off the CLI's start-up.
 from __future__ import annotations
 
 import numba
-import numpy as np
 
 
 @numba.njit(cache=True, inline="always")
