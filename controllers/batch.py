@@ -105,9 +105,13 @@ class BatchTDCLaw(_Law):
         self.gain = self.m_rb / self.T
         self.tau_prev = seed_rows(b)
         self.v_prev = seed_rows(b)
-        from controllers.tdc_kernel import step  # numba: loaded with the first batch
+        from controllers.tdc_kernel import constants, step  # numba: with the first batch
 
         self._kernel = step
+        self._axes, self._scalars = constants(
+            self.kp, self.kd, self.limit, self.c, self.s, self.T, self.gain, self.limited,
+            not self.acceleration,
+        )  # fmt: skip
 
     def step(self, obs: ObservationBatch) -> np.ndarray:
         v = self.est.update(obs.z, self.prediction, obs.oracle_v_prev)
@@ -116,9 +120,8 @@ class BatchTDCLaw(_Law):
         rows = np.empty((4, 3, len(v))).transpose(0, 2, 1)
         tau, u, last_step, eta_hat = rows[0], rows[1], rows[2], rows[3]
         self._kernel(
-            v, p, obs.eta_r, obs.v_r, obs.a_r, obs.v_r_next, self.kp, self.kd, self.tau_prev,
-            self.v_prev, self.c, self.s, self.T, self.gain, self.limit, self.limited,
-            not self.acceleration, tau, u, last_step, eta_hat,
+            v, p, obs.eta_r, obs.v_r, obs.a_r, obs.v_r_next, self._axes, self._scalars,
+            self.tau_prev, self.v_prev, tau, u, last_step, eta_hat,
         )  # fmt: skip
         self._estimate = (p, v)
         self.last_step, self.eta_hat = last_step, eta_hat

@@ -11,6 +11,7 @@ batched TDC law is built, so numba stays off the CLI's start-up.
 from __future__ import annotations
 
 import numba
+import numpy as np
 
 
 @numba.njit(cache=True, inline="always")
@@ -19,14 +20,23 @@ def _a(base, kp, kd, eta_r, p, v_r, jv):  # pragma: no cover - compiled
     return base + kp * (eta_r - p) + kd * (v_r - jv)
 
 
+def constants(kp, kd, limit, c, s, T, gain, limited, literal) -> tuple:
+    """`step`'s per-run constants as two arrays, (3, 3) gains and limit, and (6,) scalars (a
+    call types a few arrays faster than many arguments; every value is exact in float64)."""
+    axes = np.array([kp, kd, limit], dtype=float)
+    return axes, np.array([c, s, T, gain, float(limited), float(literal)])
+
+
 @numba.njit(cache=True)
 def step(
-    v, p, eta_r, v_r, a_r, v_r_next, kp, kd, tau_prev, v_prev, c, s, T, gain, limit, limited,
-    literal, tau, u, last_step, eta_hat,
+    v, p, eta_r, v_r, a_r, v_r_next, axes, scalars, tau_prev, v_prev, tau, u, last_step, eta_hat,
 ):  # fmt: skip  # pragma: no cover - compiled; tested through the batched runs
-    """One step of B seeds ((B, 3) arrays; kp, kd, limit (3,)), into tau, u, last_step and
-    eta_hat (B, 3): the element-wise arithmetic of BatchTDCLaw.step's numpy form (`literal`:
-    the reading "literal", else "acceleration")."""
+    """One step of B seeds ((B, 3) arrays; `axes`, `scalars`: `constants`), into tau, u,
+    last_step and eta_hat (B, 3): the element-wise arithmetic of BatchTDCLaw.step's numpy form
+    (`literal`: the reading "literal", else "acceleration")."""
+    kp, kd, limit = axes[0], axes[1], axes[2]
+    c, s, T, gain = scalars[0], scalars[1], scalars[2], scalars[3]
+    limited, literal = scalars[4] != 0.0, scalars[5] != 0.0
     identity = c == 1.0 and s == 0.0  # J = I: J v is v itself, as `_rotate`
     for j in range(v.shape[0]):
         v0, v1, v2 = v[j, 0], v[j, 1], v[j, 2]

@@ -9,6 +9,7 @@ import math
 import numpy as np
 import pytest
 
+from controllers.tdc_kernel import constants
 from controllers.tdc_kernel import step as tdc_step
 from workbench.sim.batch_kernel import advance_packed, advance_seeds, pack_settings
 from workbench.sim.step_core import Settings
@@ -82,8 +83,8 @@ def test_compiled_tdc_step_is_its_numpy_arithmetic_bit_for_bit(psi, literal, lim
     want = numpy_tdc(v, p, eta_r, v_r, a_r, v_r_next, kp, kd, tau_prev, v_prev, c, s, T, gain,
                      limit, literal)  # fmt: skip
     out = np.empty((4, 3, b)).transpose(0, 2, 1)
-    tdc_step(v, p, eta_r, v_r, a_r, v_r_next, kp, kd, tau_prev, v_prev, c, s, T, gain, limit,
-             limited, literal, *out)  # fmt: skip
+    axes, scalars = constants(kp, kd, limit, c, s, T, gain, limited, literal)
+    tdc_step(v, p, eta_r, v_r, a_r, v_r_next, axes, scalars, tau_prev, v_prev, *out)
     for name, got, expected in zip(("tau", "u", "last_step", "eta_hat"), out, want, strict=True):
         assert_bits(got, expected, name)
     if limited:  # the limit did clip somewhere, so the clipping was exercised
