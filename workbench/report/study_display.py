@@ -9,11 +9,11 @@ Reads the numeric summary table (`study_tables.summary_table`) only; nothing is 
 
 from __future__ import annotations
 
-import math
 from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any
 
+import numpy as np
 import pandas as pd
 
 from workbench.report import sweep_text
@@ -56,16 +56,20 @@ def best_marks(table: pd.DataFrame, columns: list[Column], group: list[str]) -> 
     if table.empty:
         return marks
     keys = table[group].astype(str).agg("\x1f".join, axis=1) if group else pd.Series(0, table.index)
-    for _, rows in table.groupby(keys, sort=False):
-        if len(rows) < 2:
+    owner = pd.factorize(keys)[0]
+    for c in columns:  # one grouped pass per column, not one per group
+        values = table[f"{c.name}_mean"].to_numpy(float)
+        finite = np.isfinite(values)
+        if finite.sum() < 2:
             continue
-        for c in columns:
-            values = rows[f"{c.name}_mean"].astype(float)
-            values = values[values.map(math.isfinite)]
-            if len(values) < 2:
-                continue
-            best = values.min() if c.lower_is_better else values.max()
-            marks.update((int(i), c.name) for i in values.index[values == best])
+        kept = pd.Series(values[finite])
+        by = owner[finite]
+        grouped = kept.groupby(by)
+        best = grouped.transform("min") if c.lower_is_better else grouped.transform("max")
+        counted = grouped.transform("size").to_numpy()
+        hit = (kept.to_numpy() == best.to_numpy()) & (counted >= 2)
+        index = table.index[finite]
+        marks.update((int(i), c.name) for i in index[hit])
     return marks
 
 
@@ -148,11 +152,13 @@ def summary_tables(
     def build(cols: list[Column]) -> tuple[list[str], list[list[str]]]:
         head = [*heads, *(c.head(interval) for c in cols), "runs"]
         label = labeler(study, labels)
+        # plain dicts, not iterrows' Series: one cheap row per cell of a big sweep
+        records = table.to_dict("records")
         rows = [
             label(r)
             + [cell_text(r, c, (int(i), c.name) in marks) for c in cols]
             + [str(r["status"])]
-            for i, r in table.iterrows()
+            for i, r in zip(table.index, records, strict=True)
         ]
         return head, rows
 

@@ -243,9 +243,12 @@ def paired_table(res: Results, study: dict[str, Any]) -> pd.DataFrame:
         if not _is_base(g, meta) and (g["point"], g["scenario"]) in base
     ]
     runs = _ok(data.runs)
-    by_cell = (
-        {int(k): g.drop_duplicates("seed") for k, g in runs.groupby("cell")} if len(runs) else {}
-    )
+    wanted = {k for pair in pairs for k in pair}  # only cells that are compared: one pass
+    if wanted and len(runs):
+        runs = runs[runs["cell"].isin(wanted)].drop_duplicates(["cell", "seed"])
+        by_cell = {int(k): g for k, g in runs.groupby("cell", sort=False)}
+    else:
+        by_cell = {}
     empty = runs.iloc[:0]
     rows = []
     for i, j in pairs:

@@ -157,6 +157,8 @@ def noise_floor(res: Results, study: dict[str, Any]) -> list[str]:
     from workbench.report.study_tables import study_cells, study_data
 
     meta = study["meta"]
+    if len(meta["controllers"]) < 2:  # one controller: nothing to overlap, nothing to group
+        return []
     runs = study_data(res, study).runs
     grid = [g for _, g in study_cells(res, study)]
     groups: dict[tuple[int, int], list[pd.DataFrame]] = {}
@@ -164,9 +166,7 @@ def noise_floor(res: Results, study: dict[str, Any]) -> list[str]:
     by_cell = dict(tuple(ok.groupby("cell"))) if len(ok) else {}
     for i, g in enumerate(grid):
         groups.setdefault((g["point"], g["scenario"]), []).append(by_cell.get(i, ok.iloc[:0]))
-    out = []
-    if len(meta["controllers"]) < 2:
-        return out
+    out: list[str] = []
     position = [m for m in vd.verdict_metrics(res, study) if m.positive and m.unit == "m"]
     found = []
     for metric in position:

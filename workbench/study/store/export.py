@@ -59,12 +59,16 @@ def frames(db: sqlite3.Connection, source: str = "report", chunk: int | None = C
             return
         first = False
         columns: dict[str, Any] = {}
-        for i, name in enumerate(kept):
-            values = [r[i] for r in data]
+        by_column = list(zip(*data, strict=True)) if data else [()] * len(kept)
+        for name, values in zip(kept, by_column, strict=True):  # transposed once, in C
             if name in schema.FLAGS:
                 columns[name] = [None if v is None else bool(v) for v in values]
             elif name in kinds:
-                columns[name] = [schema.decode_extra(kinds[name], v) for v in values]
+                kind = kinds[name]
+                if kind in ("flag", "json"):
+                    columns[name] = [schema.decode_extra(kind, v) for v in values]
+                else:  # stored as given: nothing to decode
+                    columns[name] = list(values)
             elif name in schema.REALS or name in holes:
                 columns[name] = np.array(values, dtype=float)
             elif name in schema.INTEGERS:
