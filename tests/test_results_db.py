@@ -263,7 +263,7 @@ def test_a_database_made_before_a_core_column_is_read_and_written(tmp_path: Path
 
 def test_resume_reads_the_cache_in_one_query(fresh: Path, monkeypatch) -> None:
     calls = []
-    for name in ("load_rows", "traced", "load_trace", "read_all_runs"):
+    for name in ("load_rows", "load_columns", "traced", "load_trace", "read_all_runs"):
         original = getattr(ResultStore, name)
 
         def spy(self, *args, _name=name, _original=original, **kwargs):
@@ -273,7 +273,36 @@ def test_resume_reads_the_cache_in_one_query(fresh: Path, monkeypatch) -> None:
         monkeypatch.setattr(ResultStore, name, spy)
     run = execute_study(OLD / "study.toml", settings(fresh, quick=True, resume=True))
     assert run.outcome.reused == 2 + 2  # and the hidden zero-force reference's
-    assert sorted(calls) == ["load_rows", "traced"]
+    assert sorted(calls) == ["load_columns", "traced"]
+    # the reused rows, read by column, are the rows `load_rows` reads: keys, types and bits
+    ids = [t.run_id for t in run.outcome.tasks]
+    with ResultStore(fresh) as store:
+        stored = store.load_rows(ids)
+    for rid in ids:
+        mine = run.outcome.rows[rid]
+        assert list(mine) == list(stored[rid]), rid
+        assert {k: (type(v), bits(v)) for k, v in mine.items()} == {
+            k: (type(v), bits(v)) for k, v in stored[rid].items()
+        }, rid
+
+
+def test_rows_by_column_are_the_rows_load_rows_reads(tmp_path: Path) -> None:
+    from workbench.study.store.sql import ABSENT
+
+    store = ResultStore(tmp_path)
+    rows = [
+        _row("a", info_solves=12.0, info_converged=True, info_where=[1, 2]),
+        _row("b", info_solves=3.5),
+        _row("c", info_only_c="text"),
+    ]
+    store.save_results([{"row": r, "trace": None} for r in rows])
+    ids, columns = store.load_columns(["b", "a", "zz"])
+    by_row = store.load_rows(["a", "b"])
+    assert sorted(ids) == ["a", "b"] and "info_only_c" not in columns  # no selected row has it
+    for k, rid in enumerate(ids):
+        rebuilt = {n: c[k] for n, c in columns.items() if c[k] is not ABSENT}
+        assert rebuilt == by_row[rid] and list(rebuilt) == list(by_row[rid])
+    assert columns["info_converged"][ids.index("b")] is ABSENT
 
 
 # --- damaged data ----------------------------------------------------------------------------

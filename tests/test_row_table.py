@@ -103,3 +103,43 @@ def test_rows_added_as_a_batch_equal_rows_stored_one_by_one() -> None:
     many.extend([{"run_id": "r1", "status": "ok"}, {"run_id": "r4", "seed": 4}])
     assert _same(many["r1"], {"run_id": "r1", "status": "ok"}) and many["r4"]["seed"] == 4
     assert len(many) == 5
+
+
+def _by_column(rows: dict[str, dict], absent: object) -> tuple[list[str], dict[str, list]]:
+    names: dict[str, None] = {}
+    for row in rows.values():
+        names.update(dict.fromkeys(row))
+    names["never"] = None  # a column no row has: no column of the table
+    cols = {n: [row.get(n, absent) for row in rows.values()] for n in names}
+    return list(rows), cols
+
+
+def test_rows_added_by_column_equal_rows_added_as_a_batch() -> None:
+    absent = object()
+    ids, cols = _by_column(ROWS, absent)
+    batch, by_column = RowTable(), RowTable()
+    batch.extend([dict(r) for r in ROWS.values()])
+    by_column.extend_columns(ids, cols, absent=absent)
+    assert list(by_column) == list(batch)
+    for rid in ROWS:
+        assert _same(by_column[rid], batch[rid]) and list(by_column[rid]) == list(batch[rid])
+    assert "never" not in by_column["r0"] and by_column.column("never") == [None] * 4
+    for name in ("rms", "effort", "batched", "status", "info_solves"):
+        assert by_column.column(name) == batch.column(name) or name == "rms"
+    # later rows go in as they always did: a new column, a float column meeting an int
+    more = [{"run_id": "r5", "rms": 1, "extra": "x"}, {"run_id": "r6", "effort": 2.5}]
+    batch.extend([dict(r) for r in more])
+    by_column.extend([dict(r) for r in more])
+    for rid in [*ROWS, "r5", "r6"]:
+        assert _same(by_column[rid], batch[rid]), rid
+    labels = by_column.column("label")
+    assert labels[0] is labels[1]  # repeated strings shared, as ever
+
+
+def test_rows_added_by_column_into_a_filled_table_replace_as_a_batch_does() -> None:
+    absent = object()
+    table = RowTable(list(ROWS.items())[:2])
+    ids, cols = _by_column({"r1": {"run_id": "r1", "status": "ok"}, "r7": {"seed": 7}}, absent)
+    table.extend_columns(ids, cols, absent=absent)
+    assert _same(table["r1"], {"run_id": "r1", "status": "ok"}) and table["r7"] == {"seed": 7}
+    assert len(table) == 3

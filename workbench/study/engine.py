@@ -44,6 +44,7 @@ from workbench.study.row_table import OrderedRows, RowTable
 from workbench.study.settings import CONFIRM_RUNS, RunSettings
 from workbench.study.spec_checks import check_specs
 from workbench.study.store.space import on_full_disk
+from workbench.study.store.sql import ABSENT
 from workbench.study.tasks import RunTask, plan_tasks
 from workbench.study.timing import run_timing
 
@@ -120,18 +121,7 @@ def run_cells(
     ]
     tasks = plan_tasks(experiments, version, sources, step_budget_s, deadline_s)
     out = Outcome(experiments, in_force, tasks, version=version, provenance=provenance())
-    todo = []
-    cached = store.load_rows(t.run_id for t in tasks) if resume else {}
-    traced = store.traced(t.run_id for t in tasks if t.traced) if resume else set()
-    reused = []
-    for task in tasks:
-        row = cached.get(task.run_id)
-        if reusable(row, deadline_s) and (not task.traced or task.run_id in traced):
-            reused.append(row)
-        else:
-            todo.append(task)
-    out.rows.extend(reused)
-    del cached, reused  # the reused rows are in the table now, by column
+    todo = reuse_rows(store, tasks, out.rows, deadline_s) if resume else list(tasks)
     out.reused = len(out.rows)
     if admit is not None:
         admit(todo, out.reused)
@@ -158,6 +148,29 @@ def run_cells(
     with on_full_disk(store.path, lambda text: RunsInterrupted(text, len(out.rows))):
         run_timing_pass(out, store, sources, step_budget_s, timing_reps, resume)
     return studies, out
+
+
+def reuse_rows(
+    store: ResultStore, tasks: Sequence[RunTask], rows: RowTable, deadline_s: float | None
+) -> list[RunTask]:
+    """Put the stored rows the tasks can reuse into `rows` (in task order, read by column in
+    one query: no row is built as a dict); returns the tasks that must run."""
+    ids, columns = store.load_columns(t.run_id for t in tasks)
+    traced = store.traced(t.run_id for t in tasks if t.traced)
+    at = dict(zip(ids, range(len(ids)), strict=True))
+    status, deadline = columns.get("status", []), columns.get("run_deadline_s", [])
+    picked: list[int] = []
+    todo = []
+    for task in tasks:
+        k = at.get(task.run_id)
+        row = None if k is None else {"status": status[k], "run_deadline_s": deadline[k]}
+        if reusable(row, deadline_s) and (not task.traced or task.run_id in traced):
+            picked.append(k)  # type: ignore[arg-type]
+        else:
+            todo.append(task)
+    kept = {name: [col[k] for k in picked] for name, col in columns.items()}
+    rows.extend_columns([ids[k] for k in picked], kept, absent=ABSENT)
+    return todo
 
 
 def reusable(row: dict[str, Any] | None, deadline_s: float | None) -> bool:

@@ -128,6 +128,41 @@ class RowTable(Mapping[str, dict[str, Any]]):
                 col = self._as_list(name)
             col.extend([strings.setdefault(v, v) if type(v) is str else v for v in values])
 
+    def extend_columns(
+        self, run_ids: Sequence[str], columns: Mapping[str, Sequence[Any]], absent: Any = _ABSENT
+    ) -> None:
+        """Add many rows given by column ({name: one value per run id}; `absent` marks a row
+        without that key): the table `extend` would make of the same rows, built column by
+        column with no work per row (a resume's reused rows, `ResultStore.load_columns`)."""
+        ids = list(run_ids)
+        if self._ids or len(set(ids)) != len(ids):  # into a filled table: row by row, as ever
+            for k, run_id in enumerate(ids):
+                self[run_id] = {n: c[k] for n, c in columns.items() if c[k] is not absent}
+            return
+        n = len(ids)
+        self._index.update(zip(ids, range(n), strict=True))
+        self._ids.extend(ids)
+        strings = self._strings
+        for name, given in columns.items():
+            values = list(given) if absent is _ABSENT else [
+                _ABSENT if v is absent else v for v in given
+            ]  # fmt: skip
+            if len(values) != n:
+                raise ValueError(f"column {name}: {len(values)} values for {n} run ids")
+            present = [v for v in values if v is not _ABSENT]
+            if not present:
+                continue  # a key no row has is no column (as `extend` makes it)
+            if all(type(v) is float for v in present):
+                if len(present) == n:
+                    self._columns[name] = (array("d", values), bytearray(b"\x01") * n)
+                else:
+                    floats = array("d", [0.0 if v is _ABSENT else v for v in values])
+                    self._columns[name] = (floats, bytearray(v is not _ABSENT for v in values))
+            else:
+                self._columns[name] = [
+                    strings.setdefault(v, v) if type(v) is str else v for v in values
+                ]
+
     def _put(self, name: str, i: int, value: Any) -> None:
         col = self._columns[name]
         if type(col) is not list:

@@ -158,6 +158,11 @@ class ResultStore:
         """The stored rows of these runs (one query), by run id; absent runs are left out."""
         return sql.load_rows(self._conn(), list(run_ids))
 
+    def load_columns(self, run_ids: Iterable[str]) -> tuple[list[str], dict[str, list[Any]]]:
+        """The stored rows of these runs by column (one query): (run ids, {name: values}),
+        an extra column's value `sql.ABSENT` where the row has none (`sql.load_columns`)."""
+        return sql.load_columns(self._conn(), list(run_ids))
+
     def traced(self, run_ids: Iterable[str]) -> set[str]:
         """Which of these runs have a stored trace (one query)."""
         return sql.traced(self._conn(), list(run_ids))

@@ -270,6 +270,36 @@ def load_rows(db: sqlite3.Connection, run_ids: Sequence[str]) -> dict[str, dict[
     return out
 
 
+ABSENT = object()  # an extra column a stored row does not have (`load_columns`)
+
+
+def load_columns(
+    db: sqlite3.Connection, run_ids: Sequence[str]
+) -> tuple[list[str], dict[str, list[Any]]]:
+    """The stored rows of these runs by column, as `load_rows` decodes them, in one query:
+    (their run ids, {name: values}); an extra column's value is ABSENT where `load_rows`
+    leaves the key out, and an extra column that no selected row has is left out. A resume
+    reads its reused rows this way, with no Python work per row."""
+    kinds = extras(db)
+    names = (*schema.CORE_NAMES, *kinds)
+    cols = ", ".join(schema.quote(n) for n in names)
+    sql = f"SELECT {cols} FROM runs WHERE run_id IN (SELECT value FROM json_each(?))"
+    data = db.execute(sql, (json.dumps(list(run_ids)),)).fetchall()
+    by_column = list(zip(*data, strict=True)) if data else [()] * len(names)
+    out: dict[str, list[Any]] = {}
+    for name, values in zip(names, by_column, strict=True):
+        if name in schema.FLAGS:
+            out[name] = [None if v is None else bool(v) for v in values]
+        elif name in kinds:
+            kind = kinds[name]
+            if not any(v is not None for v in values):
+                continue  # no selected row has it
+            out[name] = [ABSENT if v is None else schema.decode_extra(kind, v) for v in values]
+        else:
+            out[name] = list(values)
+    return out.get("run_id", []), out
+
+
 def traced(db: sqlite3.Connection, run_ids: Sequence[str]) -> set[str]:
     sql = "SELECT run_id FROM traces WHERE run_id IN (SELECT value FROM json_each(?))"
     return {r[0] for r in db.execute(sql, (json.dumps(list(run_ids)),))}
