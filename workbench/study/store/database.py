@@ -209,7 +209,7 @@ class ResultStore:
                         f"{self.path}: damaged ({n} runs with {col.name} outside "
                         f"{col.allowed}); rerun `compare`"
                     )
-            shown = db.execute("SELECT count(*) FROM report").fetchone()[0]
+            shown = db.execute(f"SELECT count(*) FROM {schema.REPORT_UNORDERED}").fetchone()[0]
         except sqlite3.DatabaseError as exc:
             raise sql.StoreError(
                 f"{self.path}: damaged ({sql.short(exc)}); rerun `compare`"

@@ -41,10 +41,11 @@ def frames(db: sqlite3.Connection, source: str = "report", chunk: int | None = C
     absent = set(sql.missing_core(db))  # an older read-only database: those are empty
     probe = [n for n in names if (n in kinds or n in schema.INTEGERS) and n not in absent]
     filled_terms = ", ".join(f"count({schema.quote(n)})" for n in probe)
+    counted = schema.REPORT_UNORDERED if source == "report" else source  # no sort to count
     counts = (
-        db.execute(f"SELECT count(*), {filled_terms} FROM {source}").fetchone()
+        db.execute(f"SELECT count(*), {filled_terms} FROM {counted}").fetchone()
         if probe
-        else (db.execute(f"SELECT count(*) FROM {source}").fetchone()[0],)
+        else (db.execute(f"SELECT count(*) FROM {counted}").fetchone()[0],)
     )
     total, filled = counts[0], dict(zip(probe, counts[1:], strict=True))
     filled.update({n: 0 for n in absent})

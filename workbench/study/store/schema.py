@@ -133,6 +133,9 @@ TABLES = (
     "CREATE VIEW report AS SELECT runs.* FROM runs JOIN report_runs USING (run_id) "
     "ORDER BY scenario_digest, spec_key, seed",
 )
+# the report's runs without the view's order: what a count over them reads (the ORDER BY
+# would sort every row only to count them)
+REPORT_UNORDERED = "(SELECT runs.* FROM runs JOIN report_runs USING (run_id))"
 
 
 class SchemaError(ValueError):
