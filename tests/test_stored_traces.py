@@ -47,3 +47,30 @@ def test_a_trace_deflated_by_older_code_reads_the_same() -> None:
     new, old = traces.trace_from_row(tuple(row)), traces.trace_from_row(tuple(deflated))
     for name in traces.ARRAYS:
         assert new[name].tobytes() == old[name].tobytes(), name
+
+
+def test_a_batch_downsampled_at_once_is_each_trace_downsampled_alone() -> None:
+    """`downsample_traces` (a batch's small traces in one pass per array) gives every value of
+    `downsample_trace` on each trace: seeds that ran to the end, seeds that diverged at
+    different steps (other lengths), and a trace of a serial run beside them."""
+    from tests.helpers.batch_cases import drifting, short
+    from workbench.sim.batch import run_batch
+    from workbench.sim.registry import ControllerSpec, make_controller
+    from workbench.sim.runner import run
+    from workbench.study.results import downsample_trace, downsample_traces
+
+    spec = ControllerSpec("tdc", {})
+    batch = run_batch(drifting(0.3), lambda: make_controller(spec), list(range(8)))
+    assert len({len(tr.t) for tr in batch}) > 2  # some seeds stopped early, at other steps
+    serial = run(short("paper-case1", duration=2.0), make_controller(spec), seed=3)
+    given = [*batch, serial]
+    together = downsample_traces(given)
+    for tr, got in zip(given, together, strict=True):
+        want = downsample_trace(tr)
+        assert list(got) == list(want)
+        for name, value in want.items():
+            if isinstance(value, np.ndarray):
+                assert got[name].dtype == value.dtype and got[name].shape == value.shape, name
+                assert got[name].tobytes() == value.tobytes(), name
+            else:
+                assert got[name] == value, name

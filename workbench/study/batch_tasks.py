@@ -24,6 +24,7 @@ from typing import Any
 from workbench.sim.batch import can_batch, lane_key, run_batch
 from workbench.sim.metrics import batch_metrics
 from workbench.sim.registry import BUILTINS, controller_entries, make_controller
+from workbench.study.results import downsample_traces
 from workbench.study.tasks import (
     RunTask,
     deadline_failure,
@@ -168,7 +169,12 @@ def run_unit(unit: RunTask | BatchTask) -> list[dict[str, Any]]:
     except Exception:  # noqa: BLE001 - per task, each failure is reported as run_task does
         return [run_task(t) for t in unit.tasks]
     rows = batch_metrics(traces)  # = run_metrics of each, in one pass over the batch
-    return [task_result(t, tr, m) for t, tr, m in zip(unit.tasks, traces, rows, strict=True)]
+    kept = [tr for t, tr in zip(unit.tasks, traces, strict=True) if t.traced]
+    smalls = iter(downsample_traces(kept))  # = downsample_trace of each, in one pass
+    return [
+        task_result(t, tr, m, next(smalls) if t.traced else None)
+        for t, tr, m in zip(unit.tasks, traces, rows, strict=True)
+    ]
 
 
 def unit_size(unit: RunTask | BatchTask) -> int:

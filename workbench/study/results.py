@@ -18,7 +18,7 @@ from __future__ import annotations
 
 import hashlib
 import json
-from collections.abc import Iterable
+from collections.abc import Iterable, Sequence
 from importlib import metadata
 from pathlib import Path
 from typing import Any
@@ -46,6 +46,7 @@ __all__ = [
     "atomic_write_text",
     "code_version",
     "downsample_trace",
+    "downsample_traces",
     "is_stale_temporary",
     "run_id",
 ]
@@ -109,8 +110,6 @@ def downsample_trace(trace: Any, period: float = TRACE_PERIOD) -> dict[str, Any]
     """What figures and metrics of traces need from a Trace, every `period` s: time, true,
     reference and believed position, body velocity, the command, and percentiles of the
     per-step compute time (decision steps)."""
-    from workbench.sim.metrics import decision_compute_ns
-
     stride = max(1, int(round(period / trace.T)))
     idx = np.arange(0, len(trace.t), stride)
     n_est = len(trace.eta_hat)
@@ -119,16 +118,58 @@ def downsample_trace(trace: Any, period: float = TRACE_PERIOD) -> dict[str, Any]
     def rounded(a: np.ndarray) -> np.ndarray:
         return np.round(np.asarray(a, float), 4)  # 0.1 mm, 0.1 mN: plenty
 
-    ns = decision_compute_ns(trace)
-    pct = np.percentile(ns / 1e3, PERCENTILES).tolist() if len(ns) else []
-    return {
+    arrays = {
         "t": rounded(trace.t[idx]),
         "eta": rounded(trace.eta[idx]),
         "eta_r": rounded(trace.eta_r[idx]),
         "nu": rounded(trace.nu[idx]),
         "eta_hat": rounded(trace.eta_hat[est_idx]),
         "tau": rounded(trace.tau[est_idx]),
+    }
+    return _small(trace, arrays)
+
+
+def _small(trace: Any, arrays: dict[str, np.ndarray]) -> dict[str, Any]:
+    from workbench.sim.metrics import decision_compute_ns
+
+    ns = decision_compute_ns(trace)
+    pct = np.percentile(ns / 1e3, PERCENTILES).tolist() if len(ns) else []
+    return {
+        **arrays,
         "step_us_percentiles": [round(v, 3) for v in pct],
         "status": trace.status,
         "fail_time": trace.fail_time,
     }
+
+
+_SAMPLED = ("t", "eta", "eta_r", "nu")  # at every stored sample
+_ESTIMATED = ("eta_hat", "tau")  # at the stored samples the controller estimated
+
+
+def downsample_traces(traces: Sequence[Any], period: float = TRACE_PERIOD) -> list[dict[str, Any]]:
+    """`downsample_trace` of each trace, value for value: traces of one shape (the seeds of a
+    batch) are sampled and rounded together, one numpy pass per array for the group instead
+    of six small ones per trace (the rounding is elementwise, so each value is the same)."""
+    out: list[dict[str, Any] | None] = [None] * len(traces)
+    groups: dict[tuple, list[int]] = {}
+    for i, tr in enumerate(traces):
+        key = (tr.T, *(np.shape(getattr(tr, n)) for n in (*_SAMPLED, *_ESTIMATED)))
+        groups.setdefault(key, []).append(i)
+    for members in groups.values():
+        first = traces[members[0]]
+        if len(members) == 1:
+            out[members[0]] = downsample_trace(first, period)
+            continue
+        stride = max(1, int(round(period / first.T)))
+        idx = np.arange(0, len(first.t), stride)
+        est_idx = idx[idx < len(first.eta_hat)]
+
+        def stacked(name: str, at: np.ndarray, members: list[int] = members) -> np.ndarray:
+            picked = [np.asarray(getattr(traces[i], name)[at], float) for i in members]
+            return np.round(np.stack(picked), 4)
+
+        arrays = {n: stacked(n, idx) for n in _SAMPLED}
+        arrays.update({n: stacked(n, est_idx) for n in _ESTIMATED})
+        for k, i in enumerate(members):
+            out[i] = _small(traces[i], {n: a[k] for n, a in arrays.items()})
+    return out  # type: ignore[return-value]

@@ -86,15 +86,21 @@ def _labels(task: RunTask) -> dict[str, Any]:
 
 
 def task_result(
-    task: RunTask, trace: Trace, metrics: dict[str, Any] | None = None
+    task: RunTask,
+    trace: Trace,
+    metrics: dict[str, Any] | None = None,
+    small: dict[str, Any] | None = None,
 ) -> dict[str, Any]:
     """What `run_task` returns for a task whose run produced `trace` (serial or batched);
-    `metrics`: its `run_metrics` row if already computed (a batch computes them at once)."""
+    `metrics`: its `run_metrics` row if already computed (a batch computes them at once);
+    `small`: its `downsample_trace` if already made (a batch makes them at once)."""
     row = run_metrics(trace) if metrics is None else metrics
     row.update(_labels(task))
     row["fail_step"] = trace.fail_step
     row["fail_time"] = trace.fail_time
-    return {"row": row, "trace": downsample_trace(trace) if task.traced else None}
+    if not task.traced:
+        return {"row": row, "trace": None}
+    return {"row": row, "trace": downsample_trace(trace) if small is None else small}
 
 
 def plan_tasks(
