@@ -17,7 +17,7 @@ from hypothesis import strategies as st
 
 from workbench.report import study_tables
 from workbench.report.grouped import cell_statuses, grouped_t_interval
-from workbench.report.intervals import mean_interval, paired
+from workbench.report.intervals import mean_interval, mean_intervals, paired
 from workbench.report.tables import Results, cell_status, t_interval
 from workbench.study import metric_registry
 from workbench.study.api import execute_study
@@ -94,6 +94,28 @@ def test_grouped_intervals_are_each_cells_interval(groups: list[list[float]]) ->
     mean, lo, hi = grouped_t_interval(owner, flat, len(groups))
     for i, g in enumerate(groups):
         assert tuple(map(bits, (mean[i], lo[i], hi[i]))) == tuple(map(bits, t_interval(g)))
+
+
+positive_values = st.lists(
+    st.one_of(
+        st.floats(min_value=1e-6, max_value=1e6),
+        st.sampled_from([math.nan, math.inf, -math.inf, 0.0]),
+    ),
+    max_size=12,
+)
+
+
+@given(st.lists(positive_values, min_size=1, max_size=6), st.lists(values, min_size=1, max_size=6))
+def test_mean_intervals_are_each_cells_mean_interval(
+    positive: list[list[float]], signed: list[list[float]]
+) -> None:
+    """The summary's intervals of every cell at once (grouped by size) are `mean_interval` of
+    each cell, bit for bit: log scale for a positive metric, linear for a signed one."""
+    for groups, is_positive in ((positive, True), (signed, False)):
+        got = mean_intervals(groups, is_positive)
+        for g, interval in zip(groups, got, strict=True):
+            want = mean_interval(g, is_positive)
+            assert tuple(map(bits, interval)) == tuple(map(bits, want)), g
 
 
 def test_status_of_every_cell_at_once(study) -> None:

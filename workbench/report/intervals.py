@@ -19,6 +19,7 @@ share) stays linear: the plain t-interval of the mean, and the paired t-test on 
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from typing import Any, NamedTuple
 
 import numpy as np
@@ -65,6 +66,43 @@ def mean_interval(
     """The interval of a cell's mean, the one function every report calls: on the log scale
     for a positive metric (`log_t_interval`), linear for a signed one (`linear_t_interval`)."""
     return log_t_interval(values, level) if positive else linear_t_interval(values, level)
+
+
+def mean_intervals(
+    groups: Sequence[Any], positive: bool = True, level: float = 0.95
+) -> list[tuple[float, float, float]]:
+    """`mean_interval` of each group of values, the same numbers, with the numpy work done
+    once per group size: the finite values of the groups with n of them are the rows of one
+    (groups, n) array, and a mean or a standard deviation along a row is the one numpy
+    computes on that row alone (the same pairwise sum); the last few scalar steps are the
+    same Python arithmetic as `log_t_interval` / `linear_t_interval`."""
+    finite = [x[np.isfinite(x)] for x in (np.asarray(g, float) for g in groups)]
+    by_size: dict[int, list[int]] = {}
+    for i, x in enumerate(finite):
+        by_size.setdefault(len(x), []).append(i)
+    out: list[tuple[float, float, float]] = [(math.nan, math.nan, math.nan)] * len(finite)
+    for n, members in by_size.items():
+        if n == 0:
+            continue
+        rows = np.stack([finite[i] for i in members])
+        means = rows.mean(axis=1).tolist()
+        if n < 2:
+            for i, mean in zip(members, means, strict=True):
+                out[i] = (mean, math.nan, math.nan)
+            continue
+        stds = rows.std(axis=1, ddof=1).tolist()
+        t = float(t_quantile(0.5 + level / 2, n - 1))
+        root = math.sqrt(n)
+        for i, mean, std in zip(members, means, stds, strict=True):
+            if not positive:
+                half = float(t * std / root)
+                out[i] = (mean, mean - half, mean + half)
+            elif mean <= 0:
+                out[i] = (mean, math.nan, math.nan)
+            else:
+                h = t * (std / (mean * root))
+                out[i] = (mean, mean * math.exp(-h), mean * math.exp(h))
+    return out
 
 
 class Paired(NamedTuple):

@@ -181,8 +181,9 @@ def _cell_reason(runs: pd.DataFrame, column: str) -> str:
 def summary_table(res: Results, study: dict[str, Any]) -> pd.DataFrame:
     """One row per cell: labels, identity, run counts, and mean/lo/hi of every metric column
     over the ok runs (`intervals.mean_interval`: on the log scale for a positive metric, the
-    same function as the compare report's), and `<column>_reason` when a run of the cell has
-    no value (its reason; the cell then shows it instead of a mean)."""
+    same function as the compare report's; for every cell at once, `mean_intervals`), and
+    `<column>_reason` when a run of the cell has no value (its reason; the cell then shows
+    it instead of a mean)."""
     data = study_data(res, study)
     cells, runs = data.cells, data.runs
     ok = runs[runs["status"] == "ok"] if len(runs) else runs
@@ -195,7 +196,15 @@ def summary_table(res: Results, study: dict[str, Any]) -> pd.DataFrame:
         values = np.split(ok[c].to_numpy(float) if len(ok) else np.zeros(0), cuts)
         why = ok[reason_column(c)].to_numpy(object) if len(ok) else np.zeros(0, object)
         reasons = np.split(why, cuts) if any(why) else None
-        per_column[c] = (m, values, reasons)
+        whys = [_reason_of(r) for r in reasons] if reasons is not None else [""] * len(cells)
+        nan3 = (math.nan, math.nan, math.nan)
+        stats = [nan3] * len(cells)
+        wanted = [i for i, w in enumerate(whys) if not w and len(values[i])]
+        # every cell's interval at once, grouped by size (the numbers of one call per cell)
+        got = intervals.mean_intervals([values[i] for i in wanted], m.positive)
+        for i, interval in zip(wanted, got, strict=True):
+            stats[i] = interval
+        per_column[c] = (whys, stats)
     rows = []
     for i, (cell, st) in enumerate(zip(cells, statuses, strict=True)):
         row: dict[str, Any] = {k: _plain(cell["labels"][k]) for k in label_names(study)}
@@ -206,14 +215,9 @@ def summary_table(res: Results, study: dict[str, Any]) -> pd.DataFrame:
             ok=st["ok"],
             status=st["summary"],
         )
-        for c, (m, values, reasons) in per_column.items():
-            why = _reason_of(reasons[i]) if reasons is not None else ""
-            if why or not len(values[i]):
-                mean = lo = hi = math.nan
-            else:
-                mean, lo, hi = intervals.mean_interval(values[i], m.positive)
-            row[f"{c}_mean"], row[f"{c}_lo"], row[f"{c}_hi"] = mean, lo, hi
-            row[f"{c}_reason"] = why
+        for c, (whys, stats) in per_column.items():
+            row[f"{c}_mean"], row[f"{c}_lo"], row[f"{c}_hi"] = stats[i]
+            row[f"{c}_reason"] = whys[i]
         rows.append(row)
     return pd.DataFrame(rows)
 
