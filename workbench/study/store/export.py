@@ -41,10 +41,11 @@ def frames(db: sqlite3.Connection, source: str = "report", chunk: int | None = C
     absent = set(sql.missing_core(db))  # an older read-only database: those are empty
     probe = [n for n in names if (n in kinds or n in schema.INTEGERS) and n not in absent]
     filled_terms = ", ".join(f"count({schema.quote(n)})" for n in probe)
+    counted = schema.REPORT_UNORDERED if source == "report" else source  # no sort to count
     counts = (
-        db.execute(f"SELECT count(*), {filled_terms} FROM {source}").fetchone()
+        db.execute(f"SELECT count(*), {filled_terms} FROM {counted}").fetchone()
         if probe
-        else (db.execute(f"SELECT count(*) FROM {source}").fetchone()[0],)
+        else (db.execute(f"SELECT count(*) FROM {counted}").fetchone()[0],)
     )
     total, filled = counts[0], dict(zip(probe, counts[1:], strict=True))
     filled.update({n: 0 for n in absent})
@@ -59,12 +60,16 @@ def frames(db: sqlite3.Connection, source: str = "report", chunk: int | None = C
             return
         first = False
         columns: dict[str, Any] = {}
-        for i, name in enumerate(kept):
-            values = [r[i] for r in data]
+        by_column = list(zip(*data, strict=True)) if data else [()] * len(kept)
+        for name, values in zip(kept, by_column, strict=True):  # transposed once, in C
             if name in schema.FLAGS:
                 columns[name] = [None if v is None else bool(v) for v in values]
             elif name in kinds:
-                columns[name] = [schema.decode_extra(kinds[name], v) for v in values]
+                kind = kinds[name]
+                if kind in ("flag", "json"):
+                    columns[name] = [schema.decode_extra(kind, v) for v in values]
+                else:  # stored as given: nothing to decode
+                    columns[name] = list(values)
             elif name in schema.REALS or name in holes:
                 columns[name] = np.array(values, dtype=float)
             elif name in schema.INTEGERS:
