@@ -22,6 +22,7 @@ import pytest
 from hypothesis import HealthCheck, settings
 
 from tests.helpers import FAULTY
+from tests.helpers.shared_build import built_once
 
 settings.register_profile(
     "ci",
@@ -42,29 +43,31 @@ settings.load_profile("ci")
 
 
 def pytest_collection_modifyitems(items: list[pytest.Item]) -> None:
-    """The readers of the one quick compare share a group (one worker builds it, once); every
-    other test without an explicit `xdist_group` is grouped by its file."""
+    """Every test without an explicit `xdist_group` is grouped by its file. The readers of the
+    one quick compare are not grouped together: the compare is built once for the whole run
+    (`tests/helpers/shared_build.py`) and both workers read it."""
     for item in items:
-        if "quick" in getattr(item, "fixturenames", ()):
-            item.add_marker(pytest.mark.xdist_group("quick-compare"))
-        elif item.get_closest_marker("xdist_group") is None:
+        if item.get_closest_marker("xdist_group") is None:
             item.add_marker(pytest.mark.xdist_group(item.nodeid.split("::", 1)[0]))
+
+
+def build_quick(out: Path) -> None:
+    """A full `compare --quick` into `out`, with the HTML-injection drop-in."""
+    from workbench.cli.main import main
+
+    rc = main(
+        ["compare", "--quick", "--out", str(out / "reports"), "--jobs", "2"]
+        + ["--controller", f"{FAULTY}:ScriptError"]
+    )
+    assert rc == 1  # every run of the ScriptError drop-in fails: the exit status says so
 
 
 @pytest.fixture(scope="session")
 def quick(tmp_path_factory) -> Path:
-    """One full `compare --quick` (2 seeds, 10-s runs) for the whole test run, with a drop-in
-    whose error message is an HTML injection attempt. Read-only: a test that changes a report
-    works on a copy."""
-    from workbench.cli.main import main
-
-    out = tmp_path_factory.mktemp("quick") / "reports"
-    rc = main(
-        ["compare", "--quick", "--out", str(out), "--jobs", "2"]
-        + ["--controller", f"{FAULTY}:ScriptError"]
-    )
-    assert rc == 1  # every run of the ScriptError drop-in fails: the exit status says so
-    return out
+    """One full `compare --quick` (2 seeds, 10-s runs) for the whole test run, built once over
+    all xdist workers, with a drop-in whose error message is an HTML injection attempt.
+    Read-only: a test that changes a report works on a copy."""
+    return built_once(tmp_path_factory, "quick", build_quick) / "reports"
 
 
 @pytest.fixture

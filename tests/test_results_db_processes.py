@@ -1,7 +1,7 @@
 """The results database under several processes: a writer killed inside a transaction leaves
 nothing of its batch and a resume completes with the same rows; two writers at once lose and
-duplicate nothing, and a reader never sees half a batch; a 20,000-run study leaves a handful
-of files (no file per run)."""
+duplicate nothing, and a reader never sees half a batch; a 2,000-run study (20,000 in
+`make test-slow`) leaves a handful of files (no file per run)."""
 
 from __future__ import annotations
 
@@ -156,9 +156,11 @@ def test_two_writers_at_once_lose_and_duplicate_nothing(tmp_path: Path) -> None:
     assert len(seen) > 1  # the reader did look while they wrote
 
 
-MANY = """
-title = "twenty thousand short runs"
-seeds = 9995
+def many_study(seeds: int) -> str:
+    """Two cells of `seeds` 0.5-s TDC runs (T = 0.1 s)."""
+    return f"""
+title = "many short runs"
+seeds = {seeds}
 
 [[scenario]]
 label = "case 1"
@@ -180,13 +182,20 @@ name = "tdc"
 """
 
 
-def test_a_20000_run_study_leaves_fewer_than_100_files(tmp_path: Path) -> None:
+@pytest.mark.parametrize(
+    "n",
+    [
+        2_000,  # by default: a file per run, or per few runs, would still be 20 times too many
+        pytest.param(20_000, marks=pytest.mark.slow),  # the scale the store is built for
+    ],
+)
+def test_a_large_study_leaves_fewer_than_100_files(tmp_path: Path, n: int) -> None:
+    seeds = n // 2 - REFERENCE_SEEDS  # and the hidden zero-force reference's runs per cell
     study = tmp_path / "many.toml"
-    study.write_text(MANY)
+    study.write_text(many_study(seeds))
     out = tmp_path / "many"
     run = execute_study(study, settings(out))
-    n = 2 * 9995 + 2 * REFERENCE_SEEDS  # and the hidden zero-force reference's: 20000 runs
-    assert n == 20000
+    assert 2 * seeds + 2 * REFERENCE_SEEDS == n
     assert len(run.outcome.tasks) == n
     files = [p for p in out.rglob("*") if p.is_file()]
     assert len(files) < 100, sorted(str(p.relative_to(out)) for p in files)

@@ -54,7 +54,13 @@ def parse_page(path: Path) -> Page:
 # --- the examples, run in quick mode -------------------------------------------------------------
 
 
-@pytest.fixture(scope="module", params=[p.stem for p in EXAMPLES])
+# one xdist group per example: each report is built once, and the examples share both workers
+@pytest.fixture(
+    scope="module",
+    params=[
+        pytest.param(p.stem, marks=pytest.mark.xdist_group(f"example-{p.stem}")) for p in EXAMPLES
+    ],
+)
 def example_report(request, tmp_path_factory):
     out = tmp_path_factory.mktemp(request.param)
     path = ROOT / "examples" / "studies" / f"{request.param}.toml"
