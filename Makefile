@@ -22,7 +22,7 @@ $(STAMP): pyproject.toml .ci/constraints.txt
 # The suite on both cores (pytest-xdist; a file's tests stay in one worker, so its module
 # fixtures are built once), then the tests marked `serial` alone (signals, wall-clock bounds)
 test: $(STAMP)
-	$(PY) -m pytest -q --hypothesis-profile=ci -n 2 --dist loadgroup -m "$(DEFAULT) and not serial"
+	$(PY) -m pytest -q --hypothesis-profile=ci -n 2 --dist loadgroup --no-loadscope-reorder -m "$(DEFAULT) and not serial"
 	$(PY) -m pytest -q --hypothesis-profile=ci -m "$(DEFAULT) and serial"
 
 # the same tests in one process with xdist not loaded (what `.ci/run` also runs)

@@ -16,6 +16,7 @@ to process groups, wall-clock bounds) run alone, in a second pass without xdist.
 
 from __future__ import annotations
 
+import os
 from pathlib import Path
 
 import pytest
@@ -42,13 +43,51 @@ settings.register_profile(
 settings.load_profile("ci")
 
 
+# Under xdist (`make test` passes --no-loadscope-reorder), groups start in this order: the
+# builder of the quick compare first, then the groups with the longest builds, so no long group
+# is left to run alone at the end; the quick compare's other readers start last, when it is
+# built. Every other group keeps the collection order, in between.
+START_FIRST = (
+    "tests/test_compare.py",
+    "tests/test_bench.py",
+    "example-benchmark",
+    "tests/test_results_db_processes.py",
+    "tests/test_failing_controllers.py",
+    "tests/test_recipe_metric.py",
+    "tests/test_registry.py",
+    "tests/test_recipe_estimator.py",
+    "tests/test_search_examples.py",
+    "example-helix_current",
+    "tests/test_split_batch.py",
+    "tests/test_solver_time.py",
+    "example-sampling_time",
+    "example-drag_uncertainty",
+)
+START_LAST = ("tests/test_report_layout.py", "tests/test_beyond_verdict.py")
+
+
+def group_of(item: pytest.Item) -> str:
+    """The group name xdist gives the item (its marks' names, joined)."""
+    return "_".join(sorted({str(m.args[0]) for m in item.iter_markers("xdist_group")}))
+
+
+def start_rank(group: str) -> int:
+    if group in START_FIRST:
+        return START_FIRST.index(group)
+    return len(START_FIRST) + (1 if group in START_LAST else 0)
+
+
+@pytest.hookimpl(trylast=True)  # after pytest's own reordering by fixture
 def pytest_collection_modifyitems(items: list[pytest.Item]) -> None:
     """Every test without an explicit `xdist_group` is grouped by its file. The readers of the
     one quick compare are not grouped together: the compare is built once for the whole run
-    (`tests/helpers/shared_build.py`) and both workers read it."""
+    (`tests/helpers/shared_build.py`) and both workers read it. In an xdist worker the groups
+    are put in their starting order (`START_FIRST`), each group's tests kept in order."""
     for item in items:
         if item.get_closest_marker("xdist_group") is None:
             item.add_marker(pytest.mark.xdist_group(item.nodeid.split("::", 1)[0]))
+    if os.environ.get("PYTEST_XDIST_WORKER"):
+        items.sort(key=lambda item: start_rank(group_of(item)))  # stable
 
 
 def build_quick(out: Path) -> None:
