@@ -7,11 +7,13 @@ look for new failures by hand. Pick one with `--hypothesis-profile NAME`.
 
 Fixtures used by several test files live here; helpers imported by name in `tests/helpers/`.
 
-Parallel runs (`make test`: pytest-xdist, `-n 2 --dist loadgroup`): the tests of one file run
-in one worker, so a module-scoped fixture (a compare the file's tests all read) is built once,
-not once per worker; a file with more than one expensive fixture names a group per fixture
-(`pytest.mark.xdist_group`) so its halves can run on both cores. Tests marked `serial` (signals
-to process groups, wall-clock bounds) run alone, in a second pass without xdist.
+Parallel runs (`make test`: pytest-xdist, `-n 2 --dist loadgroup --no-loadscope-reorder`): the
+tests of one file run in one worker, so a module-scoped fixture (a compare the file's tests all
+read) is built once, not once per worker; a file with more than one expensive fixture names a
+group per fixture (`pytest.mark.xdist_group`) so its halves can run on both cores; the session's
+quick compare is built once for both workers; the long groups start first (`START_FIRST`).
+Tests marked `serial` (signals to process groups, wall-clock bounds) run alone, in a second pass
+without xdist.
 """
 
 from __future__ import annotations
