@@ -59,13 +59,14 @@ START_FIRST = (
     "tests/test_registry.py",
     "tests/test_recipe_estimator.py",
     "tests/test_search_examples.py",
+    "tests/test_report_layout.py",
     "example-helix_current",
     "tests/test_split_batch.py",
     "tests/test_solver_time.py",
     "example-sampling_time",
     "example-drag_uncertainty",
 )
-START_LAST = ("tests/test_report_layout.py", "tests/test_beyond_verdict.py")
+START_LAST = ("tests/test_beyond_verdict.py",)
 
 
 def group_of(item: pytest.Item) -> str:

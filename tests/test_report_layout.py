@@ -11,6 +11,7 @@ import numpy as np
 import pandas as pd
 import pytest
 
+from workbench.cli.main import main
 from workbench.report.blocks import FOLD_ROWS
 from workbench.report.glance import glance_points, glance_sentences
 from workbench.report.html import render_report
@@ -44,11 +45,10 @@ def test_bench_markdown_becomes_tables() -> None:
 
 
 @pytest.fixture(scope="module")
-def small_report(quick: Path, tmp_path_factory) -> Path:
-    """A copy of the session's quick compare (tests/conftest.py) rendered with the committed
-    benchmark beside it."""
+def small_report(tmp_path_factory) -> Path:
     out = tmp_path_factory.mktemp("daily") / "reports"
-    shutil.copytree(quick, out)
+    only = "table5,table7,table8"
+    assert main(["compare", "--quick", "--only", only, "--out", str(out), "--jobs", "1"]) == 0
     shutil.copy(ROOT / "reports" / "bench.md", out / "bench.md")
     render_report(out)
     return out
