@@ -65,6 +65,9 @@ def differences(old: Any, new: Any, tolerance: float) -> tuple[list[str], int]:
     import numpy as np
 
     key = pair_key(old, new)
+    compared = sorted(set(accuracy_columns(old)) & set(accuracy_columns(new)))
+    keep = [*key, *(["status"] if "status" in old and "status" in new else []), *compared]
+    old, new = old[keep], new[keep]  # only what is compared: a narrow merge, one block a type
     merged = old.merge(new, on=key, how="outer", suffixes=("_old", "_new"), indicator=True)
     lines = [
         f"only in {'OLD' if side == 'left_only' else 'NEW'}: "
@@ -78,7 +81,7 @@ def differences(old: Any, new: Any, tolerance: float) -> tuple[list[str], int]:
         for _, row in changed.iterrows():
             who = ", ".join(f"{k}={row[k]}" for k in key)
             lines.append(f"status {row['status_old']} -> {row['status_new']}: {who}")
-    for col in sorted(set(accuracy_columns(old)) & set(accuracy_columns(new))):
+    for col in compared:
         a = both[f"{col}_old"].to_numpy(float)
         b = both[f"{col}_new"].to_numpy(float)
         same_nan = np.isnan(a) & np.isnan(b)
