@@ -229,14 +229,19 @@ def test_a_raising_metric_gives_its_reason_and_loses_nothing_else(finished) -> N
 
 def test_study_and_compare_take_the_same_interval_function(finished, monkeypatch) -> None:
     out, _, _ = finished
-    calls = []
-    real = intervals.mean_interval
+    calls = []  # `positive` of each call of the interval function, one cell or many at once
+    one, many = intervals.mean_interval, intervals.mean_intervals
 
-    def spy(values, positive=True, level=0.95):
+    def spy_one(values, positive=True, level=0.95):
         calls.append(positive)
-        return real(values, positive, level)
+        return one(values, positive, level)
 
-    monkeypatch.setattr(intervals, "mean_interval", spy)
+    def spy_many(groups, positive=True, level=0.95):
+        calls.append(positive)
+        return many(groups, positive, level)
+
+    monkeypatch.setattr(intervals, "mean_interval", spy_one)
+    monkeypatch.setattr(intervals, "mean_intervals", spy_many)
     res = Results.load(out)
     study = res.manifest["studies"][0]
     table = study_tables.summary_table(res, study)
