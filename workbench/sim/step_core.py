@@ -196,6 +196,7 @@ def advance(
     operation; its inner loop runs over the lanes so that the compiled form is vectorised."""
     inv_m, drag, drag_q, g = plant
     b, n_sub, dt, c, sn, tau_max, force, kick, bound = s
+    b, n_sub = int(b), int(n_sub)  # counts, also when `s` comes packed as floats
     n = 3 * b
     for i in range(n):  # the command held over the step: clipped, plus `force` noise
         if live[i]:
